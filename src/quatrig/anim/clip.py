@@ -1,0 +1,360 @@
+"""Clips: a skeleton plus how its pose changes in time.
+
+Two storages, one interface:
+
+- :class:`FrameClip` — dense frames at a fixed rate (motion capture, BVH);
+- :class:`KeyframeClip` — per-joint keyframe tracks (glTF, timelines, reduced clips).
+
+Both give ``sample(times)`` → :class:`~quatrig.skeleton.Pose`, ``fk()`` and
+``world_positions()``, ``duration``.  Playback state (current time, speed,
+loop) lives in players and viewers, never in a clip.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..errors import QuatrigError
+from ..quat.interp import _slerp_unit
+from ..skeleton import Pose, Skeleton, WorldPose
+from .tracks import Track
+
+__all__ = ["Clip", "FrameClip", "KeyframeClip"]
+
+
+def _times_array(times) -> tuple[np.ndarray, bool]:
+    t = np.asarray(times, dtype=np.float64)
+    if not np.all(np.isfinite(t)):
+        raise QuatrigError("sample times must be finite")
+    return t.reshape(-1), t.ndim == 0
+
+
+class Clip:
+    """What every clip offers; see :class:`FrameClip` and :class:`KeyframeClip`."""
+
+    skeleton: Skeleton
+    name: str
+    metadata: dict
+
+    # subclasses define: start, end, _sample(t (T,)) -> Pose (T, J, ·), frame_times
+    @property
+    def start(self) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def end(self) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first to the last sample/key."""
+        return self.end - self.start
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.skeleton.names
+
+    @property
+    def frame_times(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _wrap(self, t: np.ndarray, loop: bool) -> np.ndarray:
+        if loop and self.duration > 0:
+            return self.start + np.mod(t - self.start, self.duration)
+        return np.clip(t, self.start, self.end)
+
+    def sample(self, times, loop: bool = False) -> Pose:
+        """Local pose at ``times``.
+
+        Parameters
+        ----------
+        times : float or (T,) array_like
+            Seconds.  Outside [start, end] times clamp, or wrap with ``loop=True``.
+
+        Returns
+        -------
+        Pose
+            rotations (T, J, 4) and translations (T, J, 3); (J, ·) for a scalar time.
+        """
+        t, scalar = _times_array(times)
+        pose = self._sample(self._wrap(t, loop))
+        if scalar:
+            return Pose(pose.rotations[0], pose.translations[0])
+        return pose
+
+    def fk(self, times=None, loop: bool = False) -> WorldPose:
+        """World rotations (T, J, 4) and positions (T, J, 3) at ``times`` (default: the clip's frames)."""
+        if times is None:
+            pose = self._pose_at_frames()
+        else:
+            pose = self.sample(times, loop)
+        return self.skeleton.fk(pose.rotations, pose.translations)
+
+    def world_positions(self, times=None, loop: bool = False) -> np.ndarray:
+        """(T, J, 3) world joint positions at ``times`` (default: the clip's frames)."""
+        return self.fk(times, loop).positions
+
+    def _pose_at_frames(self) -> Pose:
+        return self.sample(self.frame_times)
+
+    def to_frames(self, fps: float | None = None) -> FrameClip:
+        """This clip as dense frames at ``fps`` (default: its own rate, or 30)."""
+        fps = float(fps or getattr(self, "fps", None) or 30.0)
+        if fps <= 0 or not np.isfinite(fps):
+            raise QuatrigError(f"fps must be a positive number, got {fps}")
+        n = max(1, int(np.floor(self.duration * fps + 1e-9)) + 1)
+        t = self.start + np.arange(n) / fps
+        pose = self._sample(np.clip(t, self.start, self.end))
+        return FrameClip(self.skeleton, pose.rotations, pose.translations, fps=fps, start=self.start,
+                         name=self.name, metadata=dict(self.metadata))  # fmt: skip
+
+    def resample(self, fps: float) -> FrameClip:
+        """Dense frames at a new rate (slerp between the old samples/keys)."""
+        return self.to_frames(fps)
+
+
+class FrameClip(Clip):
+    """Dense frames at a fixed rate, as motion capture stores them.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    rotations : (F, J, 4) array_like, (w, x, y, z)
+        Local rotations per frame (normalized here).
+    translations : (F, J, 3) array_like, optional
+        Local translations per frame; default: the rest offsets every frame.
+    fps : float
+        Frames per second.
+    start : float
+        Time of frame 0 in seconds.
+    name : str
+    metadata : dict, optional
+        Format-specific extras (e.g. ``metadata['bvh']['channels']``).
+    interpolation : {'linear', 'step'}
+        How :meth:`sample` fills between frames.
+
+    Examples
+    --------
+    >>> from quatrig.skeleton import humanoid
+    >>> sk = humanoid()
+    >>> clip = FrameClip(sk, np.tile(sk.rest_rotations, (10, 1, 1)), fps=30)
+    >>> len(clip), round(clip.duration, 4), clip.world_positions().shape
+    (10, 0.3, (10, 31, 3))
+    """
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        rotations,
+        translations=None,
+        fps: float = 30.0,
+        start: float = 0.0,
+        name: str = "",
+        metadata: dict | None = None,
+        interpolation: str = "linear",
+    ) -> None:
+        if not isinstance(skeleton, Skeleton):
+            raise QuatrigError(f"expected a Skeleton, got {type(skeleton).__name__}")
+        nj = len(skeleton)
+        rot = np.asarray(rotations, dtype=np.float64)
+        if rot.ndim != 3 or rot.shape[1:] != (nj, 4):
+            raise QuatrigError(f"expected rotations of shape (F, {nj}, 4), got {rot.shape}")
+        if rot.shape[0] == 0:
+            raise QuatrigError("a clip needs at least one frame")
+        n = np.sqrt(np.einsum("...i,...i->...", rot, rot))
+        if not np.all(np.isfinite(n)) or np.any(n == 0):
+            raise QuatrigError("rotations must be finite and non-zero")
+        if not np.allclose(n, 1.0, atol=1e-12, rtol=0):
+            rot = rot / n[..., None]
+        if translations is None:
+            trans = np.broadcast_to(skeleton.offsets, rot.shape[:2] + (3,)).copy()
+        else:
+            trans = np.asarray(translations, dtype=np.float64)
+            if trans.shape != rot.shape[:2] + (3,):
+                raise QuatrigError(f"expected translations of shape {rot.shape[:2] + (3,)}, got {trans.shape}")
+            if not np.all(np.isfinite(trans)):
+                raise QuatrigError("translations must be finite")
+        fps = float(fps)
+        if not np.isfinite(fps) or fps <= 0:
+            raise QuatrigError(f"fps must be a positive number, got {fps}")
+        if interpolation not in ("linear", "step"):
+            raise QuatrigError(f"FrameClip interpolation must be 'linear' or 'step', got {interpolation!r}")
+        self.skeleton = skeleton
+        self.rotations = np.ascontiguousarray(rot)
+        self.translations = np.ascontiguousarray(trans)
+        self.fps = fps
+        self._start = float(start)
+        self.name = name
+        self.metadata = {} if metadata is None else dict(metadata)
+        self.interpolation = interpolation
+
+    def __len__(self) -> int:
+        return self.rotations.shape[0]
+
+    @property
+    def n_frames(self) -> int:
+        return len(self)
+
+    @property
+    def frame_time(self) -> float:
+        """Seconds between frames, 1/fps."""
+        return 1.0 / self.fps
+
+    @property
+    def start(self) -> float:
+        return self._start
+
+    @property
+    def end(self) -> float:
+        return self._start + (len(self) - 1) / self.fps
+
+    @property
+    def frame_times(self) -> np.ndarray:
+        """(F,) time of each frame in seconds."""
+        return self._start + np.arange(len(self)) / self.fps
+
+    def _pose_at_frames(self) -> Pose:
+        return Pose(self.rotations, self.translations)
+
+    def _sample(self, t: np.ndarray) -> Pose:
+        f = len(self)
+        u = (t - self._start) * self.fps
+        if f == 1:
+            i0 = np.zeros(t.shape, dtype=np.int64)
+            return Pose(self.rotations[i0], self.translations[i0])
+        if self.interpolation == "step":
+            i0 = np.clip(np.floor(u + 1e-9).astype(np.int64), 0, f - 1)
+            return Pose(self.rotations[i0], self.translations[i0])
+        i0 = np.clip(np.floor(u).astype(np.int64), 0, f - 2)
+        a = np.clip(u - i0, 0.0, 1.0)
+        r = _slerp_unit(self.rotations[i0], self.rotations[i0 + 1], a[:, None])
+        t0, t1 = self.translations[i0], self.translations[i0 + 1]
+        tr = t0 + (t1 - t0) * a[:, None, None]
+        return Pose(r, tr)
+
+    def frames(self, index) -> FrameClip:
+        """A clip of some frames (a slice or index array), same fps."""
+        idx = np.arange(len(self))[index]
+        idx = np.atleast_1d(idx)
+        if len(idx) == 0:
+            raise QuatrigError("frame selection is empty")
+        return FrameClip(self.skeleton, self.rotations[idx], self.translations[idx], self.fps,
+                         start=self._start + idx[0] / self.fps, name=self.name, metadata=dict(self.metadata),
+                         interpolation=self.interpolation)  # fmt: skip
+
+    def __repr__(self) -> str:
+        return (f"FrameClip({self.name!r}, {len(self)} frames at {self.fps:g} fps, {self.duration:.3f} s, "
+                f"{len(self.skeleton)} joints)")  # fmt: skip
+
+
+def _joint_key(skeleton: Skeleton, joint) -> int:
+    return skeleton.index(joint)
+
+
+class KeyframeClip(Clip):
+    """Per-joint keyframe tracks; joints without a track keep their rest value.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    rotations : mapping joint (name or index) → Track with (K, 4) values
+    translations : mapping joint → Track with (K, 3) values
+    name : str
+    metadata : dict, optional
+
+    Examples
+    --------
+    >>> from quatrig.skeleton import humanoid
+    >>> sk = humanoid()
+    >>> z90 = [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]
+    >>> clip = KeyframeClip(sk, {"LeftUpperArm": Track([0, 2], [[1, 0, 0, 0], z90])})
+    >>> clip.duration, clip.sample(1.0).rotations.shape
+    (2.0, (31, 4))
+    """
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        rotations: Mapping | None = None,
+        translations: Mapping | None = None,
+        name: str = "",
+        metadata: dict | None = None,
+    ) -> None:
+        if not isinstance(skeleton, Skeleton):
+            raise QuatrigError(f"expected a Skeleton, got {type(skeleton).__name__}")
+        self.skeleton = skeleton
+        self.rotation_tracks: dict[int, Track] = {}
+        self.translation_tracks: dict[int, Track] = {}
+        for src, dst, c, kind in ((rotations, self.rotation_tracks, 4, "rotation"),
+                                  (translations, self.translation_tracks, 3, "translation")):  # fmt: skip
+            for joint, track in (src or {}).items():
+                if not isinstance(track, Track):
+                    raise QuatrigError(f"{kind} track of joint {joint!r} must be a Track, got {type(track).__name__}")
+                if track.values.shape[1] != c:
+                    raise QuatrigError(f"{kind} track of joint {joint!r} needs values of width {c}")
+                dst[_joint_key(skeleton, joint)] = track
+        if not self.rotation_tracks and not self.translation_tracks:
+            self._span = (0.0, 0.0)
+        else:
+            tracks = list(self.rotation_tracks.values()) + list(self.translation_tracks.values())
+            self._span = (min(t.start for t in tracks), max(t.end for t in tracks))
+        self.name = name
+        self.metadata = {} if metadata is None else dict(metadata)
+        self.fps = None
+
+    @property
+    def start(self) -> float:
+        return self._span[0]
+
+    @property
+    def end(self) -> float:
+        return self._span[1]
+
+    @property
+    def tracks(self) -> list[tuple[int, str, Track]]:
+        """All tracks as (joint index, 'rotation' | 'translation', Track)."""
+        return [(j, "rotation", t) for j, t in sorted(self.rotation_tracks.items())] + [
+            (j, "translation", t) for j, t in sorted(self.translation_tracks.items())
+        ]
+
+    @property
+    def n_keys(self) -> int:
+        """Total number of keys over all tracks."""
+        return sum(len(t) for _, _, t in self.tracks)
+
+    @property
+    def frame_times(self) -> np.ndarray:
+        """Sorted union of every track's key times."""
+        ts = [t.times for _, _, t in self.tracks]
+        if not ts:
+            return np.array([0.0])
+        return np.unique(np.concatenate(ts))
+
+    def _sample(self, t: np.ndarray) -> Pose:
+        sk = self.skeleton
+        n = len(t)
+        rot = np.empty((n, len(sk), 4))
+        rot[:] = sk.rest_rotations
+        trans = np.empty((n, len(sk), 3))
+        trans[:] = sk.offsets
+        for j, track in self.rotation_tracks.items():
+            rot[:, j] = track.sample(t)
+        for j, track in self.translation_tracks.items():
+            trans[:, j] = track.sample(t)
+        return Pose(rot, trans)
+
+    @classmethod
+    def from_frames(cls, clip: FrameClip, interpolation: str = "linear") -> KeyframeClip:
+        """Every frame of a FrameClip as a key of every joint."""
+        t = clip.frame_times
+        rots = {j: Track(t, clip.rotations[:, j], interpolation) for j in range(len(clip.skeleton))}
+        trans = {j: Track(t, clip.translations[:, j], interpolation) for j in range(len(clip.skeleton))}
+        return cls(clip.skeleton, rots, trans, name=clip.name, metadata=dict(clip.metadata))
+
+    def __repr__(self) -> str:
+        return (
+            f"KeyframeClip({self.name!r}, {len(self.rotation_tracks)} rotation and "
+            f"{len(self.translation_tracks)} translation tracks, {self.n_keys} keys, {self.duration:.3f} s)"
+        )

@@ -1,0 +1,1 @@
+"""The ``quatrig`` command line."""

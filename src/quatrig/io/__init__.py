@@ -1,0 +1,114 @@
+"""Reading and writing files, dispatched by extension through a registry.
+
+``load(path)`` and ``save(clip, path)`` look the extension up; unknown
+extensions get an error listing the supported ones.  Format modules are
+imported only when used, so ``import quatrig`` stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+
+from ..errors import FormatError, QuatrigError
+
+__all__ = ["load", "save", "register_reader", "register_writer", "readers", "writers"]
+
+# extension → "module:function"
+_READERS: dict[str, str] = {}
+_WRITERS: dict[str, str] = {}
+
+
+def register_reader(ext: str, target: str) -> None:
+    """Register ``target`` ("package.module:function") as the reader of ``ext`` ('.bvh')."""
+    _READERS[ext.lower()] = target
+
+
+def register_writer(ext: str, target: str) -> None:
+    """Register ``target`` ("package.module:function") as the writer of ``ext``."""
+    _WRITERS[ext.lower()] = target
+
+
+def readers() -> list[str]:
+    """Extensions :func:`load` reads."""
+    return sorted(_READERS)
+
+
+def writers() -> list[str]:
+    """Extensions :func:`save` writes."""
+    return sorted(_WRITERS)
+
+
+def _resolve(target: str):
+    mod, _, fn = target.partition(":")
+    return getattr(importlib.import_module(mod), fn)
+
+
+def _ext(path) -> str:
+    name = os.fspath(path).lower()
+    for ext in sorted(set(_READERS) | set(_WRITERS), key=len, reverse=True):
+        if name.endswith(ext):
+            return ext
+    return Path(name).suffix
+
+
+def load(path, **options):
+    """Read a file into a clip (or what the format holds), chosen by extension.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    **options
+        Passed to the format's reader (e.g. ``animation="Walk"`` for glTF,
+        ``strict=False`` for BVH).
+
+    Raises
+    ------
+    FormatError
+        Unknown extension (the message lists the supported ones) or a malformed file.
+    """
+    ext = _ext(path)
+    if ext not in _READERS:
+        raise FormatError(
+            f"no reader for {ext or 'files without an extension'!r}; supported: {', '.join(readers())}",
+            path=os.fspath(path),
+        )
+    if not os.path.exists(path):
+        raise QuatrigError(f"{os.fspath(path)}: no such file")
+    return _resolve(_READERS[ext])(path, **options)
+
+
+def save(clip, path, *, overwrite: bool = False, **options) -> Path:
+    """Write a clip to a file, format chosen by extension.
+
+    An existing file is never replaced unless ``overwrite=True``; the file is
+    written to a temporary name first and moved into place, so a failed write
+    leaves nothing half-written.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    path = Path(path)
+    ext = _ext(path)
+    if ext not in _WRITERS:
+        raise FormatError(
+            f"no writer for {ext or 'files without an extension'!r}; supported: {', '.join(writers())}",
+            path=str(path),
+        )
+    if path.exists() and not overwrite:
+        raise QuatrigError(f"{path} exists; pass overwrite=True to replace it")
+    _resolve(_WRITERS[ext])(clip, path, **options)
+    return path
+
+
+register_reader(".bvh", "quatrig.io.bvh:read")
+register_writer(".bvh", "quatrig.io.bvh:write")
+register_reader(".glb", "quatrig.io.gltf:read")
+register_reader(".gltf", "quatrig.io.gltf:read")
+register_writer(".glb", "quatrig.io.gltf:write")
+register_writer(".gltf", "quatrig.io.gltf:write")
+register_reader(".toml", "quatrig.io.timeline:read")
+register_reader(".json", "quatrig.io.timeline:read")

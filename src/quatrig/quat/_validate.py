@@ -1,0 +1,53 @@
+"""Validation at the public boundary: shapes, dtypes, finiteness.
+
+Kernels behind these checks trust their inputs (pytransform3d's rule).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import QuatError
+
+
+def _shape_text(shape: tuple[int, ...]) -> str:
+    return "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+
+
+def as_array(x, last: int, name: str, *, finite: bool = True, dtype=np.float64) -> np.ndarray:
+    """Return ``x`` as a float array of shape (..., last) or raise QuatError."""
+    try:
+        a = np.asarray(x, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise QuatError(f"expected {name} as an array of numbers, got {type(x).__name__}: {exc}") from None
+    if a.ndim == 0 or a.shape[-1] != last:
+        raise QuatError(f"expected {name} of shape (..., {last}), got {_shape_text(a.shape)}")
+    if finite and not np.all(np.isfinite(a)):
+        raise QuatError(f"{name} contains NaN or infinity")
+    return a
+
+
+def as_quat(q, name: str = "q", *, nonzero: bool = False) -> np.ndarray:
+    """Return ``q`` as a float64 (..., 4) array, checked finite (and non-zero)."""
+    a = as_array(q, 4, name)
+    if nonzero:
+        n2 = np.einsum("...i,...i->...", a, a)
+        if np.any(n2 == 0.0):
+            raise QuatError(f"{name} contains a zero quaternion, which is not a rotation")
+    return a
+
+
+def as_vec3(v, name: str = "v") -> np.ndarray:
+    """Return ``v`` as a float64 (..., 3) array, checked finite."""
+    return as_array(v, 3, name)
+
+
+def as_float(x, name: str) -> np.ndarray:
+    """Return ``x`` as a finite float64 array of any shape."""
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise QuatError(f"expected {name} as numbers, got {type(x).__name__}") from None
+    if not np.all(np.isfinite(a)):
+        raise QuatError(f"{name} contains NaN or infinity")
+    return a
