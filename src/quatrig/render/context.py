@@ -1,0 +1,51 @@
+"""Making an OpenGL 3.3 context: headless through EGL, with one clear error when none can be made."""
+
+from __future__ import annotations
+
+import os
+
+from ..errors import RenderError
+
+__all__ = ["create_offscreen_context", "has_display", "INSTALL_HINT"]
+
+INSTALL_HINT = (
+    "install Mesa's EGL/OpenGL drivers (Debian/Ubuntu: apt-get install libegl1 libgl1-mesa-dri) "
+    'and the Python bindings (pip install "quatrig[viewer]")'
+)
+
+
+def _import_moderngl():
+    try:
+        import moderngl
+    except ImportError as exc:
+        raise RenderError(f"rendering needs moderngl ({exc}); pip install \"quatrig[viewer]\"") from None
+    return moderngl
+
+
+def create_offscreen_context():
+    """A standalone moderngl context with no display: EGL first (Mesa llvmpipe works), then the default.
+
+    Raises
+    ------
+    RenderError
+        No OpenGL 3.3 context could be made; the message says what to install.
+    """
+    moderngl = _import_moderngl()
+    errors = []
+    for kwargs in ({"backend": "egl"}, {}):
+        try:
+            ctx = moderngl.create_context(standalone=True, require=330, **kwargs)
+        except Exception as exc:  # moderngl raises plain Exception subclasses per backend
+            errors.append(f"{kwargs.get('backend', 'default')}: {str(exc).splitlines()[0] if str(exc) else exc}")
+            continue
+        return ctx
+    raise RenderError(f"no OpenGL 3.3 context could be created ({'; '.join(errors)}); {INSTALL_HINT}")
+
+
+def has_display() -> bool:
+    """True when a window can plausibly be opened (X11 or Wayland display set, or macOS/Windows)."""
+    import sys
+
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))

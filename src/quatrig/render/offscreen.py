@@ -1,0 +1,97 @@
+"""Rendering with no window: a standalone context, a multisampled framebuffer, frames as numpy images."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from ..errors import RenderError
+from .camera import Camera
+from .context import create_offscreen_context
+from .renderer import Renderer
+from .scene import Scene
+
+__all__ = ["OffscreenRenderer", "parse_size"]
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'1280x720' → (1280, 720).
+
+    Examples
+    --------
+    >>> parse_size('320x240')
+    (320, 240)
+    """
+    try:
+        w, h = (int(x) for x in str(text).lower().split("x"))
+    except ValueError:
+        raise RenderError(f"size must look like 1280x720, got {text!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise RenderError(f"size must be between 16x16 and 8192x8192, got {w}x{h}")
+    return w, h
+
+
+class OffscreenRenderer:
+    """Renders scenes to (H, W, 3) uint8 images without a display.
+
+    Parameters
+    ----------
+    size : (int, int)
+        Width and height in pixels.
+    samples : int
+        Multisampling (0 = off); clamped to what the driver offers.
+    ctx : moderngl.Context, optional
+        Reuse a context (default: a new standalone EGL one).
+    """
+
+    def __init__(self, size: tuple[int, int] = (1280, 720), samples: int = 4, ctx=None) -> None:
+        self.ctx = ctx if ctx is not None else create_offscreen_context()
+        self.size = (int(size[0]), int(size[1]))
+        self.samples = int(min(max(samples, 0), self.ctx.max_samples))
+        w, h = self.size
+        self.resolved = self.ctx.simple_framebuffer((w, h), components=3)
+        if self.samples > 1:
+            color = self.ctx.renderbuffer((w, h), components=4, samples=self.samples)
+            depth = self.ctx.depth_renderbuffer((w, h), samples=self.samples)
+            self.fbo = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        else:
+            color = self.ctx.renderbuffer((w, h), components=4)
+            depth = self.ctx.depth_renderbuffer((w, h))
+            self.fbo = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        self.renderer = Renderer(self.ctx)
+
+    @property
+    def aspect(self) -> float:
+        return self.size[0] / self.size[1]
+
+    def draw(self, scene: Scene, time: float, camera: Camera | None = None) -> None:
+        """Render into the internal framebuffer (no read-back)."""
+        cam = camera if camera is not None else scene.default_camera(self.aspect)
+        self.renderer.render(scene, time, cam, self.fbo, self.size)
+
+    def read(self) -> np.ndarray:
+        """(H, W, 3) uint8 image of the last :meth:`draw`, top row first."""
+        w, h = self.size
+        self.ctx.copy_framebuffer(self.resolved, self.fbo)
+        raw = self.resolved.read(components=3, alignment=1)
+        return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def render(self, scene: Scene, time: float = 0.0, camera: Camera | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 image of ``scene`` at ``time``."""
+        self.draw(scene, time, camera)
+        return self.read()
+
+    def frames(self, scene: Scene, times, camera: Camera | None = None) -> Iterator[np.ndarray]:
+        """Images at each of ``times`` (FK evaluated once for all of them)."""
+        times = np.asarray(times, dtype=np.float64).reshape(-1)
+        cam = camera if camera is not None else scene.default_camera(self.aspect)
+        for ch in scene.characters:
+            ch.precompute(times)
+        for t in times:
+            yield self.render(scene, float(t), cam)
+
+    def release(self) -> None:
+        """Free the GL objects (the context too when this renderer made it)."""
+        self.fbo.release()
+        self.resolved.release()
