@@ -1,44 +1,89 @@
 """Built-in demo choreographies (what ``quatrig demo NAME`` plays).
 
-``DEMOS`` maps a name to a function returning a :class:`~quatrig.anim.Clip`.
+:data:`DEMOS` maps a name to a function returning a :class:`~quatrig.anim.Clip`.
+Each demo is a per-bone :class:`~quatrig.anim.timeline.Timeline` written as
+plain data in the schema of timeline files (``examples/wave.toml`` is the same
+choreography as :func:`wave`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
+from .clip import Clip
+from .timeline import Timeline, timeline_from_dict
 
-from ..figures import humanoid
-from ..quat import from_axis_angle, mul
-from .clip import Clip, FrameClip
-
-__all__ = ["wave", "DEMOS"]
+__all__ = ["wave", "wave_timeline", "WAVE", "DEMOS"]
 
 
-def _smooth(t, t0, dur):
-    u = np.clip((t - t0) / dur, 0.0, 1.0)
-    return u * u * (3 - 2 * u)
+def _arm(side: str, lag: float) -> list[dict]:
+    """One arm's moves; the right arm mirrors the left (x → -x: Y and Z angles change sign)."""
+    s = 1.0 if side == "Left" else -1.0
+    p = side
+    wave_start = 1.9 + lag
+    moves = [
+        # raise: shoulder girdle first, then the upper arm (up and a little forward), the elbow, the wrist
+        {"bone": f"{p}Shoulder", "start": 0.0 + lag, "duration": 0.8, "axis": [0, 0, s], "angle": 12},
+        {"bone": f"{p}UpperArm", "start": 0.15 + lag, "duration": 1.3, "euler": [-20 * s, 40 * s, 0],
+         "order": "YZX", "easing": "ease-in-out-sine"},
+        {"bone": f"{p}LowerArm", "start": 0.5 + lag, "duration": 1.1, "euler": [45 * s, -90, 0], "order": "ZXY",
+         "easing": "ease-in-out-sine"},
+        {"bone": f"{p}Hand", "start": 0.9 + lag, "duration": 0.8, "axis": [0, 0, s], "angle": 15},
+        # wave: the forearm swings in the frontal plane, the hand follows 0.12 s later
+        {"bone": f"{p}LowerArm", "start": wave_start, "duration": 0.3, "axis": [0, 0, s], "angle": 25,
+         "relative": "parent", "easing": "ease-out-sine"},
+        {"bone": f"{p}LowerArm", "start": wave_start + 0.3, "duration": 0.5, "axis": [0, 0, s], "angle": -50,
+         "relative": "parent", "easing": "ease-in-out-sine", "repeat": 6, "alternate": True},
+        {"bone": f"{p}LowerArm", "start": wave_start + 3.3, "duration": 0.3, "axis": [0, 0, s], "angle": -25,
+         "relative": "parent", "easing": "ease-in-sine"},
+        {"bone": f"{p}Hand", "start": wave_start + 0.12, "duration": 0.3, "axis": [0, -1, 0], "angle": 15,
+         "relative": "local", "easing": "ease-out-sine"},
+        {"bone": f"{p}Hand", "start": wave_start + 0.42, "duration": 0.5, "axis": [0, -1, 0], "angle": -30,
+         "relative": "local", "easing": "ease-in-out-sine", "repeat": 6, "alternate": True},
+        {"bone": f"{p}Hand", "start": wave_start + 3.42, "duration": 0.3, "axis": [0, -1, 0], "angle": -15,
+         "relative": "local", "easing": "ease-in-sine"},
+        # lower: wrist and elbow first, then the upper arm, the shoulder last; back to the T-pose
+        {"bone": f"{p}Hand", "start": 5.7 + lag, "duration": 0.7, "quat": [1, 0, 0, 0]},
+        {"bone": f"{p}LowerArm", "start": 5.8 + lag, "duration": 1.0, "quat": [1, 0, 0, 0],
+         "easing": "ease-in-out-sine"},
+        {"bone": f"{p}UpperArm", "start": 6.0 + lag, "duration": 1.3, "quat": [1, 0, 0, 0],
+         "easing": "ease-in-out-sine"},
+        {"bone": f"{p}Shoulder", "start": 6.6 + lag, "duration": 0.8, "quat": [1, 0, 0, 0]},
+    ]  # fmt: skip
+    return moves
 
 
-def wave(fps: float = 60.0) -> Clip:
-    """The humanoid raises both arms, waves both hands, and lowers them (8 s, loops cleanly)."""
-    sk = humanoid()
-    t = np.arange(int(8.0 * fps) + 1) / fps
-    rot = np.tile(sk.rest_rotations, (len(t), 1, 1))
-    for side, sign, lag in (("Left", 1.0, 0.0), ("Right", -1.0, 0.25)):
-        up = _smooth(t, 0.2 + lag, 1.2) - _smooth(t, 5.6 + lag, 1.4)
-        bend = _smooth(t, 0.6 + lag, 1.0) - _smooth(t, 5.4 + lag, 1.2)
-        waving = np.sin(2 * np.pi * (t - 1.8 - lag) / 0.8) * (_smooth(t, 1.6 + lag, 0.4) - _smooth(t, 4.8 + lag, 0.4))
-        z = np.array([0.0, 0.0, sign])
-        rot[:, sk.index(f"{side}Shoulder")] = from_axis_angle(z, np.radians(12) * up)
-        rot[:, sk.index(f"{side}UpperArm")] = from_axis_angle(z, np.radians(30) * up)
-        rot[:, sk.index(f"{side}LowerArm")] = from_axis_angle(z, np.radians(60) * bend + np.radians(25) * waving)
-        rot[:, sk.index(f"{side}Hand")] = mul(
-            from_axis_angle(z, np.radians(15) * bend),
-            from_axis_angle(z, np.radians(15) * np.roll(waving, int(0.1 * fps))),
-        )
-    return FrameClip(sk, rot, fps=fps, name="wave")
+#: The wave choreography as timeline-file data (angles in degrees).
+WAVE: dict = {
+    "name": "wave",
+    "fps": 60,
+    "duration": 8.0,
+    "degrees": True,
+    "skeleton": {"figure": "humanoid"},
+    "move": _arm("Left", 0.0) + _arm("Right", 0.25),
+}
 
 
+def wave_timeline() -> Timeline:
+    """The wave choreography as a :class:`Timeline` (see :data:`WAVE`)."""
+    return timeline_from_dict(WAVE)
+
+
+def wave(fps: float | None = None) -> Clip:
+    """The humanoid raises both arms, waves both hands six times, and lowers them.
+
+    Staggered per bone (shoulder, upper arm, elbow, wrist each with its own start
+    and duration; the right arm 0.25 s behind the left); 8 s at 60 fps; starts and
+    ends in the T-pose at rest, so it loops cleanly.
+
+    Examples
+    --------
+    >>> clip = wave()
+    >>> clip.duration, len(clip), clip.rotations.shape
+    (8.0, 481, (481, 31, 4))
+    """
+    return wave_timeline().to_clip(fps)
+
+
+#: name → function returning a Clip; ``quatrig demo NAME`` plays ``DEMOS[NAME]()``.
 DEMOS: dict[str, Callable[[], Clip]] = {"wave": wave}
