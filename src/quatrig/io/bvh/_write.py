@@ -1,0 +1,268 @@
+"""Writing any clip as BVH: the file's own channel layout when known, a sensible one otherwise."""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ...anim import Clip, FrameClip
+from ...errors import QuatrigError
+from ...quat import from_euler, to_euler
+from ._hierarchy import CHANNEL_NAMES
+
+__all__ = ["write", "to_text", "channel_layout"]
+
+_ROT = {"X": "Xrotation", "Y": "Yrotation", "Z": "Zrotation"}
+_POS = ("Xposition", "Yposition", "Zposition")
+_TAIT_BRYAN = {a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if len({a, b, c}) == 3}
+#: Rotation order of clips without a BVH layout (the most common in mocap files).
+DEFAULT_ORDER = "ZXY"
+
+
+def _check_order(order: str | None) -> str | None:
+    if order is None:
+        return None
+    o = str(order).upper() if isinstance(order, str) and order.isupper() else order
+    if o not in _TAIT_BRYAN:
+        raise QuatrigError(f"rotation_order must be three different axes in upper case (intrinsic, as BVH lists "
+                           f"its channels), such as 'ZXY' or 'XYZ'; got {order!r}")  # fmt: skip
+    return o
+
+
+def _stored_layout(clip: FrameClip) -> list[tuple[str, ...]] | None:
+    meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
+    if not isinstance(meta, dict):
+        return None
+    chans = meta.get("channels")
+    sk = clip.skeleton
+    if not isinstance(chans, (list, tuple)) or len(chans) != len(sk):
+        return None
+    if tuple(meta.get("names", sk.names)) != sk.names:
+        return None
+    out = []
+    for j, ch in enumerate(chans):
+        if not isinstance(ch, (list, tuple)) or any(c not in CHANNEL_NAMES for c in ch) or len(set(ch)) != len(ch):
+            return None
+        if sk.end_sites[j] and ch:
+            return None
+        out.append(tuple(ch))
+    return out
+
+
+def channel_layout(clip: FrameClip, rotation_order: str | None = None, precision: int = 6) -> list[tuple[str, ...]]:
+    """Per-joint channel names that :func:`write` uses for ``clip`` (frames).
+
+    The clip's ``metadata['bvh']['channels']`` when it matches the skeleton,
+    else: roots 6 channels (position XYZ + rotation), other joints 3 rotation
+    channels, plus position channels where the translation varies or differs
+    from the offset.  ``rotation_order`` replaces every joint's rotation
+    channels.  Channels are added where the motion would not fit (position
+    components that are not 0, rotations a 1- or 2-channel joint cannot hold),
+    so what is written always reproduces the clip.  End Sites (flagged leaves
+    that do not move) get no channels.
+    """
+    order = _check_order(rotation_order)
+    sk = clip.skeleton
+    tol = 0.5 * 10.0 ** (-precision)
+    stored = _stored_layout(clip)
+    children = np.zeros(len(sk), dtype=bool)
+    children[sk.parents[sk.parents >= 0]] = True
+    out = []
+    for j in range(len(sk)):
+        t = clip.translations[:, j]
+        moves = bool(np.any(np.abs(t - sk.offsets[j]) > tol))
+        if sk.end_sites[j] and not children[j] and not moves:
+            out.append(())
+            continue
+        if stored is not None and (stored[j] or not sk.end_sites[j]):
+            ch = list(stored[j])
+        else:
+            ch = list(_POS) if (sk.parents[j] < 0 or moves) else []
+            ch += [_ROT[a] for a in (order or DEFAULT_ORDER)]
+        if order is not None:
+            first = next((k for k, c in enumerate(ch) if c.endswith("rotation")), len(ch))
+            ch = [c for c in ch if not c.endswith("rotation")]
+            ch[first:first] = [_ROT[a] for a in order]
+        pos = [c for c in ch if c.endswith("position")]
+        if pos:
+            missing = [a for a in range(3) if _POS[a] not in pos]
+            if any(np.any(np.abs(t[:, a]) > tol) for a in missing):
+                ch += [_POS[a] for a in missing]
+        elif moves:
+            ch = list(_POS) + ch
+        rot_axes = "".join(c[0] for c in ch if c.endswith("rotation"))
+        if len(rot_axes) < 3 and not _fits(clip.rotations[:, j], rot_axes):
+            ch += [_ROT[a] for a in "XYZ" if a not in rot_axes]
+        out.append(tuple(ch))
+    return out
+
+
+def _complete(axes: str) -> str:
+    return axes + "".join(a for a in "XYZ" if a not in axes)[: 3 - len(axes)]
+
+
+def _fits(q: np.ndarray, axes: str) -> bool:
+    """Whether rotations q are products of rotations about ``axes`` alone."""
+    if len(axes) == 0:
+        return bool(np.all(np.abs(np.abs(q[:, 0]) - 1.0) < 1e-10))
+    full = _complete(axes)
+    ang = to_euler(q, full)
+    ang[:, len(axes) :] = 0.0
+    back = from_euler(ang, full)
+    return bool(np.all(np.abs(np.abs(np.sum(back * q, axis=-1)) - 1.0) < 1e-10))
+
+
+def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scale: float) -> np.ndarray:
+    nf = rotations.shape[0]
+    cols: list[np.ndarray] = []
+    for j, ch in enumerate(layout):
+        if not ch:
+            continue
+        axes = "".join(c[0] for c in ch if c.endswith("rotation"))
+        ang = None
+        if axes:
+            full = _complete(axes)
+            ang = np.degrees(to_euler(rotations[:, j], full))
+            ang = np.unwrap(ang, period=360.0, axis=0) if nf > 1 else ang
+        k = 0
+        for c in ch:
+            if c.endswith("rotation"):
+                cols.append(ang[:, k])
+                k += 1
+            else:
+                cols.append(translations[:, j, "XYZ".index(c[0])] * scale)
+    if not cols:
+        return np.zeros((nf, 0))
+    return np.stack(cols, axis=1)
+
+
+def _dfs_order(parents: np.ndarray) -> list[tuple[int, int]]:
+    """(joint, depth) in depth-first order, children in index order; iterative."""
+    n = len(parents)
+    kids: list[list[int]] = [[] for _ in range(n)]
+    for j in range(n):
+        if parents[j] >= 0:
+            kids[parents[j]].append(j)
+    out = []
+    stack = [(r, 0) for r in reversed([j for j in range(n) if parents[j] < 0])]
+    while stack:
+        j, d = stack.pop()
+        out.append((j, d))
+        stack.extend((c, d + 1) for c in reversed(kids[j]))
+    return out
+
+
+def _name(name: str, j: int) -> str:
+    name = re.sub(r"\s+", " ", name).strip()
+    if not name or name in ("{", "}"):
+        return f"joint{j}"
+    return name
+
+
+def _fmt(v: float, precision: int) -> str:
+    s = f"{v:.{precision}f}"
+    return "0" + s[2:] if s.startswith("-") and float(s) == 0 else s
+
+
+def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *, scale: float = 1.0) -> str:
+    """The BVH text :func:`write` would write (see there)."""
+    if not isinstance(clip, Clip):
+        raise QuatrigError(f"expected a clip to write as BVH, got {type(clip).__name__}")
+    precision = int(precision)
+    if not 0 <= precision <= 17:
+        raise QuatrigError(f"precision must be 0 to 17 digits after the point, got {precision}")
+    if not isinstance(clip, FrameClip):
+        clip = clip.to_frames()
+    sk = clip.skeleton
+    layout = channel_layout(clip, rotation_order, precision)
+    order = _dfs_order(sk.parents)
+    children = np.zeros(len(sk), dtype=bool)
+    children[sk.parents[sk.parents >= 0]] = True
+    lines = ["HIERARCHY"]
+    open_depths: list[int] = []
+    file_order: list[int] = []
+    for j, d in order:
+        while open_depths and open_depths[-1] >= d:
+            lines.append("\t" * open_depths.pop() + "}")
+        ind = "\t" * d
+        off = " ".join(_fmt(v * scale, precision) for v in sk.offsets[j])
+        if not layout[j] and sk.end_sites[j] and not children[j] and d > 0:
+            lines += [f"{ind}End Site", f"{ind}{{", f"{ind}\tOFFSET {off}", f"{ind}}}"]
+            continue
+        lines += [f"{ind}{'ROOT' if d == 0 else 'JOINT'} {_name(sk.names[j], j)}", f"{ind}{{", f"{ind}\tOFFSET {off}"]
+        lines.append(f"{ind}\tCHANNELS {len(layout[j])}" + "".join(" " + c for c in layout[j]))
+        open_depths.append(d)
+        file_order.append(j)
+    while open_depths:
+        lines.append("\t" * open_depths.pop() + "}")
+    ordered = [layout[j] for j in file_order]
+    values = _channel_values(clip.rotations[:, file_order], clip.translations[:, file_order], ordered, scale)
+    values = np.round(values, precision) + 0.0  # no "-0.000000"
+    meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
+    ft_text = None
+    if isinstance(meta, dict) and isinstance(meta.get("frame_time_text"), str):
+        try:
+            ft = float(meta["frame_time_text"])
+            if ft > 0 and abs(1.0 / ft - clip.fps) <= 1e-9 * clip.fps:
+                ft_text = meta["frame_time_text"]
+        except ValueError:
+            pass
+    lines += ["MOTION", f"Frames: {len(clip)}", f"Frame Time: {ft_text or repr(1.0 / clip.fps)}"]
+    head = "\n".join(lines) + "\n"
+    if values.shape[1] == 0:
+        return head + "\n" * len(clip)
+    row = " ".join([f"%.{precision}f"] * values.shape[1])
+    body = "\n".join(row % tuple(r) for r in values.tolist())
+    return head + body + "\n"
+
+
+def write(
+    clip: Clip,
+    path,
+    rotation_order: str | None = None,
+    precision: int = 6,
+    *,
+    scale: float = 1.0,
+) -> Path:
+    """Write a clip as a BVH file (replacing ``path``; ``quatrig.save`` checks first).
+
+    A :class:`FrameClip` from :func:`read` keeps its channel layout and frame
+    time; any other clip is sampled to frames (``clip.to_frames()``) and gets
+    root position + rotation, rotation elsewhere, and position channels where
+    a joint's translation varies or differs from its offset.  Rest rotations
+    (glTF) need no baking: BVH offsets are in the parent's frame and the local
+    rotations already include them.  Angles are unwrapped over time (no ±180°
+    jumps).  The file is written to a temporary name and moved into place.
+
+    Parameters
+    ----------
+    clip : Clip
+    path : str or os.PathLike
+    rotation_order : str, optional
+        E.g. 'ZXY' or 'XYZ' (intrinsic, = the channel order): every joint's
+        rotation channels, overriding the stored layout.
+    precision : int
+        Digits after the decimal point (offsets and values).
+    scale : float
+        Multiplies offsets and positions (100: metres → centimetres).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    text = to_text(clip, rotation_order, precision, scale=scale)
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent if str(path.parent) else ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
