@@ -1,66 +1,130 @@
-"""Hot loops: quaternion product, rotation and forward kinematics.
+"""Hot loops: quaternion product, rotation, slerp, to_matrix and forward kinematics.
 
-Each kernel has two implementations that give the same answers: a numpy one
-(always available) and a numba one, compiled on first use and cached on disk,
-used for large inputs.  Set ``QUATRIG_NUMBA=0`` to force the numpy path.
+Each kernel has two implementations that give the same answers (to rounding):
+a numpy one, always available and used for small inputs, and a numba one,
+compiled on first use, cached on disk (``cache=True``) and used for inputs of
+at least :data:`NUMBA_THRESHOLD` elements.  ``import quatrig`` never imports
+numba: it is imported on the first large call.  Set ``QUATRIG_NUMBA=0`` to
+force the numpy path (read at every call).
 
-Kernels trust their inputs: float64, C-contiguous, shapes already checked.
-They write into preallocated outputs (``out``) and allocate nothing else.
+Numba kernels take any strides (numba ``'A'`` layout, read-only inputs), so
+broadcast inputs (stride 0, e.g. one set of rest offsets for every frame),
+slices and transposes are passed without copying.  Each kernel has exactly
+one signature (float64), so each is compiled once.
+
+Validation fused into the kernels: the ``try_*`` functions run a kernel on
+inputs that look valid and return None when the kernel saw a non-finite value
+(or a zero quaternion where one is not allowed); the caller then runs its
+ordinary validation, which raises the usual error.  One pass over memory
+instead of two or three.
 """
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 
-#: Element counts below which the numpy path is used (no compilation, no threads).
+__all__ = [
+    "NUMBA_THRESHOLD",
+    "numba_enabled",
+    "kernel",
+    "mul",
+    "rotate",
+    "fk",
+    "try_mul",
+    "try_rotate",
+    "try_slerp",
+    "try_to_matrix",
+    "mul_np",
+    "rotate_np",
+    "fk_np",
+    "slerp_np",
+    "to_matrix_np",
+]
+
+#: Element counts (quaternions, vectors or joint-frames) from which numba kernels are used.
+#: Below it the numpy path is faster than starting the kernel's threads, and needs no compilation.
 NUMBA_THRESHOLD = 8192
 
-_numba_state: dict = {}
+_state: dict = {}
 
 
 def numba_enabled() -> bool:
-    """True when numba kernels may be used (installed and not disabled)."""
+    """True when numba kernels may be used: numba importable and ``QUATRIG_NUMBA`` is not ``0``."""
     if os.environ.get("QUATRIG_NUMBA", "1") == "0":
         return False
-    if "ok" not in _numba_state:
+    if "ok" not in _state:
         try:
             import numba  # noqa: F401
 
-            _numba_state["ok"] = True
+            _state["ok"] = True
         except Exception:  # pragma: no cover - numba missing or broken
-            _numba_state["ok"] = False
-    return _numba_state["ok"]
+            _state["ok"] = False
+    return _state["ok"]
 
 
-def _compiled():
-    """Compile (or load from the on-disk cache) the numba kernels once."""
-    if "kernels" in _numba_state:
-        return _numba_state["kernels"]
-    import numba
+# ----------------------------------------------------------------------------- numba kernels
+# Each builder defines one kernel with one explicit signature (compiled, or loaded from the
+# on-disk cache, when the builder runs).  Non-finite detection: x - x is 0 for finite x and NaN
+# for NaN/inf (numba keeps IEEE semantics: fastmath is off), so a sum of them is 0 iff all finite.
 
-    njit = numba.njit
-    prange = numba.prange
 
-    @njit(parallel=True, cache=True, nogil=True)
+def _types(nb):
+    t = nb.types
+    f8 = t.float64
+    return {
+        "f8": f8,
+        "i8": t.int64,
+        "b1": t.boolean,
+        "R1": t.Array(f8, 1, "A", readonly=True),
+        "R2": t.Array(f8, 2, "A", readonly=True),
+        "R3": t.Array(f8, 3, "A", readonly=True),
+        "W2": t.Array(f8, 2, "A"),
+        "W3": t.Array(f8, 3, "A"),
+        "I1": t.Array(t.int64, 1, "A", readonly=True),
+        "void": t.void,
+        "Tuple": t.Tuple,
+    }
+
+
+def _build_mul(nb, T):
+    prange = nb.prange
+
+    @nb.njit(T["f8"](T["R2"], T["R2"], T["W2"]), parallel=True, cache=True, nogil=True)
     def mul_nb(a, b, out):
-        n = a.shape[0]
+        n = out.shape[0]
+        bad = 0.0
         for i in prange(n):
             aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
             bw, bx, by, bz = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
+            bad += ((aw - aw) + (ax - ax) + (ay - ay) + (az - az)) + ((bw - bw) + (bx - bx) + (by - by) + (bz - bz))
             out[i, 0] = aw * bw - ax * bx - ay * by - az * bz
             out[i, 1] = aw * bx + ax * bw + ay * bz - az * by
             out[i, 2] = aw * by - ax * bz + ay * bw + az * bx
             out[i, 3] = aw * bz + ax * by - ay * bx + az * bw
+        return bad
 
-    @njit(parallel=True, cache=True, nogil=True)
+    return mul_nb
+
+
+def _build_rotate(nb, T):
+    prange = nb.prange
+
+    @nb.njit(T["Tuple"]((T["f8"], T["i8"]))(T["R2"], T["R2"], T["W2"]), parallel=True, cache=True, nogil=True)
     def rotate_nb(q, v, out):
-        n = q.shape[0]
+        n = out.shape[0]
+        bad = 0.0
+        zeros = 0
         for i in prange(n):
             w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-            s = 1.0 / (w * w + x * x + y * y + z * z)
             vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+            n2 = w * w + x * x + y * y + z * z
+            bad += ((w - w) + (x - x) + (y - y) + (z - z)) + ((vx - vx) + (vy - vy) + (vz - vz))
+            if n2 == 0.0:
+                zeros += 1
+            s = 1.0 / n2
             # c = 2 (u x v) / |q|^2 ; v' = v + w c + u x c
             cx = 2.0 * (y * vz - z * vy) * s
             cy = 2.0 * (z * vx - x * vz) * s
@@ -68,11 +132,18 @@ def _compiled():
             out[i, 0] = vx + w * cx + (y * cz - z * cy)
             out[i, 1] = vy + w * cy + (z * cx - x * cz)
             out[i, 2] = vz + w * cz + (x * cy - y * cx)
+        return bad, zeros
 
-    @njit(parallel=True, cache=True, nogil=True)
+    return rotate_nb
+
+
+def _build_fk(nb, T):
+    prange = nb.prange
+
+    @nb.njit(T["void"](T["I1"], T["R3"], T["R3"], T["W3"], T["W3"]), parallel=True, cache=True, nogil=True)
     def fk_nb(parents, rot, trans, out_rot, out_pos):
-        n = rot.shape[0]
-        nj = rot.shape[1]
+        n = out_rot.shape[0]
+        nj = out_rot.shape[1]
         for f in prange(n):
             for j in range(nj):
                 p = parents[j]
@@ -99,14 +170,123 @@ def _compiled():
                     out_pos[f, j, 1] = out_pos[f, p, 1] + ty + w * cy + (z * cx - x * cz)
                     out_pos[f, j, 2] = out_pos[f, p, 2] + tz + w * cz + (x * cy - y * cx)
 
-    _numba_state["kernels"] = (mul_nb, rotate_nb, fk_nb)
-    return _numba_state["kernels"]
+    return fk_nb
+
+
+def _build_to_matrix(nb, T):
+    prange = nb.prange
+
+    @nb.njit(T["Tuple"]((T["f8"], T["i8"]))(T["R2"], T["W3"]), parallel=True, cache=True, nogil=True)
+    def to_matrix_nb(q, out):
+        n = out.shape[0]
+        bad = 0.0
+        zeros = 0
+        for i in prange(n):
+            w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+            n2 = w * w + x * x + y * y + z * z
+            bad += (w - w) + (x - x) + (y - y) + (z - z)
+            if n2 == 0.0:
+                zeros += 1
+            s = 2.0 / n2
+            xx, yy, zz = x * x * s, y * y * s, z * z * s
+            xy, xz, yz = x * y * s, x * z * s, y * z * s
+            wx, wy, wz = w * x * s, w * y * s, w * z * s
+            out[i, 0, 0] = 1 - (yy + zz)
+            out[i, 0, 1] = xy - wz
+            out[i, 0, 2] = xz + wy
+            out[i, 1, 0] = xy + wz
+            out[i, 1, 1] = 1 - (xx + zz)
+            out[i, 1, 2] = yz - wx
+            out[i, 2, 0] = xz - wy
+            out[i, 2, 1] = yz + wx
+            out[i, 2, 2] = 1 - (xx + yy)
+        return bad, zeros
+
+    return to_matrix_nb
+
+
+def _build_slerp(nb, T):
+    prange = nb.prange
+
+    sig = T["Tuple"]((T["f8"], T["i8"]))(T["R2"], T["R2"], T["R1"], T["W2"], T["b1"])
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def slerp_nb(a, b, t, out, normalize):
+        n = out.shape[0]
+        bad = 0.0
+        zeros = 0
+        for i in prange(n):
+            aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+            bw, bx, by, bz = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
+            ti = t[i]
+            bad += ((aw - aw) + (ax - ax) + (ay - ay) + (az - az)) + ((bw - bw) + (bx - bx) + (by - by) + (bz - bz))
+            bad += ti - ti
+            if normalize:
+                na2 = aw * aw + ax * ax + ay * ay + az * az
+                nb2 = bw * bw + bx * bx + by * by + bz * bz
+                if na2 == 0.0 or nb2 == 0.0:
+                    zeros += 1
+                na = math.sqrt(na2)
+                nbn = math.sqrt(nb2)
+                aw, ax, ay, az = aw / na, ax / na, ay / na, az / na
+                bw, bx, by, bz = bw / nbn, bx / nbn, by / nbn, bz / nbn
+            d = aw * bw + ax * bx + ay * by + az * bz
+            if d < 0:
+                bw, bx, by, bz = -bw, -bx, -by, -bz
+            # angle via atan2(|a-b|, |a+b|): accurate for tiny and large angles
+            dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
+            sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
+            theta = 2 * math.atan2(
+                math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz), math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
+            )
+            if theta < 1e-6:
+                wa = 1.0 - ti
+                wb = ti
+            else:
+                st = math.sin(theta)
+                wa = math.sin((1.0 - ti) * theta) / st
+                wb = math.sin(ti * theta) / st
+            ow, ox, oy, oz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+            on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
+            out[i, 0] = ow / on
+            out[i, 1] = ox / on
+            out[i, 2] = oy / on
+            out[i, 3] = oz / on
+        return bad, zeros
+
+    return slerp_nb
+
+
+_BUILDERS = {
+    "mul": _build_mul,
+    "rotate": _build_rotate,
+    "fk": _build_fk,
+    "to_matrix": _build_to_matrix,
+    "slerp": _build_slerp,
+}
+
+
+def kernel(name: str):
+    """The numba kernel ``name`` ('mul', 'rotate', 'fk', 'to_matrix', 'slerp'), built once per process.
+
+    The first call in a process imports numba and compiles the kernel, or loads it from
+    numba's on-disk cache (``__pycache__`` beside this file, or ``NUMBA_CACHE_DIR``).
+    """
+    k = _state.get(name)
+    if k is None:
+        import numba
+
+        if "types" not in _state:
+            _state["types"] = _types(numba)
+        k = _state[name] = _BUILDERS[name](numba, _state["types"])
+    return k
 
 
 # ----------------------------------------------------------------------------- numpy paths
 
 
 def mul_np(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Hamilton product into ``out`` (numpy; broadcasting)."""
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     w = aw * bw - ax * bx - ay * by - az * bz
@@ -126,6 +306,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def rotate_np(q: np.ndarray, v: np.ndarray, out: np.ndarray, unit: bool = False) -> np.ndarray:
+    """q v q⁻¹ into ``out`` (numpy; broadcasting); ``unit=True`` skips dividing by |q|²."""
     u = q[..., 1:]
     w = q[..., :1]
     c = 2.0 * _cross(u, v)
@@ -136,7 +317,10 @@ def rotate_np(q: np.ndarray, v: np.ndarray, out: np.ndarray, unit: bool = False)
 
 
 def fk_np(parents: np.ndarray, levels: list[np.ndarray], rot, trans, out_rot, out_pos):
-    """FK level by level: every joint of one tree depth at once (parents first)."""
+    """FK level by level: every joint of one tree depth at once (parents first).
+
+    ``rot`` (N, J, 4) and ``trans`` (N, J, 3) may be broadcast views; outputs are (N, J, ·).
+    """
     for js in levels:
         ps = parents[js]
         if ps[0] < 0:
@@ -149,53 +333,248 @@ def fk_np(parents: np.ndarray, levels: list[np.ndarray], rot, trans, out_rot, ou
     return out_rot, out_pos
 
 
-# ----------------------------------------------------------------------------- dispatch
+def slerp_np(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Slerp of unit quaternions on the shortest arc (numpy; broadcasting; trusts its input)."""
+    d = np.sum(a * b, axis=-1)
+    b = np.where((d < 0)[..., None], -b, b)
+    # angle between via atan2 of |a-b| and |a+b|: accurate for tiny and large angles
+    theta = 2 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    small = theta < 1e-6
+    st = np.sin(np.where(small, 1.0, theta))
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / st)
+    wb = np.where(small, t, np.sin(t * theta) / st)
+    out = wa[..., None] * a + wb[..., None] * b
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
-def _same_shape_contiguous(*arrays) -> bool:
-    return all(a.flags.c_contiguous for a in arrays)
+def to_matrix_np(q: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices of non-zero quaternions (numpy; trusts its input)."""
+    s = 2.0 / np.einsum("...i,...i->...", q, q)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz = x * x * s, y * y * s, z * z * s
+    xy, xz, yz = x * y * s, x * z * s, y * z * s
+    wx, wy, wz = w * x * s, w * y * s, w * z * s
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - (yy + zz)
+    m[..., 0, 1] = xy - wz
+    m[..., 0, 2] = xz + wy
+    m[..., 1, 0] = xy + wz
+    m[..., 1, 1] = 1 - (xx + zz)
+    m[..., 1, 2] = yz - wx
+    m[..., 2, 0] = xz - wy
+    m[..., 2, 1] = yz + wx
+    m[..., 2, 2] = 1 - (xx + yy)
+    return m
+
+
+# ----------------------------------------------------------------------------- layout helpers
+
+
+def _broadcast_rows(x: np.ndarray, inner_ndim: int, lead: tuple[int, ...], n: int) -> np.ndarray:
+    """``x`` of shape (..., *inner) (``inner_ndim`` trailing axes) broadcast to ``lead + inner``
+    and seen as (n, *inner): a view when possible (stride 0 on broadcast axes), else a copy."""
+    inner = x.shape[x.ndim - inner_ndim :] if inner_ndim else ()
+    # always through broadcast_to: a read-only view (also for np.broadcast_arrays results, whose
+    # writeable flag numba would otherwise query with a FutureWarning)
+    return np.broadcast_to(x, lead + inner).reshape((n,) + inner)
+
+
+def _writable_rows(out: np.ndarray, n: int, inner: tuple[int, ...]) -> np.ndarray | None:
+    """``out`` seen as a float64 (n, *inner) view the kernels may write, or None (then write a temporary)."""
+    if out.dtype != np.float64 or not out.flags.writeable:
+        return None
+    r = out.reshape((n,) + inner)
+    if r.size and not np.may_share_memory(r, out):  # reshape had to copy
+        return None
+    return r
+
+
+def _use_numba(n: int) -> bool:
+    return n >= NUMBA_THRESHOLD and numba_enabled()
+
+
+# ----------------------------------------------------------------------------- dispatch (validated input)
 
 
 def mul(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Hamilton product of validated float64 arrays, broadcasting."""
+    """Hamilton product of validated float64 (..., 4) arrays, broadcasting, into ``out`` if given."""
     shape = np.broadcast_shapes(a.shape, b.shape)
     if out is None:
         out = np.empty(shape)
-    n = out.size // 4
-    if (
-        n >= NUMBA_THRESHOLD
-        and a.shape == shape
-        and b.shape == shape
-        and _same_shape_contiguous(a, b, out)
-        and numba_enabled()
-    ):
-        _compiled()[0](a.reshape(n, 4), b.reshape(n, 4), out.reshape(n, 4))
+    lead = shape[:-1]
+    n = math.prod(lead)
+    if _use_numba(n):
+        rows = _writable_rows(out, n, (4,))
+        target = rows if rows is not None else np.empty((n, 4))
+        kernel("mul")(_broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
+        if rows is None:
+            out[...] = target.reshape(shape)
         return out
     return mul_np(a, b, out)
 
 
 def rotate(q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """q v q^-1 for validated arrays q (..., 4) and v (..., 3), broadcasting."""
-    shape = np.broadcast_shapes(q.shape[:-1], v.shape[:-1])
+    """q v q⁻¹ for validated arrays q (..., 4) and v (..., 3), broadcasting, into ``out`` if given."""
+    lead = np.broadcast_shapes(q.shape[:-1], v.shape[:-1])
+    shape = lead + (3,)
     if out is None:
-        out = np.empty(shape + (3,))
-    n = out.size // 3
-    if (
-        n >= NUMBA_THRESHOLD
-        and q.shape[:-1] == shape
-        and v.shape[:-1] == shape
-        and _same_shape_contiguous(q, v, out)
-        and numba_enabled()
-    ):
-        _compiled()[1](q.reshape(n, 4), v.reshape(n, 3), out.reshape(n, 3))
+        out = np.empty(shape)
+    n = math.prod(lead)
+    if _use_numba(n):
+        rows = _writable_rows(out, n, (3,))
+        target = rows if rows is not None else np.empty((n, 3))
+        kernel("rotate")(_broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
+        if rows is None:
+            out[...] = target.reshape(shape)
         return out
     return rotate_np(q, v, out)
 
 
-def fk(parents, levels, rot, trans, out_rot, out_pos):
-    """Forward kinematics on (N, J, 4) rotations and (N, J, 3) translations."""
-    n, nj = rot.shape[:2]
-    if n * nj >= NUMBA_THRESHOLD and numba_enabled():
-        _compiled()[2](parents, rot, trans, out_rot, out_pos)
-        return out_rot, out_pos
-    return fk_np(parents, levels, rot, trans, out_rot, out_pos)
+def fk(parents, levels, rot, trans, out_rot=None, out_pos=None):
+    """Forward kinematics of validated float64 rotations (..., J, 4) and translations (..., J, 3).
+
+    Leading axes broadcast against each other; broadcast inputs (e.g. one set of rest offsets)
+    are passed to the kernel as stride-0 views, never copied.  ``out_rot`` (..., J, 4) and
+    ``out_pos`` (..., J, 3), when given, must have the broadcast shape: they are written in place
+    (through a temporary only when they cannot be seen as float64 (N, J, ·) views).
+
+    Returns
+    -------
+    (world rotations (..., J, 4), world positions (..., J, 3))
+    """
+    nj = rot.shape[-2]
+    lead = np.broadcast_shapes(rot.shape[:-2], trans.shape[:-2])
+    n = math.prod(lead)
+    r = _broadcast_rows(rot, 2, lead, n)
+    t = _broadcast_rows(trans, 2, lead, n)
+    fresh = out_rot is None
+    if fresh:
+        out_rot = np.empty(lead + (nj, 4))
+        out_pos = np.empty(lead + (nj, 3))
+    rows_r = _writable_rows(out_rot, n, (nj, 4))
+    rows_p = _writable_rows(out_pos, n, (nj, 3))
+    direct = rows_r is not None and rows_p is not None
+    if not direct:
+        rows_r, rows_p = np.empty((n, nj, 4)), np.empty((n, nj, 3))
+    if _use_numba(n * nj):
+        kernel("fk")(parents, r, t, rows_r, rows_p)
+    else:
+        fk_np(parents, levels, r, t, rows_r, rows_p)
+    if not direct:
+        out_rot[...] = rows_r.reshape(out_rot.shape)
+        out_pos[...] = rows_p.reshape(out_pos.shape)
+    return out_rot, out_pos
+
+
+# ----------------------------------------------------------------------------- fused validation
+
+
+def _float_array(x) -> np.ndarray | None:
+    """``x`` as float64 if it is a float ndarray (cheap), else None (not for the fast path)."""
+    if isinstance(x, np.ndarray) and x.dtype.kind == "f":
+        return x if x.dtype == np.float64 else x.astype(np.float64)
+    return None
+
+
+def try_mul(a, b, out: np.ndarray | None = None) -> np.ndarray | None:
+    """Validate-and-multiply in one pass for large float arrays.
+
+    Returns the product, or None when the inputs are not large float (..., 4) arrays, numba is
+    off, or the kernel met a NaN/infinity; the caller then validates (raising its usual error)
+    and calls :func:`mul`.  ``out``, when given, may have been written even when None is returned.
+    """
+    a, b = _float_array(a), _float_array(b)
+    if a is None or b is None or a.ndim == 0 or b.ndim == 0 or a.shape[-1] != 4 or b.shape[-1] != 4:
+        return None
+    try:
+        lead = np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
+    except ValueError:
+        return None
+    n = math.prod(lead)
+    if not _use_numba(n):
+        return None
+    if out is None:
+        out = np.empty(lead + (4,))
+    elif out.shape != lead + (4,):
+        return None
+    rows = _writable_rows(out, n, (4,))
+    target = rows if rows is not None else np.empty((n, 4))
+    bad = kernel("mul")(_broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
+    if bad != 0.0:
+        return None
+    if rows is None:
+        out[...] = target.reshape(out.shape)
+    return out
+
+
+def try_rotate(q, v, out: np.ndarray | None = None) -> np.ndarray | None:
+    """Validate-and-rotate in one pass (q finite and non-zero, v finite); None as in :func:`try_mul`."""
+    q, v = _float_array(q), _float_array(v)
+    if q is None or v is None or q.ndim == 0 or v.ndim == 0 or q.shape[-1] != 4 or v.shape[-1] != 3:
+        return None
+    try:
+        lead = np.broadcast_shapes(q.shape[:-1], v.shape[:-1])
+    except ValueError:
+        return None
+    n = math.prod(lead)
+    if not _use_numba(n):
+        return None
+    if out is None:
+        out = np.empty(lead + (3,))
+    elif out.shape != lead + (3,):
+        return None
+    rows = _writable_rows(out, n, (3,))
+    target = rows if rows is not None else np.empty((n, 3))
+    bad, zeros = kernel("rotate")(_broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
+    if bad != 0.0 or zeros:
+        return None
+    if rows is None:
+        out[...] = target.reshape(out.shape)
+    return out
+
+
+def try_to_matrix(q) -> np.ndarray | None:
+    """(..., 3, 3) matrices of a large float (..., 4) array checked finite and non-zero in the same
+    pass; None when not eligible or invalid (the caller validates and raises)."""
+    q = _float_array(q)
+    if q is None or q.ndim == 0 or q.shape[-1] != 4:
+        return None
+    lead = q.shape[:-1]
+    n = math.prod(lead)
+    if not _use_numba(n):
+        return None
+    m = np.empty(lead + (3, 3))
+    bad, zeros = kernel("to_matrix")(q.reshape(n, 4), m.reshape(n, 3, 3))
+    if bad != 0.0 or zeros:
+        return None
+    return m
+
+
+def try_slerp(a, b, t, normalize: bool) -> np.ndarray | None:
+    """Slerp of large float arrays in one pass (inputs checked finite, and non-zero when
+    ``normalize``; a and b normalized first when ``normalize``); None when not eligible or invalid.
+
+    ``t`` may be a float ndarray or a Python/numpy real number.
+    """
+    a, b = _float_array(a), _float_array(b)
+    if isinstance(t, (float, int, np.floating, np.integer)) and not isinstance(t, bool):
+        t = np.asarray(t, dtype=np.float64)
+    else:
+        t = _float_array(t)
+    if a is None or b is None or t is None or a.ndim == 0 or b.ndim == 0 or a.shape[-1] != 4 or b.shape[-1] != 4:
+        return None
+    try:
+        lead = np.broadcast_shapes(a.shape[:-1], b.shape[:-1], t.shape)
+    except ValueError:
+        return None
+    n = math.prod(lead)
+    if not _use_numba(n):
+        return None
+    out = np.empty(lead + (4,))
+    bad, zeros = kernel("slerp")(
+        _broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), _broadcast_rows(t, 0, lead, n),
+        out.reshape(n, 4), normalize,
+    )  # fmt: skip
+    if bad != 0.0 or zeros:
+        return None
+    return out

@@ -248,23 +248,13 @@ def to_matrix(q) -> np.ndarray:
            [ 1.,  0.,  0.],
            [ 0.,  0.,  1.]])
     """
+    from .. import _kernels
+
+    m = _kernels.try_to_matrix(q)  # large float arrays: validated and converted in one pass (numba)
+    if m is not None:
+        return m
     q = as_quat(q, nonzero=True)
-    s = 2.0 / np.einsum("...i,...i->...", q, q)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    xx, yy, zz = x * x * s, y * y * s, z * z * s
-    xy, xz, yz = x * y * s, x * z * s, y * z * s
-    wx, wy, wz = w * x * s, w * y * s, w * z * s
-    m = np.empty(q.shape[:-1] + (3, 3))
-    m[..., 0, 0] = 1 - (yy + zz)
-    m[..., 0, 1] = xy - wz
-    m[..., 0, 2] = xz + wy
-    m[..., 1, 0] = xy + wz
-    m[..., 1, 1] = 1 - (xx + zz)
-    m[..., 1, 2] = yz - wx
-    m[..., 2, 0] = xz - wy
-    m[..., 2, 1] = yz + wx
-    m[..., 2, 2] = 1 - (xx + yy)
-    return m
+    return _kernels.to_matrix_np(q)
 
 
 def from_matrix(m, orthogonalize: bool = True) -> np.ndarray:

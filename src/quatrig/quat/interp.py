@@ -15,17 +15,10 @@ __all__ = ["slerp", "nlerp", "squad", "squad_control", "unroll"]
 
 def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Kernel: slerp of unit quaternions on the shortest arc (trusts its input)."""
-    d = np.sum(a * b, axis=-1)
-    b = np.where((d < 0)[..., None], -b, b)
-    d = np.abs(d)
-    # angle between via atan2 of |a-b| and |a+b|: accurate for tiny and large angles
-    theta = 2 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
-    small = theta < 1e-6
-    st = np.sin(np.where(small, 1.0, theta))
-    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / st)
-    wb = np.where(small, t, np.sin(t * theta) / st)
-    out = wa[..., None] * a + wb[..., None] * b
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+    out = _kernels.try_slerp(a, b, t, normalize=False)  # numba for large inputs
+    if out is not None:
+        return out
+    return _kernels.slerp_np(a, b, t)
 
 
 def slerp(a, b, t) -> np.ndarray:
@@ -53,12 +46,15 @@ def slerp(a, b, t) -> np.ndarray:
     array([[1.      , 0.      , 0.      , 0.      ],
            [0.707107, 0.      , 0.      , 0.707107]])
     """
+    out = _kernels.try_slerp(a, b, t, normalize=True)  # large float arrays: validated and computed in one pass
+    if out is not None:
+        return out
     a = as_quat(a, "a", nonzero=True)
     b = as_quat(b, "b", nonzero=True)
     t = as_float(t, "t")
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    return _slerp_unit(a, b, t)
+    return _kernels.slerp_np(a, b, t)
 
 
 def nlerp(a, b, t) -> np.ndarray:

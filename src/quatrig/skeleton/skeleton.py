@@ -386,22 +386,22 @@ class Skeleton:
             rotations, translations = rotations.rotations, rotations.translations
         rot, trans, lead = self._check_pose(rotations, translations)
         nj = len(self)
-        n = int(np.prod(lead)) if lead else 1
-        rot = np.ascontiguousarray(np.broadcast_to(rot, lead + (nj, 4))).reshape(n, nj, 4)
-        trans = np.broadcast_to(trans, lead + (nj, 3))
-        if trans.ndim > 2 and trans.strides[0] == 0 or not trans.flags.c_contiguous:
-            trans = np.ascontiguousarray(trans)
-        trans = trans.reshape(n, nj, 3)
         if out is None:
-            out_rot = np.empty((n, nj, 4))
-            out_pos = np.empty((n, nj, 3))
-        else:
-            out_rot = out.rotations.reshape(n, nj, 4)
-            out_pos = out.positions.reshape(n, nj, 3)
+            # broadcast inputs (the default rest offsets, one pose for many frames) are not copied
+            return WorldPose(*_kernels.fk(self.parents, self.levels, rot, trans))
+        try:
+            out_rot, out_pos = out
+        except (TypeError, ValueError):
+            raise SkeletonError("expected out as a WorldPose of two arrays (rotations, positions)") from None
+        for name, arr, shape in (("rotations", out_rot, lead + (nj, 4)), ("positions", out_pos, lead + (nj, 3))):
+            if not isinstance(arr, np.ndarray) or arr.shape != shape:
+                found = f"shape {arr.shape}" if isinstance(arr, np.ndarray) else type(arr).__name__
+                raise SkeletonError(f"expected out.{name} as an array of shape {shape}, got {found}")
+            if not arr.flags.writeable or arr.dtype.kind != "f":
+                state = "writable" if arr.flags.writeable else "read-only"
+                raise SkeletonError(f"expected out.{name} as a writable float array, got a {state} {arr.dtype} one")
         _kernels.fk(self.parents, self.levels, rot, trans, out_rot, out_pos)
-        if out is not None:
-            return out
-        return WorldPose(out_rot.reshape(lead + (nj, 4)), out_pos.reshape(lead + (nj, 3)))
+        return out
 
     def world_positions(self, rotations=None, translations=None) -> np.ndarray:
         """(..., J, 3) world joint positions; see :meth:`fk`."""
