@@ -31,6 +31,12 @@ NUMBER = re.compile(rb"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?
 #: Blocks at least this long (bytes) use the numba kernel.
 NUMBA_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_NUMBA_MIN_BYTES", 1 << 16))
 
+#: Blocks at least this long are scanned in chunks on several threads.
+PARALLEL_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_PARALLEL_MIN_BYTES", 1 << 20))
+MAX_THREADS = 4
+_SPACE = re.compile(rb"[ \t\n\r\x0b\x0c]")
+_NONSPACE = re.compile(rb"[^ \t\n\r\x0b\x0c]")
+
 _state: dict = {}
 
 
@@ -226,6 +232,65 @@ def token_spans(data: bytes, start: int, stop: int, wanted: np.ndarray) -> tuple
     return s, e
 
 
+def _threads() -> int:
+    return min(MAX_THREADS, os.cpu_count() or 1)
+
+
+def _pool():
+    if "pool" not in _state:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _state["pool"] = ThreadPoolExecutor(max_workers=_threads(), thread_name_prefix="quatrig-bvh")
+    return _state["pool"]
+
+
+def _scan_chunked(buf: np.ndarray, start: int, stop: int, limit: int):
+    """The kernel on a few chunks at once (threads; the kernel releases the GIL), then joined in order.
+
+    Chunks end at whitespace, so no token is split.  Each chunk's buffer is
+    sized by its bytes (untouched pages cost nothing); the result is the same
+    as one serial scan: values up to ``limit``, the first bad token, the first
+    token past ``limit``.
+    """
+    scan = _kernels()[0]
+    k = _threads()
+    cuts = [start]
+    for i in range(1, k):
+        c = max(cuts[-1], start + (stop - start) * i // k)
+        m = _SPACE.search(buf.data, c, stop) if c < stop else None
+        cuts.append(m.start() if m else stop)
+    cuts.append(stop)
+    outs = [np.empty(min(limit, max_tokens(b - a)), dtype=np.float64) for a, b in zip(cuts, cuts[1:], strict=False)]
+    futs = [_pool().submit(scan, buf, a, b, o, len(o)) for a, b, o in zip(cuts, cuts[1:], outs, strict=False)]
+    res = [f.result() for f in futs]
+    total = sum(r[0] for r in res)
+    out = np.empty(min(limit, total), dtype=np.float64)
+    n = 0
+    for i, ((cnt, bad, extra), o) in enumerate(zip(res, outs, strict=True)):
+        if n + cnt > limit or (n + cnt == limit and extra >= 0):
+            take = limit - n
+            out[n:limit] = o[:take]
+            s, _ = token_spans_nb(buf, cuts[i], cuts[i + 1], np.array([take]))
+            return out, limit, -1, int(s[0])
+        out[n : n + cnt] = o[:cnt]
+        n += cnt
+        if n == limit:  # the next token, whatever it is, is the extra one
+            if bad >= 0:
+                return out, n, -1, bad
+            m = _NONSPACE.search(buf.data, cuts[i + 1], stop)
+            return out, n, -1, m.start() if m else -1
+        if bad >= 0:
+            return out, n, bad, -1
+    return out, n, -1, -1
+
+
+def token_spans_nb(buf: np.ndarray, start: int, stop: int, wanted: np.ndarray):
+    s = np.zeros(len(wanted), dtype=np.int64)
+    e = np.zeros(len(wanted), dtype=np.int64)
+    _kernels()[1](buf, start, stop, np.ascontiguousarray(wanted, dtype=np.int64), s, e)
+    return s, e
+
+
 def _scan_python(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
     values: list[float] = []
     bad = extra = -1
@@ -270,10 +335,12 @@ def scan_numbers(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
     limit = max(0, int(limit))
     if not numba_enabled() or stop - start < NUMBA_MIN_BYTES:
         return _scan_python(data, start, stop, limit)
-    cap = min(limit, max_tokens(stop - start))
-    out = np.empty(cap, dtype=np.float64)
     buf = np.frombuffer(data, dtype=np.uint8)
-    n, bad, extra = _kernels()[0](buf, start, stop, out, limit)
+    if stop - start >= PARALLEL_MIN_BYTES and _threads() > 1:
+        out, n, bad, extra = _scan_chunked(buf, start, stop, limit)
+    else:
+        out = np.empty(min(limit, max_tokens(stop - start)), dtype=np.float64)
+        n, bad, extra = _kernels()[0](buf, start, stop, out, limit)
     values = out[:n]
     slow = np.flatnonzero(np.isnan(values))
     if len(slow):
