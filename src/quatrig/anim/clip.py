@@ -17,7 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import QuatrigError
-from ..quat.interp import _slerp_unit
+from .interpolants import _slerp_unit
 from ..skeleton import Pose, Skeleton, WorldPose
 from .tracks import Track
 
@@ -107,12 +107,55 @@ class Clip:
         n = max(1, int(np.floor(self.duration * fps + 1e-9)) + 1)
         t = self.start + np.arange(n) / fps
         pose = self._sample(np.clip(t, self.start, self.end))
-        return FrameClip(self.skeleton, pose.rotations, pose.translations, fps=fps, start=self.start,
+        from ..quat.interp import unroll
+
+        return FrameClip(self.skeleton, unroll(pose.rotations), pose.translations, fps=fps, start=self.start,
                          name=self.name, metadata=dict(self.metadata))  # fmt: skip
 
     def resample(self, fps: float) -> FrameClip:
         """Dense frames at a new rate (slerp between the old samples/keys)."""
         return self.to_frames(fps)
+
+    # ------------------------------------------------------------------ editing (each returns a new clip)
+    def slice(self, t0: float, t1: float) -> Clip:
+        """The part between ``t0`` and ``t1`` seconds; see :func:`quatrig.anim.edit.slice_clip`."""
+        from .edit import slice_clip
+
+        return slice_clip(self, t0, t1)
+
+    def reverse(self) -> Clip:
+        """Played backwards over the same span; see :func:`quatrig.anim.edit.reverse`."""
+        from .edit import reverse
+
+        return reverse(self)
+
+    def scale_time(self, factor: float) -> Clip:
+        """Time stretched by ``factor`` (2 = half speed); see :func:`quatrig.anim.edit.scale_time`."""
+        from .edit import scale_time
+
+        return scale_time(self, factor)
+
+    def shift(self, dt: float) -> Clip:
+        """Moved in time by ``dt`` seconds."""
+        from .edit import shift
+
+        return shift(self, dt)
+
+    def then(self, *others: Clip, fps: float | None = None) -> FrameClip:
+        """This clip followed by ``others``; see :func:`quatrig.anim.edit.concatenate`."""
+        from .edit import concatenate
+
+        return concatenate([self, *others], fps=fps)
+
+    def reduce(self, tolerance: float) -> KeyframeClip:
+        """Fewer keys, every joint's world position within ``tolerance`` at every original frame.
+
+        See :func:`quatrig.anim.reduce.reduce_clip`; the result's ``.reduction`` (also
+        ``metadata['reduction']``) tells the ratio of keys kept and the error reached.
+        """
+        from .reduce import reduce_clip
+
+        return reduce_clip(self, tolerance)
 
 
 class FrameClip(Clip):

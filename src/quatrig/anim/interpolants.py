@@ -23,7 +23,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..quat.interp import _slerp_unit
+
+
+def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Slerp of unit quaternions on the shortest arc, broadcasting (numpy; trusts its input).
+
+    Weights sin((1-t)θ)/sin θ and sin(tθ)/sin θ with θ from atan2(|a-b|, |a+b|), accurate for tiny angles.
+    """
+    d = np.einsum("...i,...i->...", a, b)
+    b = np.where((d < 0)[..., None], -b, b)
+    theta = 2 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    small = theta < 1e-6
+    st = np.sin(np.where(small, 1.0, theta))
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / st)
+    wb = np.where(small, t, np.sin(t * theta) / st)
+    out = wa[..., None] * a + wb[..., None] * b
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 __all__ = ["Interpolant", "Step", "Linear", "Cubic", "Squad", "get_interpolant", "INTERPOLANTS", "hermite_basis"]
 

@@ -1,0 +1,161 @@
+"""Clip editing: slice, reverse, time scaling, shifting, concatenation — each returns a new clip.
+
+Dense clips (:class:`FrameClip`) stay dense; keyframed clips stay keyframed
+(except :func:`concatenate`, which gives frames).  Every produced rotation
+track is sign-continuous (:func:`quatrig.quat.unroll`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import QuatrigError
+from ..quat.interp import unroll
+from .clip import Clip, FrameClip, KeyframeClip
+from .interpolants import Step
+from .tracks import Track
+
+__all__ = ["slice_clip", "reverse", "scale_time", "shift", "concatenate"]
+
+_EPS = 1e-9
+
+
+def _frames(like: FrameClip, rotations, translations, fps=None, start=None) -> FrameClip:
+    return FrameClip(like.skeleton, unroll(rotations), translations, fps=like.fps if fps is None else fps,
+                     start=like.start if start is None else start, name=like.name, metadata=dict(like.metadata),
+                     interpolation=like.interpolation)  # fmt: skip
+
+
+def _keyframes(like: KeyframeClip, rot: dict, trans: dict) -> KeyframeClip:
+    return KeyframeClip(like.skeleton, rot, trans, name=like.name, metadata=dict(like.metadata))
+
+
+def _map_tracks(clip: KeyframeClip, fn) -> KeyframeClip:
+    return _keyframes(clip, {j: fn(t) for j, t in clip.rotation_tracks.items()},
+                      {j: fn(t) for j, t in clip.translation_tracks.items()})  # fmt: skip
+
+
+def _slice_track(tr: Track, t0: float, t1: float) -> Track:
+    inside = (tr.times > t0 + _EPS) & (tr.times < t1 - _EPS)
+    times = np.concatenate([[t0], tr.times[inside], [t1]]) if t1 > t0 else np.array([t0])
+    ends = tr.sample(np.array([t0, t1]))
+    if t1 > t0:
+        values = np.concatenate([ends[:1], tr.values[inside], ends[1:]])
+    else:
+        values = ends[:1]
+    tangents = None
+    if tr.tangents is not None:
+        h = 1e-6 * max(1.0, abs(t1 - t0))
+        d = (tr.sample(np.array([t0 + h, t1 + h])) - tr.sample(np.array([t0 - h, t1 - h]))) / (2 * h)
+        tend = np.stack([d, d], axis=1)  # (2, 2, C): in = out at the cut
+        tangents = np.concatenate([tend[:1], tr.tangents[inside], tend[1:]]) if t1 > t0 else tend[:1]
+    return Track(times, values, tr.interpolation, tangents)
+
+
+def slice_clip(clip: Clip, t0: float, t1: float) -> Clip:
+    """The part of ``clip`` between ``t0`` and ``t1`` seconds (times kept, not shifted to 0).
+
+    A FrameClip keeps the frames inside [t0, t1]; a KeyframeClip keeps the keys
+    inside and gets keys at t0 and t1 on its curves (exact for step and linear
+    tracks; cubic tracks get end keys on the curve with the curve's derivative).
+    Use :func:`shift` to start the result at 0.
+    """
+    t0, t1 = float(t0), float(t1)
+    if not (np.isfinite(t0) and np.isfinite(t1)) or t1 < t0:
+        raise QuatrigError(f"slice needs finite t0 ≤ t1, got {t0}, {t1}")
+    t0, t1 = max(t0, clip.start), min(t1, clip.end)
+    if t1 < t0:
+        raise QuatrigError(f"slice [{t0}, {t1}] is outside the clip [{clip.start}, {clip.end}]")
+    if isinstance(clip, FrameClip):
+        ft = clip.frame_times
+        idx = np.flatnonzero((ft >= t0 - _EPS) & (ft <= t1 + _EPS))
+        if len(idx) == 0:
+            raise QuatrigError(f"no frame lies in [{t0}, {t1}]; the frames are 1/{clip.fps:g} s apart")
+        return _frames(clip, clip.rotations[idx], clip.translations[idx], start=ft[idx[0]])
+    if isinstance(clip, KeyframeClip):
+        return _map_tracks(clip, lambda tr: _slice_track(tr, t0, t1))
+    return slice_clip(clip.to_frames(), t0, t1)
+
+
+def _reverse_track(tr: Track, s: float) -> Track:
+    times = s - tr.times[::-1]
+    values = tr.values[::-1]
+    if isinstance(tr.interpolation, Step) and len(tr) > 1:
+        # a held value v_k on [t_k, t_{k+1}) becomes a value held on (s - t_{k+1}, s - t_k]
+        values = np.concatenate([tr.values[-2::-1], tr.values[:1]])
+    tangents = None if tr.tangents is None else -tr.tangents[::-1, ::-1]
+    return Track(times, values, tr.interpolation, tangents)
+
+
+def reverse(clip: Clip) -> Clip:
+    """The clip played backwards over the same time span: pose(t) = original(start + end - t)."""
+    if isinstance(clip, FrameClip):
+        return _frames(clip, clip.rotations[::-1], clip.translations[::-1])
+    if isinstance(clip, KeyframeClip):
+        s = clip.start + clip.end
+        return _map_tracks(clip, lambda tr: _reverse_track(tr, s))
+    return reverse(clip.to_frames())
+
+
+def scale_time(clip: Clip, factor: float) -> Clip:
+    """Stretch time by ``factor`` about the clip's start (2 = twice as long, half the speed).
+
+    A FrameClip keeps its frames at ``fps / factor``; a KeyframeClip moves its keys
+    (tangents, per second, are divided by ``factor``).
+    """
+    factor = float(factor)
+    if not np.isfinite(factor) or factor <= 0:
+        raise QuatrigError(f"time scale factor must be a positive number, got {factor}")
+    if isinstance(clip, FrameClip):
+        return _frames(clip, clip.rotations, clip.translations, fps=clip.fps / factor)
+    if isinstance(clip, KeyframeClip):
+        t0 = clip.start
+
+        def fn(tr: Track) -> Track:
+            tan = None if tr.tangents is None else tr.tangents / factor
+            return Track(t0 + (tr.times - t0) * factor, tr.values, tr.interpolation, tan)
+
+        return _map_tracks(clip, fn)
+    return scale_time(clip.to_frames(), factor)
+
+
+def shift(clip: Clip, dt: float) -> Clip:
+    """The clip moved in time by ``dt`` seconds (``shift(c, -c.start)`` starts it at 0)."""
+    dt = float(dt)
+    if not np.isfinite(dt):
+        raise QuatrigError(f"time shift must be finite, got {dt}")
+    if isinstance(clip, FrameClip):
+        return _frames(clip, clip.rotations, clip.translations, start=clip.start + dt)
+    if isinstance(clip, KeyframeClip):
+        return _map_tracks(clip, lambda tr: Track(tr.times + dt, tr.values, tr.interpolation, tr.tangents))
+    return shift(clip.to_frames(), dt)
+
+
+def _same_skeleton(a, b) -> bool:
+    return a.names == b.names and np.array_equal(a.parents, b.parents)
+
+
+def concatenate(clips: Sequence[Clip], fps: float | None = None) -> FrameClip:
+    """Clips one after the other as frames at ``fps`` (default: the first clip's, else 30).
+
+    Each clip's first frame follows the previous clip's last frame by 1/fps.  Signs
+    are made continuous across the joins (each joint's quaternions flipped where
+    the next clip starts in the other hemisphere), so slerp between the last and
+    first frames takes the short way.
+    """
+    clips = list(clips)
+    if not clips:
+        raise QuatrigError("concatenate needs at least one clip")
+    sk = clips[0].skeleton
+    for c in clips[1:]:
+        if not _same_skeleton(sk, c.skeleton):
+            raise QuatrigError(f"cannot concatenate clips of different skeletons ({clips[0].name!r}, {c.name!r})")
+    fps = float(fps or getattr(clips[0], "fps", None) or 30.0)
+    parts = [c.to_frames(fps) if not (isinstance(c, FrameClip) and c.fps == fps) else c for c in clips]
+    rot = np.concatenate([p.rotations for p in parts])
+    trans = np.concatenate([p.translations for p in parts])
+    first = parts[0]
+    return FrameClip(sk, unroll(rot), trans, fps=fps, start=first.start, name=first.name,
+                     metadata=dict(first.metadata))  # fmt: skip
