@@ -50,7 +50,7 @@ class OffscreenRenderer:
         self.size = (int(size[0]), int(size[1]))
         self.samples = int(min(max(samples, 0), self.ctx.max_samples))
         w, h = self.size
-        self.resolved = self.ctx.simple_framebuffer((w, h), components=3)
+        self.resolved = self.ctx.simple_framebuffer((w, h), components=4)
         if self.samples > 1:
             color = self.ctx.renderbuffer((w, h), components=4, samples=self.samples)
             depth = self.ctx.depth_renderbuffer((w, h), samples=self.samples)
@@ -73,9 +73,12 @@ class OffscreenRenderer:
     def read(self) -> np.ndarray:
         """(H, W, 3) uint8 image of the last :meth:`draw`, top row first."""
         w, h = self.size
-        self.ctx.copy_framebuffer(self.resolved, self.fbo)
-        raw = self.resolved.read(components=3, alignment=1)
-        return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+        src = self.fbo
+        if self.samples > 1:
+            self.ctx.copy_framebuffer(self.resolved, self.fbo)
+            src = self.resolved
+        raw = src.read(components=4, alignment=1)
+        return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 4)[::-1, :, :3].copy()
 
     def render(self, scene: Scene, time: float = 0.0, camera: Camera | None = None) -> np.ndarray:
         """(H, W, 3) uint8 image of ``scene`` at ``time``."""

@@ -61,6 +61,8 @@ class Character:
         World translation added to every joint (to stand figures side by side).
     loop : bool
         Wrap times past the end (else hold the last pose).
+    scale : float
+        Uniform display scale about the world origin (to show clips in different units together).
     """
 
     clip: Clip
@@ -68,6 +70,7 @@ class Character:
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
     loop: bool = True
     name: str = ""
+    scale: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.clip, Clip):
@@ -78,16 +81,24 @@ class Character:
         self.end_sites = np.asarray(getattr(sk, "end_sites", np.zeros(len(sk), bool)), dtype=bool)
         self.name = self.name or self.clip.name
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        rest = self.world_at(np.array([self.clip.start]))[1][0]
-        ext = np.ptp(rest, axis=0)
+        first = self.world_at(np.array([self.clip.start]))[1][0]
         #: Figure size (largest extent of the first pose), used for joint and bone thickness.
-        self.size = float(max(ext.max(), 1e-3))
+        self.size = float(max(np.ptp(first, axis=0).max(), 1e-3))
+        # A root far from all its children is a reference point (e.g. on the floor under the hips), not a
+        # body joint: its bones and sphere are not drawn.
+        self.hidden = np.zeros(len(sk), dtype=bool)
+        for r in np.nonzero(self.parents < 0)[0]:
+            kids = np.nonzero(self.parents == r)[0]
+            if len(kids) and np.all(np.linalg.norm(first[kids] - first[r], axis=1) > 0.25 * self.size):
+                self.hidden[r] = True
+        if self.hidden.any():
+            self.size = float(max(np.ptp(first[~self.hidden], axis=0).max(), 1e-3))
 
     def world_at(self, times) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (T, J, 4) and positions (T, J, 3) at ``times`` (offset applied)."""
         t = np.atleast_1d(np.asarray(times, dtype=np.float64))
         wp = self.clip.fk(t, loop=self.loop)
-        return wp.rotations, wp.positions + self.offset
+        return wp.rotations, wp.positions * self.scale + self.offset
 
     def precompute(self, times) -> None:
         """Evaluate FK at ``times`` once (rendering a whole clip); :meth:`world_at` then looks up."""
@@ -107,13 +118,13 @@ class Character:
         return r[0], p[0]
 
     def all_positions(self, max_samples: int = 600) -> np.ndarray:
-        """(T, J, 3) world positions over the clip (at most ``max_samples`` times) for framing."""
+        """(T, J', 3) world positions of the drawn joints over the clip (at most ``max_samples`` times)."""
         ft = np.asarray(self.clip.frame_times, dtype=np.float64)
         if len(ft) == 0:
             ft = np.array([self.clip.start])
         if len(ft) > max_samples:
             ft = ft[np.linspace(0, len(ft) - 1, max_samples).astype(int)]
-        return self.world_at(ft)[1]
+        return self.world_at(ft)[1][:, ~self.hidden]
 
 
 @dataclass
@@ -205,6 +216,25 @@ class Scene:
         self._bounds = None
         return character
 
+    def arrange(self, gap: float | None = None) -> None:
+        """Stand the characters side by side along X (by their footprints over the whole clip), row centred."""
+        if len(self.characters) < 2:
+            return
+        gap = 0.3 * self.size if gap is None else float(gap)
+        spans = []
+        for ch in self.characters:
+            p = ch.all_positions(120).reshape(-1, 3) - ch.offset
+            spans.append((p[:, 0].min(), p[:, 0].max(), (p[:, 2].min() + p[:, 2].max()) / 2))
+        x = 0.0
+        for ch, (x0, x1, zc) in zip(self.characters, spans, strict=True):
+            ch.offset = np.array([x - x0, 0.0, -zc])
+            x += (x1 - x0) + gap
+        shift = (x - gap) / 2.0
+        for ch in self.characters:
+            ch.offset[0] -= shift
+            ch._cache = None
+        self._bounds = None
+
     # -- time -----------------------------------------------------------------------------------
     @property
     def start(self) -> float:
@@ -276,7 +306,7 @@ class Scene:
             rot, pos = ch.pose(time)
             col = parse_color(ch.color)
             par = ch.parents
-            kids = np.nonzero(par >= 0)[0]
+            kids = np.nonzero((par >= 0) & ~ch.hidden[np.maximum(par, 0)])[0]
             head, tail = pos[par[kids]], pos[kids]
             length = np.linalg.norm(tail - head, axis=1)
             keep = length > 1e-6 * ch.size
@@ -286,7 +316,7 @@ class Scene:
             width = half / (0.1 * np.maximum(length, 1e-12))
             bm.append(bone_frames(head, tail, rot[par[kids]], width))
             bc.append(np.repeat(col[None], len(kids), axis=0))
-            joints = np.nonzero(~ch.end_sites)[0]
+            joints = np.nonzero(~ch.end_sites & ~ch.hidden)[0]
             r = np.full(len(joints), 0.016 * ch.size)
             r[par[joints] < 0] *= 1.4
             jm.append(_translate_scale(pos[joints], r))

@@ -48,7 +48,9 @@ out vec4 v_color;
 void main() {
     vec4 w = in_model * vec4(in_pos, 1.0);
     v_world = w.xyz;
-    v_normal = transpose(inverse(mat3(in_model))) * in_normal;
+    // every instance matrix has orthogonal columns, so its inverse transpose scales each column by 1/|c|^2
+    mat3 m = mat3(in_model);
+    v_normal = mat3(m[0] / dot(m[0], m[0]), m[1] / dot(m[1], m[1]), m[2] / dot(m[2], m[2])) * in_normal;
     v_color = in_color;
     gl_Position = view_proj * w;
 }

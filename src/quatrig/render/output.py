@@ -1,0 +1,165 @@
+"""Headless rendering of clips and scenes to PNG, GIF and MP4 files, with a progress bar."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .._progress import Progress
+from ..anim import Clip
+from ..errors import QuatrigError
+from .camera import Camera
+from .scene import Scene
+
+__all__ = ["as_scene", "frame_times", "parse_frames", "camera_from_spec", "render_image", "render_file", "CAMERAS"]
+
+#: Named camera directions: (yaw, pitch) in degrees; the figure faces +Z, its left is +X.
+CAMERAS = {"front": (0.0, 8.0), "back": (180.0, 8.0), "left": (90.0, 8.0), "right": (-90.0, 8.0),
+           "side": (90.0, 8.0), "top": (0.0, 89.0), "three-quarter": (28.0, 14.0)}  # fmt: skip
+
+
+def as_scene(content, **options) -> Scene:
+    """A :class:`Scene` from a Scene, a Clip or a list of clips (laid out side by side)."""
+    if isinstance(content, Scene):
+        for k, v in options.items():
+            setattr(content, k, v)
+        return content
+    clips = [content] if isinstance(content, Clip) else list(content)
+    scene = Scene(clips, **options)
+    if len(clips) > 1:
+        scene.arrange()
+    return scene
+
+
+def parse_frames(text: str | None, n_frames: int) -> slice:
+    """'a:b' (Python slice of frame indices, either side optional) → slice.
+
+    Examples
+    --------
+    >>> parse_frames('10:20', 100), parse_frames(':5', 100), parse_frames(None, 100)
+    (slice(10, 20, None), slice(None, 5, None), slice(None, None, None))
+    """
+    if text is None:
+        return slice(None)
+    parts = str(text).split(":")
+    try:
+        if len(parts) == 1:
+            k = int(parts[0])
+            return slice(k, k + 1)
+        if len(parts) in (2, 3):
+            return slice(*(int(p) if p.strip() else None for p in parts))
+    except ValueError:
+        pass
+    raise QuatrigError(f"--frames must look like a:b (frame indices), got {text!r}")
+
+
+def frame_times(scene: Scene, fps: float | None = None, frames: slice | None = None) -> np.ndarray:
+    """(N,) times of the frames to render: from the scene start at ``fps`` (default: the clips' rate)."""
+    fps = float(fps or scene.fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise QuatrigError(f"fps must be a positive number, got {fps}")
+    n = int(np.floor(scene.duration * fps + 1e-6)) + 1
+    idx = np.arange(n)
+    if frames is not None:
+        idx = idx[frames]
+        if len(idx) == 0:
+            raise QuatrigError(f"the frame selection is empty (the clip has {n} frames at {fps:g} fps)")
+    return scene.start + idx / fps
+
+
+def camera_from_spec(spec: str | None, scene: Scene, aspect: float) -> Camera:
+    """A camera framing the whole motion: a named view (:data:`CAMERAS`) or 'yaw,pitch[,distance]' in degrees.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> from quatrig.anim import FrameClip
+    >>> sk = humanoid()
+    >>> scene = Scene([FrameClip(sk, sk.rest_pose((2,)).rotations)])
+    >>> cam = camera_from_spec('front', scene, 16 / 9)
+    >>> round(float(np.degrees(cam.yaw)), 1), bool(cam.eye[2] > 1)
+    (0.0, True)
+    """
+    cam = scene.default_camera(aspect)
+    if spec is None or spec == "":
+        return cam
+    distance = None
+    key = str(spec).lower()
+    if key in CAMERAS:
+        yaw, pitch = CAMERAS[key]
+    else:
+        try:
+            vals = [float(x) for x in key.split(",")]
+        except ValueError:
+            vals = []
+        if len(vals) not in (2, 3):
+            raise QuatrigError(f"--camera must be one of {', '.join(CAMERAS)} or yaw,pitch[,distance]; got {spec!r}")
+        yaw, pitch = vals[:2]
+        distance = vals[2] if len(vals) == 3 else None
+    cam.yaw, cam.pitch = np.radians(yaw), np.radians(np.clip(pitch, -89.0, 89.0))
+    lo, hi = scene.bounds()
+    cam.frame(np.stack([lo, hi]), aspect, margin=1.02)
+    if distance is not None:
+        if distance <= 0:
+            raise QuatrigError(f"camera distance must be positive, got {distance}")
+        cam.distance = distance
+    return cam
+
+
+def render_image(content, time: float | None = None, size: tuple[int, int] = (1280, 720), camera=None,
+                 samples: int = 4, **scene_options) -> np.ndarray:  # fmt: skip
+    """(H, W, 3) uint8 image of a clip (or clips, or a scene) at ``time`` (default: its start).
+
+    ``camera`` is a :class:`Camera`, a spec for :func:`camera_from_spec`, or None (frame the motion).
+    """
+    from .offscreen import OffscreenRenderer
+
+    scene = as_scene(content, **scene_options)
+    r = OffscreenRenderer(size, samples=samples)
+    cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
+    return r.render(scene, scene.start if time is None else float(time), cam)
+
+
+def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: float | None = None,
+                frames: slice | None = None, camera=None, overwrite: bool = False, samples: int = 4,
+                progress: bool | None = None, **scene_options) -> tuple[Path, int]:  # fmt: skip
+    """Render a clip (or clips, or a scene) to a .png, .gif or .mp4 file.
+
+    Parameters
+    ----------
+    content : Clip, sequence of Clip, or Scene
+    path : output file; its extension chooses the format.  A PNG gets the first selected frame.
+    size : (width, height) in pixels.
+    fps : output frame rate (default: the clips' rate; GIFs are capped at 50).
+    frames : slice of frame indices at ``fps``.
+    camera : Camera, spec string or None.
+    overwrite : replace an existing file.
+
+    Returns
+    -------
+    (Path, int)
+        The written file and the number of frames in it.
+    """
+    from .offscreen import OffscreenRenderer
+    from .video import FrameWriter, check_output, output_kind
+
+    kind = output_kind(path)
+    check_output(path, overwrite)
+    scene = as_scene(content, **scene_options)
+    if kind == "gif" and fps is None:
+        fps = min(scene.fps, 25.0)
+    times = frame_times(scene, fps, frames)
+    if kind == "png":
+        times = times[:1]
+    r = OffscreenRenderer(size, samples=samples)
+    cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
+    rate = float(fps or scene.fps)
+    name = os.fspath(path)
+    with FrameWriter(path, fps=rate, overwrite=overwrite) as writer:
+        with Progress(len(times), f"rendering {Path(name).name}", enabled=progress, unit="frame") as bar:
+            for img in r.frames(scene, times, cam):
+                writer.write(img)
+                bar.update(1)
+    return Path(name), writer.count
