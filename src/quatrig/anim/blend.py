@@ -164,7 +164,8 @@ def crossfade(clip_a: Clip, clip_b: Clip, duration: float, fps: float | None = N
     _check_same(clip_a, clip_b)
     duration = float(duration)
     if not np.isfinite(duration) or duration < 0 or duration > min(clip_a.duration, clip_b.duration):
-        raise QuatrigError(f"crossfade duration must be in [0, {min(clip_a.duration, clip_b.duration)}], got {duration}")
+        longest = min(clip_a.duration, clip_b.duration)
+        raise QuatrigError(f"crossfade duration must be in [0, {longest}], got {duration}")
     fps = float(fps or getattr(clip_a, "fps", None) or 30.0)
     total = clip_a.duration + clip_b.duration - duration
     n = int(np.floor(total * fps + 1e-9)) + 1
@@ -228,7 +229,10 @@ def layer(base: Clip, additive: Clip, weight: float = 1.0, mask=None, loop: bool
     _check_same(base, additive)
     fr = base.to_frames(fps) if (fps or not isinstance(base, FrameClip)) else base
     t = fr.frame_times - fr.start
-    d = additive.sample(additive.start + t, loop=loop)
+    tt = additive.start + t
+    if loop and additive.duration > 0:  # wrap only past the end, so the last frame is kept
+        tt = np.where(tt > additive.end, additive.start + np.mod(t, additive.duration), tt)
+    d = additive.sample(tt)
     out = add_layer(Pose(fr.rotations, fr.translations), d, weight, mask)
     return FrameClip(fr.skeleton, unroll(out.rotations), out.translations, fps=fr.fps, start=fr.start,
                      name=fr.name, metadata=dict(fr.metadata))  # fmt: skip

@@ -17,8 +17,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import QuatrigError
-from .interpolants import _slerp_unit
 from ..skeleton import Pose, Skeleton, WorldPose
+from .interpolants import _slerp_unit
 from .tracks import Track
 
 __all__ = ["Clip", "FrameClip", "KeyframeClip"]

@@ -79,12 +79,16 @@ def slice_clip(clip: Clip, t0: float, t1: float) -> Clip:
     return slice_clip(clip.to_frames(), t0, t1)
 
 
-def _reverse_track(tr: Track, s: float) -> Track:
+def _reverse_track(tr: Track, s: float, first: float) -> Track:
     times = s - tr.times[::-1]
     values = tr.values[::-1]
     if isinstance(tr.interpolation, Step) and len(tr) > 1:
-        # a held value v_k on [t_k, t_{k+1}) becomes a value held on (s - t_{k+1}, s - t_k]
+        # v_k held on [t_k, t_{k+1}) becomes v_k held on (s - t_{k+1}, s - t_k]: each reversed key takes the
+        # value of the interval after it, and the last value is held before the first key
         values = np.concatenate([tr.values[-2::-1], tr.values[:1]])
+        if first < times[0] - _EPS:
+            times = np.concatenate([[first], times])
+            values = np.concatenate([tr.values[-1:], values])
     tangents = None if tr.tangents is None else -tr.tangents[::-1, ::-1]
     return Track(times, values, tr.interpolation, tangents)
 
@@ -95,7 +99,7 @@ def reverse(clip: Clip) -> Clip:
         return _frames(clip, clip.rotations[::-1], clip.translations[::-1])
     if isinstance(clip, KeyframeClip):
         s = clip.start + clip.end
-        return _map_tracks(clip, lambda tr: _reverse_track(tr, s))
+        return _map_tracks(clip, lambda tr: _reverse_track(tr, s, clip.start))
     return reverse(clip.to_frames())
 
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Slerp of unit quaternions on the shortest arc, broadcasting (numpy; trusts its input).
 
@@ -39,6 +38,7 @@ def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     wb = np.where(small, t, np.sin(t * theta) / st)
     out = wa[..., None] * a + wb[..., None] * b
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
 
 __all__ = ["Interpolant", "Step", "Linear", "Cubic", "Squad", "get_interpolant", "INTERPOLANTS", "hermite_basis"]
 
@@ -131,7 +131,7 @@ def _qexp_vec(r: np.ndarray) -> np.ndarray:
 
 
 def catmull_rom_tangents(times: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """(K, C) Catmull-Rom tangents of vector keys, m_k = (p_{k+1} - p_{k-1}) / (t_{k+1} - t_{k-1}), one-sided at ends."""
+    """(K, C) Catmull-Rom tangents m_k = (p_{k+1} - p_{k-1}) / (t_{k+1} - t_{k-1}), one-sided at the ends."""
     m = np.empty_like(values)
     m[1:-1] = (values[2:] - values[:-2]) / (times[2:] - times[:-2])[:, None]
     m[0] = (values[1] - values[0]) / (times[1] - times[0])

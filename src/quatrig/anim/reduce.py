@@ -24,8 +24,8 @@ import numpy as np
 
 from ..errors import QuatrigError
 from ..quat.interp import unroll
-from .interpolants import _slerp_unit
 from .clip import Clip, KeyframeClip
+from .interpolants import _slerp_unit
 from .tracks import Track
 
 __all__ = ["reduce_clip", "ReductionStats", "decimate"]

@@ -347,8 +347,11 @@ def _number(d: dict, key: str, keys: tuple, default=None, minimum=None, integer=
 
 def _vector(d: dict, key: str, n: int, keys: tuple) -> list[float]:
     v = d[key]
-    if (not isinstance(v, list) or len(v) != n
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in v)):
+    if (
+        not isinstance(v, list)
+        or len(v) != n
+        or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in v)
+    ):
         raise TimelineSpecError(f"expected a list of {n} numbers, found {_typename(v)} {v!r}", keys + (key,))
     return [float(x) for x in v]  # fmt: skip
 
@@ -371,7 +374,9 @@ def rotation_from_spec(d: dict, keys: tuple, degrees: bool) -> np.ndarray:
     if len(given) != 1:
         raise TimelineSpecError(
             "expected exactly one rotation: quat = [w, x, y, z], axis = [x, y, z] with angle, euler = [a, b, c] "
-            f"with order, or rotvec = [x, y, z]; found {', '.join(given) if given else 'none'}", keys)
+            f"with order, or rotvec = [x, y, z]; found {', '.join(given) if given else 'none'}",
+            keys,
+        )
     kind = given[0]
     try:
         if kind == "quat":
@@ -403,7 +408,7 @@ def skeleton_from_spec(d, keys: tuple = ("skeleton",)) -> Skeleton:
     """``{figure = "humanoid"}`` or ``{bones = [{name, parent, direction, length}, …]}`` → Skeleton."""
     _check_keys(d, {"figure", "bones"}, keys, "the skeleton")
     if ("figure" in d) == ("bones" in d):
-        raise TimelineSpecError("expected either figure = \"humanoid\" or a list of bones", keys)
+        raise TimelineSpecError('expected either figure = "humanoid" or a list of bones', keys)
     if "figure" in d:
         from .. import figures
 

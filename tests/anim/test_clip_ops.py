@@ -1,0 +1,119 @@
+"""Clip sampling and editing: loop, slice, reverse, time scaling, concatenation, resample, sign continuity."""
+
+import numpy as np
+import pytest
+
+from quatrig import quat
+from quatrig.anim import FrameClip, KeyframeClip, Track, concatenate
+from quatrig.errors import QuatrigError
+from quatrig.figures import humanoid
+
+
+def same_rot(a, b, atol=1e-9):
+    return np.all(np.abs(np.abs(np.sum(a * b, axis=-1)) - 1) < atol)
+
+
+@pytest.fixture
+def frames(rng):
+    sk = humanoid()
+    rot = quat.unroll(quat.normalize(np.cumsum(rng.normal(scale=0.05, size=(40, 31, 4)), axis=0) + [1, 0, 0, 0]))
+    trans = np.broadcast_to(sk.offsets, (40, 31, 3)).copy()
+    trans[:, 0] += np.linspace(0, 1, 40)[:, None] * [0, 0, 1]
+    return FrameClip(sk, rot, trans, fps=20, start=0.5, name="random")
+
+
+@pytest.fixture
+def keys(rng):
+    sk = humanoid()
+    return KeyframeClip(sk, {"LeftHand": Track([0.2, 1.0, 1.7], quat.random(3, rng), "linear"),
+                             "Head": Track([0.0, 0.5, 2.0], quat.random(3, rng), "cubic"),
+                             "Neck": Track([0.1, 0.9], quat.random(2, rng), "step")},
+                        {"Hips": Track([0.0, 2.0], [[0, 0.9, 0], [1, 0.9, 0]])})  # fmt: skip
+
+
+def test_sample_scalar_and_array_and_clamp(frames):
+    p = frames.sample(0.5)
+    assert p.rotations.shape == (31, 4) and p.translations.shape == (31, 3)
+    assert np.allclose(p.rotations, frames.rotations[0])
+    b = frames.sample([0.0, 0.5, frames.end, 100.0])
+    assert b.rotations.shape == (4, 31, 4)
+    assert np.allclose(b.rotations[[0, 1]], frames.rotations[[0, 0]])
+    assert np.allclose(b.rotations[[2, 3]], frames.rotations[[-1, -1]])
+    fk = frames.skeleton.fk(b)
+    assert fk.positions.shape == (4, 31, 3)
+
+
+def test_loop_wraps(frames, keys):
+    for clip in (frames, keys):
+        t = clip.start + np.array([0.3, 0.77])
+        assert np.allclose(clip.sample(t + clip.duration, loop=True).rotations, clip.sample(t).rotations)
+        assert np.allclose(clip.sample(t - 2 * clip.duration, loop=True).rotations, clip.sample(t).rotations)
+
+
+def test_slice_frames(frames):
+    s = frames.slice(1.0, 1.5)
+    assert np.isclose(s.start, 1.0) and np.isclose(s.end, 1.5) and len(s) == 11
+    assert np.allclose(s.rotations, frames.rotations[10:21])
+
+
+def test_slice_keyframes_is_exact_for_linear_and_step(keys):
+    s = keys.slice(0.4, 1.3)
+    assert np.isclose(s.start, 0.4) and np.isclose(s.end, 1.3)
+    t = np.linspace(0.4, 1.3, 37)
+    for j in ("LeftHand", "Neck", "Hips"):
+        k = keys.skeleton.index(j)
+        assert np.allclose(s.sample(t).rotations[:, k], keys.sample(t).rotations[:, k], atol=1e-12)
+    assert np.allclose(s.sample(t).translations, keys.sample(t).translations)
+    with pytest.raises(QuatrigError):
+        keys.slice(5, 6)
+
+
+def test_reverse(frames, keys):
+    r = frames.reverse()
+    assert np.allclose(r.rotations, frames.rotations[::-1]) and r.start == frames.start
+    rk = keys.reverse()
+    t = np.linspace(keys.start, keys.end, 29)[1:-1] + 1e-4  # away from step keys
+    s = keys.start + keys.end
+    for j in ("LeftHand", "Head", "Neck"):
+        k = keys.skeleton.index(j)
+        assert same_rot(rk.sample(t).rotations[:, k], keys.sample(s - t).rotations[:, k], 1e-9), j
+    assert np.allclose(rk.reverse().sample(t).rotations, keys.sample(t).rotations)
+
+
+def test_scale_time_and_shift(frames, keys):
+    slow = frames.scale_time(2.0)
+    assert np.isclose(slow.duration, 2 * frames.duration) and np.isclose(slow.fps, 10)
+    t = np.linspace(0, 1, 13)
+    for c in (frames, keys):
+        slow = c.scale_time(2.0)
+        assert np.allclose(slow.sample(c.start + 2 * t).rotations, c.sample(c.start + t).rotations, atol=1e-12)
+        moved = c.shift(-c.start + 3)
+        assert np.isclose(moved.start, 3)
+        assert np.allclose(moved.sample(3 + t).rotations, c.sample(c.start + t).rotations, atol=1e-12)
+    with pytest.raises(QuatrigError):
+        frames.scale_time(0)
+
+
+def test_concatenate_with_sign_continuity(frames):
+    flipped = FrameClip(frames.skeleton, -frames.rotations, frames.translations, fps=20)
+    c = concatenate([frames, flipped])
+    assert len(c) == 2 * len(frames) and np.isclose(c.duration, (2 * len(frames) - 1) / 20)
+    d = np.sum(c.rotations[1:] * c.rotations[:-1], axis=-1)
+    assert np.all(d >= 0)
+    assert same_rot(c.rotations[len(frames):], frames.rotations)
+    mixed = frames.then(frames.resample(40))
+    assert mixed.fps == 20
+
+
+def test_resample_and_to_frames_unrolled(keys):
+    f = keys.resample(50)
+    assert f.fps == 50 and np.isclose(f.duration, keys.duration)
+    assert np.all(np.sum(f.rotations[1:] * f.rotations[:-1], axis=-1) >= 0)
+    assert same_rot(f.rotations, keys.sample(f.frame_times).rotations)
+
+
+def test_keyframe_tracks_need_not_share_times(keys):
+    assert keys.start == 0.0 and keys.end == 2.0
+    p = keys.sample([0.05])  # before LeftHand's first key: it holds
+    k = keys.skeleton.index("LeftHand")
+    assert np.allclose(p.rotations[0, k], keys.rotation_tracks[k].values[0])
