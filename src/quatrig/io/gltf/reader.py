@@ -1,0 +1,578 @@
+"""Read glTF 2.0 skins (or animated node trees) and animations into clips.
+
+The skeleton
+    The joints of every skin, in skin order (skin 0 first), named by their node
+    names (an unnamed node is ``node<index>``; a repeated name gets
+    ``_node<index>`` appended).  A file without skins uses every node of the
+    default scene.  A joint's parent is its nearest ancestor node that is a
+    joint.  Non-joint nodes above or between joints (a Z-up → Y-up root, an
+    ``Armature`` node) are *folded* into the joint below them: their rotation
+    pre-multiplies its rest rotation and its keys, their translation and
+    uniform scale go into its offset.  A non-joint ancestor that is animated is
+    kept as an extra joint instead, so world positions are exactly those of the
+    scene.  ``matrix`` nodes are decomposed into T·R·S.
+
+Scale
+    Static uniform node scale is folded into the offsets below it (exact).
+    Non-uniform static scale is replaced by its mean, with a warning.  Scale
+    *channels* are kept in ``clip.metadata['gltf']['scale_tracks']``; world
+    positions ignore them, with a warning when they are not 1 (± 1e-4).
+
+Animations
+    One clip per animation, named after it (``animation<index>`` when
+    unnamed).  STEP, LINEAR and CUBICSPLINE samplers become Tracks with
+    'step', 'linear' and 'cubic' interpolation (tangents (K, 2, C): in, out);
+    key times are kept as they are (they need not start at 0).  Morph target
+    ('weights') channels and morph targets are ignored with a warning.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ...anim import KeyframeClip, Track
+from ...anim.interpolants import INTERPOLANTS
+from ...errors import FormatError, QuatrigError
+from ...quat import from_matrix, from_xyzw, mul, rotate
+from ...skeleton import Skeleton
+from ._container import GLB_MAGIC, unpack_glb
+from ._document import Document
+
+__all__ = ["read", "read_bytes"]
+
+_INTERP = {"STEP": "step", "LINEAR": "linear", "CUBICSPLINE": "cubic"}
+#: extensions whose absence does not change skeletons, animations or mesh accessors
+_HARMLESS_EXTENSIONS = ("KHR_materials_", "KHR_texture_", "KHR_lights_punctual", "KHR_mesh_quantization",
+                        "EXT_texture_webp", "KHR_xmp")  # fmt: skip
+SCALE_TOLERANCE = 1e-4
+
+
+class _Similarity:
+    """x → t + R(q) s x with a uniform scale s (what a Skeleton joint plus a scale factor can hold)."""
+
+    __slots__ = ("s", "q", "t")
+
+    def __init__(self, s: float, q: np.ndarray, t: np.ndarray) -> None:
+        self.s, self.q, self.t = s, q, t
+
+    @staticmethod
+    def identity() -> _Similarity:
+        return _Similarity(1.0, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+
+    def then(self, child: _Similarity) -> _Similarity:
+        """self ∘ child (child applied first)."""
+        return _Similarity(self.s * child.s, mul(self.q, child.q), self.t + rotate(self.q, self.s * child.t))
+
+
+class _Reader:
+    def __init__(self, doc: Document, options: dict) -> None:
+        self.doc = doc
+        self.path = doc.path
+        self.warned: set[str] = set()
+        self.read_meshes = bool(options.pop("meshes", True))
+        self.animation = options.pop("animation", None)
+        if options:
+            raise QuatrigError(f"unknown glTF read option(s): {', '.join(sorted(options))}; "
+                               "known: animation, meshes")  # fmt: skip
+
+    def warn(self, key: str, message: str) -> None:
+        if key not in self.warned:
+            self.warned.add(key)
+            warnings.warn(f"{self.path or '<glTF>'}: {message}", stacklevel=4)
+
+    # ---------------------------------------------------------------- node graph
+    def parse_nodes(self) -> None:
+        doc = self.doc
+        nodes = doc.array("nodes")
+        n = len(nodes)
+        self.parent = np.full(n, -1, dtype=np.int64)
+        self.children: list[list[int]] = []
+        for i, node in enumerate(nodes):
+            ptr = f"/nodes/{i}"
+            kids = doc.indices(node, "children", ptr, "nodes")
+            for k, c in enumerate(kids):
+                if c == i:
+                    raise doc.error(f"node {i} lists itself as a child", f"{ptr}/children/{k}")
+                if self.parent[c] >= 0:
+                    raise doc.error(f"node {c} has two parents (nodes {self.parent[c]} and {i}); the node graph "
+                                    "must be a forest", f"{ptr}/children/{k}")  # fmt: skip
+                self.parent[c] = i
+            self.children.append(kids)
+            doc.get(node, "name", ptr, str)
+            doc.index(node, "mesh", ptr, "meshes")
+            doc.index(node, "skin", ptr, "skins")
+        # cycles: every node must reach a root (iterative, O(n))
+        state = np.zeros(n, dtype=np.int8)  # 0 new, 1 on the current path, 2 reaches a root
+        for i in range(n):
+            walk = []
+            j = i
+            while j >= 0 and state[j] == 0:
+                state[j] = 1
+                walk.append(j)
+                j = int(self.parent[j])
+            if j >= 0 and state[j] == 1:
+                raise doc.error(f"the node graph has a cycle through node {j}", f"/nodes/{j}/children")
+            state[walk] = 2
+        self._local: dict[int, _Similarity] = {}
+        self._world_scale: dict[int, float] = {}
+
+    def local(self, i: int) -> _Similarity:
+        """Node i's rest transform as a similarity (matrix decomposed; scale made uniform)."""
+        if i in self._local:
+            return self._local[i]
+        doc = self.doc
+        node = doc.array("nodes")[i]
+        ptr = f"/nodes/{i}"
+        m = doc.numbers(node, "matrix", ptr, 16)
+        if m is not None:
+            mat = m.reshape(4, 4).T  # column-major
+            if not np.allclose(mat[3], [0, 0, 0, 1], atol=1e-6):
+                raise doc.error("matrix is not affine (last row must be 0 0 0 1)", f"{ptr}/matrix")
+            a = mat[:3, :3]
+            t = mat[:3, 3].copy()
+            scale = np.linalg.norm(a, axis=0)
+            if np.linalg.det(a) <= 0 or np.any(scale == 0):
+                raise doc.error("matrix is singular or mirrors (negative determinant); a rotation cannot hold it",
+                                f"{ptr}/matrix")  # fmt: skip
+            q = from_matrix(a / scale)
+            if not np.allclose((a / scale).T @ (a / scale), np.eye(3), atol=1e-4):
+                self.warn(f"shear{i}", f"node {i}: matrix has shear; using its nearest rotation")
+        else:
+            t = doc.numbers(node, "translation", ptr, 3, default=[0, 0, 0])
+            xyzw = doc.numbers(node, "rotation", ptr, 4, default=[0, 0, 0, 1])
+            nq = np.linalg.norm(xyzw)
+            if nq == 0:
+                raise doc.error("rotation is a zero quaternion", f"{ptr}/rotation")
+            q = from_xyzw(xyzw / nq)
+            scale = doc.numbers(node, "scale", ptr, 3, default=[1, 1, 1])
+            if np.any(scale <= 0):
+                raise doc.error(f"scale {scale.tolist()} is zero or mirrors; a rotation cannot hold it",
+                                f"{ptr}/scale")  # fmt: skip
+        s = float(np.mean(scale))
+        if np.max(np.abs(scale - s)) > SCALE_TOLERANCE * s:
+            self.warn(f"nonuniform{i}", f"node {i} has non-uniform scale {np.round(scale, 6).tolist()}; "
+                      f"using the mean {s:.6g} (world positions are approximate)")  # fmt: skip
+        self._local[i] = _Similarity(s, q, t)
+        return self._local[i]
+
+    def world_scale(self, i: int) -> float:
+        """Product of the uniform scales of node i and all its ancestors (1 for i = -1)."""
+        chain = []
+        j = i
+        while j >= 0 and j not in self._world_scale:
+            chain.append(j)
+            j = int(self.parent[j])
+        acc = 1.0 if j < 0 else self._world_scale[j]
+        for k in reversed(chain):
+            acc *= self.local(k).s
+            self._world_scale[k] = acc
+        return 1.0 if i < 0 else self._world_scale[i]
+
+    # ---------------------------------------------------------------- joints
+    def choose_joints(self, animations: list[tuple[int, dict]]) -> None:
+        doc = self.doc
+        skins = doc.array("skins")
+        joints: list[int] = []
+        in_set: set[int] = set()
+        self.skin_joints: list[list[int]] = []
+        for k, skin in enumerate(skins):
+            ptr = f"/skins/{k}"
+            js = doc.indices(skin, "joints", ptr, "nodes")
+            if not js:
+                raise doc.error("a skin needs at least one joint", f"{ptr}/joints")
+            self.skin_joints.append(js)
+            for j in js:
+                if j not in in_set:
+                    in_set.add(j)
+                    joints.append(j)
+        if not skins:
+            scenes = doc.array("scenes")
+            if scenes:
+                si = doc.index(doc.js, "scene", "", "scenes")
+                si = 0 if si is None else si
+                roots = doc.indices(scenes[si], "nodes", f"/scenes/{si}", "nodes")
+                for r in roots:
+                    if self.parent[r] >= 0:
+                        raise doc.error(f"scene root {r} is the child of node {self.parent[r]}", f"/scenes/{si}/nodes")
+                stack = list(reversed(roots))
+                while stack:
+                    j = stack.pop()
+                    joints.append(j)
+                    stack.extend(reversed(self.children[j]))
+                joints.sort()
+            else:
+                joints = list(range(len(doc.array("nodes"))))
+            in_set = set(joints)
+            if not joints:
+                raise doc.error("the file has no skins and no nodes: nothing to read as a skeleton", "/nodes")
+        # animated non-joint ancestors of joints become joints too (their motion is part of the world positions)
+        ancestors: set[int] = set()
+        for j in joints:
+            p = int(self.parent[j])
+            while p >= 0 and p not in ancestors:
+                ancestors.add(p)
+                p = int(self.parent[p])
+        animated = set()
+        for a, anim in animations:
+            for c, ch in enumerate(anim.get("channels", []) if isinstance(anim.get("channels", []), list) else []):
+                tgt = ch.get("target") if isinstance(ch, dict) else None
+                node = tgt.get("node") if isinstance(tgt, dict) else None
+                if isinstance(node, int) and node in ancestors and tgt.get("path") in ("translation", "rotation"):
+                    animated.add(node)
+        for node in sorted(animated - in_set):
+            joints.append(node)
+            in_set.add(node)
+        self.joint_nodes = joints
+        self.joint_set = in_set
+
+    def build_skeleton(self) -> Skeleton:
+        doc = self.doc
+        nodes = doc.array("nodes")
+        names, seen = [], set()
+        for i in self.joint_nodes:
+            base = nodes[i].get("name") or f"node{i}"
+            name = base if base not in seen else f"{base}_node{i}"
+            while name in seen:
+                name += "_"
+            seen.add(name)
+            names.append(name)
+        index_of = {node: k for k, node in enumerate(self.joint_nodes)}
+        parents, offsets, rests = [], [], []
+        self.fold: dict[int, tuple[_Similarity, float, float]] = {}  # node → (chain M, Σ(parent joint), Σ(parent node))
+        for i in self.joint_nodes:
+            chain = []
+            p = int(self.parent[i])
+            while p >= 0 and p not in self.joint_set:
+                chain.append(p)
+                p = int(self.parent[p])
+            m = _Similarity.identity()
+            for k in reversed(chain):
+                m = m.then(self.local(k))
+            sig_joint = self.world_scale(p)
+            sig_node = self.world_scale(int(self.parent[i]))
+            self.fold[i] = (m, sig_joint, sig_node)
+            lo = self.local(i)
+            parents.append(index_of[p] if p >= 0 else -1)
+            offsets.append(sig_joint * m.t + sig_node * rotate(m.q, lo.t))
+            rests.append(mul(m.q, lo.q))
+        try:
+            sk = Skeleton(names, parents, np.array(offsets).reshape(-1, 3), np.array(rests).reshape(-1, 4))
+        except QuatrigError as exc:
+            raise doc.error(f"the joints do not form a skeleton: {exc}", "/skins") from None
+        self.names_input = names
+        self.skeleton = sk
+        inverse = np.empty(len(sk), dtype=np.int64)
+        inverse[sk.input_order] = np.arange(len(sk))
+        self.skel_index = {node: int(inverse[k]) for k, node in enumerate(self.joint_nodes)}
+        return sk
+
+    # ---------------------------------------------------------------- animations
+    def select_animations(self) -> list[tuple[int, dict]]:
+        anims = self.doc.array("animations")
+        names = [a.get("name") if isinstance(a.get("name"), str) and a.get("name") else f"animation{k}"
+                 for k, a in enumerate(anims)]  # fmt: skip
+        self.animation_names = names
+        sel = self.animation
+        if sel is None:
+            return [(0, anims[0])] if anims else []
+        if isinstance(sel, str) and sel == "all":
+            return list(enumerate(anims))
+        if isinstance(sel, (int, np.integer)) and not isinstance(sel, bool):
+            if not -len(anims) <= sel < len(anims):
+                raise QuatrigError(f"{self.path}: animation index {sel} is outside 0..{len(anims) - 1}; "
+                                   f"available: {', '.join(names) or 'none'}")  # fmt: skip
+            k = int(sel) % len(anims)
+            return [(k, anims[k])]
+        if isinstance(sel, str):
+            for k, n in enumerate(names):
+                if n == sel:
+                    return [(k, anims[k])]
+            raise QuatrigError(f"{self.path}: no animation named {sel!r}; available: {', '.join(names) or 'none'}")
+        raise QuatrigError(f"animation must be a name, an index or 'all', got {sel!r}")
+
+    def clip(self, a: int, anim: dict) -> KeyframeClip:
+        doc = self.doc
+        ptr = f"/animations/{a}"
+        channels = anim.get("channels")
+        samplers = anim.get("samplers")
+        if not isinstance(channels, list) or not isinstance(samplers, list):
+            raise doc.error("an animation needs arrays 'channels' and 'samplers'", ptr)
+        rot_tracks: dict[str, Track] = {}
+        trans_tracks: dict[str, Track] = {}
+        scale_tracks: dict[str, dict] = {}
+        ignored: list[str] = []
+        targets: set[tuple[int, str]] = set()
+        for c, ch in enumerate(channels):
+            cptr = f"{ptr}/channels/{c}"
+            if not isinstance(ch, dict):
+                raise doc.error("expected an object", cptr)
+            si = ch.get("sampler")
+            if not isinstance(si, int) or isinstance(si, bool) or not 0 <= si < len(samplers):
+                raise doc.error(f"expected a sampler index 0..{len(samplers) - 1}, found {si!r}", f"{cptr}/sampler")
+            tgt = doc.obj(ch, "target", cptr, required=True)
+            tpath = doc.get(tgt, "path", f"{cptr}/target", str, required=True)
+            node = doc.index(tgt, "node", f"{cptr}/target", "nodes")
+            if tpath == "weights":
+                self.warn("morph", "morph target ('weights') animation is ignored")
+                ignored.append(f"{cptr}: weights")
+                continue
+            if tpath not in ("translation", "rotation", "scale"):
+                self.warn(f"path{tpath}", f"animation path {tpath!r} is not supported; ignored")
+                ignored.append(f"{cptr}: {tpath}")
+                continue
+            if node is None or node not in self.joint_set:
+                ignored.append(f"{cptr}: node {node} is not a joint")
+                continue
+            if (node, tpath) in targets:
+                raise doc.error(f"node {node} {tpath} is animated twice in one animation", f"{cptr}/target")
+            targets.add((node, tpath))
+            sampler = samplers[si]
+            sptr = f"{ptr}/samplers/{si}"
+            if not isinstance(sampler, dict):
+                raise doc.error("expected an object", sptr)
+            times, values, interp, tangents = self.sampler(sampler, sptr, tpath)
+            name = self.skeleton.names[self.skel_index[node]]
+            if tpath == "scale":
+                scale_tracks[name] = {"times": times, "values": values, "interpolation": interp}
+                static = self.local(node).s
+                if np.max(np.abs(values / static - 1.0)) > SCALE_TOLERANCE:
+                    self.warn("scale", "scale animation (not 1) is ignored: joints carry rotation and translation only")
+                continue
+            m, sig_joint, sig_node = self.fold[node]
+            if tpath == "rotation":
+                values = mul(m.q, values)
+                if tangents is not None:
+                    tangents = mul(m.q, tangents)
+                store = rot_tracks
+            else:
+                values = sig_joint * m.t + sig_node * rotate(m.q, values)
+                if tangents is not None:
+                    tangents = sig_node * rotate(m.q, tangents)
+                store = trans_tracks
+            if interp == "cubic" and "cubic" not in INTERPOLANTS:
+                self.warn("cubic", "CUBICSPLINE read as linear (no 'cubic' interpolant registered); tangents kept")
+                interp = "linear"
+            try:
+                store[name] = Track(times, values, interp, tangents=tangents)
+            except QuatrigError as exc:
+                raise doc.error(f"bad keys: {exc}", sptr) from None
+        meta = {"animation": a, "scale_tracks": scale_tracks, "ignored_channels": ignored}
+        return KeyframeClip(self.skeleton, rot_tracks, trans_tracks, name=self.animation_names[a], metadata=meta)
+
+    def sampler(self, sampler: dict, sptr: str, tpath: str):
+        doc = self.doc
+        interp_name = doc.get(sampler, "interpolation", sptr, str, default="LINEAR")
+        if interp_name not in _INTERP:
+            raise doc.error(f"expected interpolation LINEAR, STEP or CUBICSPLINE, found {interp_name!r}",
+                            f"{sptr}/interpolation")  # fmt: skip
+        interp = _INTERP[interp_name]
+        ii = doc.index(sampler, "input", sptr, "accessors", required=True)
+        oi = doc.index(sampler, "output", sptr, "accessors", required=True)
+        info = doc.accessor_info(ii, f"{sptr}/input")
+        if info["type"] != "SCALAR" or info["componentType"] != 5126:
+            raise doc.error(f"animation input must be a SCALAR float accessor, found {info['type']} of "
+                            f"componentType {info['componentType']}", f"/accessors/{ii}")  # fmt: skip
+        times = doc.accessor(ii, f"{sptr}/input")[:, 0]
+        if len(times) > 1 and np.any(np.diff(times) <= 0):
+            k = int(np.flatnonzero(np.diff(times) <= 0)[0])
+            raise doc.error(f"key times must increase strictly; key {k + 1} ({times[k + 1]:g}) ≤ key {k} "
+                            f"({times[k]:g})", f"/accessors/{ii}")  # fmt: skip
+        width = 4 if tpath == "rotation" else 3
+        oinfo = doc.accessor_info(oi, f"{sptr}/output")
+        if oinfo["type"] != ("VEC4" if width == 4 else "VEC3"):
+            raise doc.error(f"{tpath} output must be {'VEC4' if width == 4 else 'VEC3'}, found {oinfo['type']}",
+                            f"/accessors/{oi}")  # fmt: skip
+        if oinfo["componentType"] != 5126 and not (width == 4 and oinfo["normalized"]):
+            raise doc.error(f"{tpath} output must be float{' or normalized integers' if width == 4 else ''}",
+                            f"/accessors/{oi}")  # fmt: skip
+        per_key = 3 if interp == "cubic" else 1
+        out = doc.accessor(oi, f"{sptr}/output")
+        if len(out) != per_key * len(times):
+            raise doc.error(f"output has {len(out)} elements; {interp_name} with {len(times)} keys needs "
+                            f"{per_key * len(times)}", sptr)  # fmt: skip
+        tangents = None
+        if interp == "cubic":
+            out3 = out.reshape(len(times), 3, width)
+            values, tangents = out3[:, 1], out3[:, [0, 2]]
+        else:
+            values = out
+        if width == 4:
+            values = from_xyzw(values)
+            if np.any(np.linalg.norm(values, axis=1) == 0):
+                raise doc.error("rotation output contains a zero quaternion", f"/accessors/{oi}")
+            if tangents is not None:
+                tangents = from_xyzw(tangents)
+        return times, np.asarray(values, dtype=np.float64), interp, tangents
+
+    # ---------------------------------------------------------------- meshes
+    def meshes(self) -> list[dict]:
+        doc = self.doc
+        req = doc.js.get("extensionsRequired", [])
+        if isinstance(req, list):
+            unknown = [e for e in req if isinstance(e, str) and not e.startswith(_HARMLESS_EXTENSIONS)]
+            if unknown:
+                self.warn("ext", f"required extension(s) {', '.join(unknown)} not supported; meshes not read")
+                return []
+        out = []
+        meshes = doc.array("meshes")
+        for i, node in enumerate(doc.array("nodes")):
+            mi = node.get("mesh")
+            if mi is None:
+                continue
+            mesh = meshes[mi]
+            mptr = f"/meshes/{mi}"
+            skin = node.get("skin")
+            prims = mesh.get("primitives")
+            if not isinstance(prims, list) or not prims:
+                raise doc.error("a mesh needs a non-empty 'primitives' array", mptr)
+            if mesh.get("weights") is not None:
+                self.warn("morph", "morph targets are ignored")
+            entry = {"node": i, "name": node.get("name") or mesh.get("name") or f"node{i}", "mesh": mi,
+                     "skin": skin, "primitives": []}  # fmt: skip
+            for p, prim in enumerate(prims):
+                pptr = f"{mptr}/primitives/{p}"
+                if not isinstance(prim, dict):
+                    raise doc.error("expected an object", pptr)
+                attrs = doc.obj(prim, "attributes", pptr, required=True)
+                if prim.get("targets"):
+                    self.warn("morph", "morph targets are ignored")
+                mode = doc.get(prim, "mode", pptr, "int", default=4)
+                item = {"mode": mode}
+                vcount = None
+                for key, width in (("POSITION", 3), ("NORMAL", 3), ("JOINTS_0", 4), ("WEIGHTS_0", 4)):
+                    ai = doc.index(attrs, key, f"{pptr}/attributes", "accessors")
+                    if ai is None:
+                        continue
+                    arr = doc.accessor(ai, f"{pptr}/attributes/{key}")
+                    if arr.shape[1] != width:
+                        raise doc.error(f"{key} must have {width} components, found {arr.shape[1]}", f"/accessors/{ai}")
+                    if vcount is not None and len(arr) != vcount:
+                        raise doc.error(f"{key} has {len(arr)} elements but POSITION has {vcount}",
+                                        f"{pptr}/attributes/{key}")  # fmt: skip
+                    vcount = len(arr) if vcount is None else vcount
+                    item[{"POSITION": "positions", "NORMAL": "normals", "JOINTS_0": "joints",
+                          "WEIGHTS_0": "weights"}[key]] = arr  # fmt: skip
+                if "joints" in item:
+                    if skin is None:
+                        raise doc.error("primitive has JOINTS_0 but its node has no skin", f"{pptr}/attributes")
+                    sj = self.skin_joints[skin]
+                    jt = item["joints"]
+                    if jt.min() < 0 or jt.max() >= len(sj):
+                        raise doc.error(f"JOINTS_0 values must lie in 0..{len(sj) - 1} (joints of skin {skin}), "
+                                        f"found {int(jt.max())}", f"{pptr}/attributes/JOINTS_0")  # fmt: skip
+                    lut = np.array([self.skel_index[n] for n in sj], dtype=np.int64)
+                    item["joints"] = lut[jt]
+                ii = doc.index(prim, "indices", pptr, "accessors")
+                if ii is not None:
+                    idx = doc.accessor(ii, f"{pptr}/indices")
+                    if idx.shape[1] != 1 or np.issubdtype(idx.dtype, np.floating):
+                        raise doc.error("indices must be a SCALAR integer accessor", f"/accessors/{ii}")
+                    if vcount is not None and (idx.min() < 0 or idx.max() >= vcount):
+                        raise doc.error(f"index {int(idx.max())} is out of range for {vcount} vertices",
+                                        f"/accessors/{ii}")  # fmt: skip
+                    item["indices"] = idx[:, 0]
+                entry["primitives"].append(item)
+            out.append(entry)
+        return out
+
+    # ---------------------------------------------------------------- the whole file
+    def run(self):
+        self.parse_nodes()
+        selected = self.select_animations()
+        self.choose_joints(list(enumerate(self.doc.array("animations"))))
+        sk = self.build_skeleton()
+        skins_meta = []
+        for k, js in enumerate(self.skin_joints):
+            skin = self.doc.array("skins")[k]
+            entry = {"name": skin.get("name"), "joints": [self.skel_index[n] for n in js]}
+            ai = self.doc.index(skin, "inverseBindMatrices", f"/skins/{k}", "accessors")
+            if ai is not None:
+                info = self.doc.accessor_info(ai, f"/skins/{k}/inverseBindMatrices")
+                if info["type"] != "MAT4" or info["componentType"] != 5126 or info["count"] < len(js):
+                    raise self.doc.error(f"inverse bind matrices must be ≥ {len(js)} float MAT4, found "
+                                         f"{info['count']} {info['type']}", f"/accessors/{ai}")  # fmt: skip
+                m = self.doc.accessor(ai, f"/skins/{k}/inverseBindMatrices")[: len(js)]
+                entry["inverse_bind_matrices"] = np.transpose(m.reshape(-1, 4, 4), (0, 2, 1))
+            skins_meta.append(entry)
+        meshes = self.meshes() if self.read_meshes else []
+        common = {
+            "path": self.path,
+            "animations": list(self.animation_names),
+            "nodes": [self.joint_nodes[k] for k in sk.input_order],
+            "skins": skins_meta,
+            "meshes": meshes,
+            "asset": {k: v for k, v in self.doc.js["asset"].items() if isinstance(v, str)},
+        }
+        clips = []
+        for a, anim in selected:
+            c = self.clip(a, anim)
+            c.metadata = {"gltf": {**common, **c.metadata}}
+            clips.append(c)
+        if not clips:
+            clips = [KeyframeClip(sk, name="", metadata={"gltf": {**common, "animation": None, "scale_tracks": {},
+                                                                  "ignored_channels": []}})]  # fmt: skip
+        if isinstance(self.animation, str) and self.animation == "all":
+            return clips
+        return clips[0]
+
+
+def read_bytes(data: bytes, path: str | None = None, base_dir=None, **options):
+    """Read glTF from bytes (GLB or JSON text); ``base_dir`` is where external buffers may be read."""
+    path = path or "<glTF>"
+    if data[:4] == GLB_MAGIC:
+        json_chunk, bin_chunk = unpack_glb(data, path)
+    else:
+        json_chunk, bin_chunk = data, None
+    try:
+        text = json_chunk.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise FormatError(f"JSON is not UTF-8 (byte {exc.start})", path=path) from None
+    try:
+        js = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno, column=exc.colno) from None
+    except RecursionError:
+        raise FormatError("JSON nested too deeply", path=path) from None
+    doc = Document(js, bin_chunk, Path(base_dir) if base_dir is not None else None, path)
+    return _Reader(doc, dict(options)).run()
+
+
+def read(path, **options):
+    """Read a .gltf or .glb file into a clip.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    animation : str, int or 'all', optional
+        Which animation: by name, by index, or 'all' for a list of every clip.
+        Default: the first (a rest-pose clip if the file has none).
+    meshes : bool
+        Read mesh primitives into ``clip.metadata['gltf']['meshes']`` (default True).
+
+    Returns
+    -------
+    KeyframeClip or list of KeyframeClip
+        Clips over one :class:`~quatrig.Skeleton`; ``clip.metadata['gltf']`` has
+        ``nodes`` (node index of each joint), ``skins`` (per skin: ``joints`` as
+        skeleton indices in skin order, ``inverse_bind_matrices`` (n, 4, 4)),
+        ``meshes`` (per mesh node: primitives with ``positions``, ``normals``,
+        ``indices``, ``joints`` (skeleton indices) and ``weights``),
+        ``animations`` (all names), ``scale_tracks`` and ``ignored_channels``.
+
+    Raises
+    ------
+    FormatError
+        A malformed or hostile file (with the JSON pointer of the bad value).
+    QuatrigError
+        An unknown animation name or index (the message lists the available ones).
+    """
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise FormatError(f"cannot read: {exc.strerror}", path=str(p)) from None
+    return read_bytes(data, path=str(p), base_dir=p.parent, **options)
