@@ -222,11 +222,24 @@ def _resolve_scale(scale, sk) -> ScaleChoice:
     return ScaleChoice(s, "given", f"scale {s:g} given")
 
 
+def _file_mode(path: Path) -> int:
+    """The mode a new file would get (0o666 less the umask), or the existing file's."""
+    try:
+        return path.stat().st_mode & 0o777
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
+    """Write to a temporary file beside ``path``, then rename it into place."""
+    mode = _file_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         try:

@@ -1,0 +1,286 @@
+"""Writing glTF: round trips, the file's structure (read back with pygltflib), scale, skin and mesh."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+import quatrig
+from quatrig import FrameClip, KeyframeClip, QuatrigError, Skeleton, Track
+from quatrig.figures import humanoid
+from quatrig.io.gltf import infer_scale, write
+from quatrig.mesh import body_mesh, capsule
+from quatrig.quat import from_axis_angle, from_xyzw
+
+pygltflib = pytest.importorskip("pygltflib")
+
+
+def walk_clip(sk=None, frames=24, fps=30.0, start=0.0, name="walk", seed=1):
+    sk = sk or humanoid()
+    rng = np.random.default_rng(seed)
+    axes = rng.normal(size=(len(sk), 3))
+    phase = np.linspace(0, 2 * np.pi, frames)[:, None]
+    ang = 0.6 * np.sin(phase + rng.uniform(0, 6, len(sk)))  # (F, J)
+    rot = from_axis_angle(axes[None] / np.linalg.norm(axes, axis=1)[None, :, None], ang)
+    from quatrig.quat import mul
+
+    rot = mul(sk.rest_rotations[None], rot)
+    tr = np.broadcast_to(sk.offsets, (frames, len(sk), 3)).copy()
+    tr[:, 0] += np.stack([np.linspace(0, 1, frames), 0.05 * np.sin(2 * phase[:, 0]), np.zeros(frames)], 1)
+    return FrameClip(sk, rot, tr, fps=fps, start=start, name=name)
+
+
+def max_err_rel(a, b):
+    extent = max(np.ptp(b.reshape(-1, 3), axis=0).max(), 1e-12)
+    return np.abs(a - b).max() / extent
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf"])
+def test_frame_clip_round_trip_world_positions(tmp_path, ext):
+    clip = walk_clip()
+    rep = quatrig.io.gltf.write(clip, tmp_path / f"w{ext}")
+    assert rep.scale == 1.0 and rep.unit == "m"
+    back = quatrig.load(tmp_path / f"w{ext}")
+    assert back.skeleton.names == clip.skeleton.names
+    assert back.name == "walk"
+    t = clip.frame_times
+    assert max_err_rel(back.world_positions(t), clip.world_positions(t)) <= 1e-5
+    if ext == ".gltf":
+        assert (tmp_path / "w.bin").is_file()
+
+
+def test_save_dispatch_and_overwrite(tmp_path):
+    clip = walk_clip(frames=3)
+    quatrig.save(clip, tmp_path / "a.glb")
+    with pytest.raises(QuatrigError, match="exists"):
+        quatrig.save(clip, tmp_path / "a.glb")
+    quatrig.save(clip, tmp_path / "a.glb", overwrite=True)
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
+
+
+def test_gltf_never_replaces_a_foreign_bin(tmp_path):
+    (tmp_path / "x.bin").write_bytes(b"precious")
+    with pytest.raises(QuatrigError, match="x.bin exists"):
+        quatrig.save(walk_clip(frames=2), tmp_path / "x.gltf")
+    assert (tmp_path / "x.bin").read_bytes() == b"precious"
+    assert not (tmp_path / "x.gltf").exists()
+
+
+def test_structure_of_written_file(tmp_path):
+    clip = walk_clip()
+    write(clip, tmp_path / "s.glb")
+    g = pygltflib.GLTF2().load(str(tmp_path / "s.glb"))
+    sk = clip.skeleton
+    nj = len(sk)
+    assert [n.name for n in g.nodes[:nj]] == list(sk.names)
+    mesh_node = g.nodes[nj]
+    assert mesh_node.mesh == 0 and mesh_node.skin == 0
+    assert nj in g.scenes[0].nodes  # skinned mesh node at the scene root
+    assert g.skins[0].joints == list(range(nj))
+    blob = g.binary_blob()
+
+    def acc(i):
+        a = g.accessors[i]
+        bv = g.bufferViews[a.bufferView]
+        k = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}[a.type]
+        dt = {5126: "<f4", 5121: "<u1", 5123: "<u2", 5125: "<u4"}[a.componentType]
+        return np.frombuffer(blob, dt, a.count * k, (bv.byteOffset or 0) + (a.byteOffset or 0)).reshape(a.count, k)
+
+    prim = g.meshes[0].primitives[0]
+    assert g.accessors[prim.attributes.JOINTS_0].componentType == 5121  # unsigned byte for ≤ 256 joints
+    pa = g.accessors[prim.attributes.POSITION]
+    pos = acc(prim.attributes.POSITION)
+    assert pa.min == pos.min(0).tolist() and pa.max == pos.max(0).tolist()
+    w = acc(prim.attributes.WEIGHTS_0)
+    assert np.allclose(w.sum(1), 1, atol=1e-6) and (w > 0).sum(1).max() <= 4
+    assert np.allclose(np.linalg.norm(acc(prim.attributes.NORMAL), axis=1), 1, atol=1e-6)
+    # inverse bind matrices invert the rest world matrices
+    ibm = acc(g.skins[0].inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
+    wp = sk.fk()
+    world = np.tile(np.eye(4), (nj, 1, 1))
+    world[:, :3, :3] = Rotation.from_quat(wp.rotations[:, [1, 2, 3, 0]]).as_matrix()
+    world[:, :3, 3] = wp.positions
+    assert np.allclose(ibm @ world, np.eye(4), atol=1e-5)
+    anim = g.animations[0]
+    assert anim.name == "walk"
+    for s in anim.samplers:
+        a = g.accessors[s.input]
+        t = acc(s.input)[:, 0]
+        assert a.min == [float(t.min())] and a.max == [float(t.max())]
+        assert np.all(np.diff(t) > 0)
+        out = acc(s.output)
+        if out.shape[1] == 4:
+            assert np.allclose(np.linalg.norm(out, axis=1), 1, atol=1e-6)
+    paths = {c.target.path for c in anim.channels}
+    assert paths == {"rotation", "translation"}
+
+
+def test_several_clips_become_named_animations(tmp_path):
+    sk = humanoid()
+    a = walk_clip(sk, name="Walk", seed=1)
+    b = walk_clip(sk, frames=10, name="Run", seed=2)
+    c = walk_clip(sk, frames=5, name="Walk", seed=3)
+    rep = write([a, b, c], tmp_path / "m.glb")
+    assert rep.animations == ["Walk", "Run", "Walk.2"]
+    clips = quatrig.load(tmp_path / "m.glb", animation="all")
+    assert [x.name for x in clips] == ["Walk", "Run", "Walk.2"]
+    for orig, back in zip([a, b, c], clips):
+        t = orig.frame_times
+        assert max_err_rel(back.world_positions(t), orig.world_positions(t)) <= 1e-5
+    run = quatrig.load(tmp_path / "m.glb", animation="Run")
+    assert run.name == "Run"
+
+
+def test_clips_on_other_skeletons_are_refused(tmp_path):
+    other = Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [0, 1, 0]])
+    with pytest.raises(QuatrigError, match="another skeleton"):
+        write([walk_clip(), FrameClip(other, np.tile([1.0, 0, 0, 0], (2, 2, 1)))], tmp_path / "x.glb")
+
+
+def test_step_and_cubic_keyframe_tracks(tmp_path):
+    sk = Skeleton(["root", "arm", "hand"], [-1, 0, 1], [[0, 1, 0], [0.3, 0, 0], [0.25, 0, 0]])
+    q = Rotation.from_euler("z", [[0], [50], [-20], [10]], degrees=True).as_quat()
+    qs = from_xyzw(q)
+    times = [0.0, 0.4, 1.0, 1.5]
+    tang = np.random.default_rng(0).normal(scale=0.3, size=(4, 2, 4))
+    ttan = np.random.default_rng(1).normal(scale=0.3, size=(4, 2, 3))
+    clip = KeyframeClip(
+        sk,
+        rotations={"arm": Track(times, qs, "cubic", tangents=tang), "hand": Track(times, qs, "step")},
+        translations={"root": Track(times, [[0, 1, 0], [1, 1, 0], [1, 2, 0], [0, 1, 1]], "cubic", tangents=ttan)},
+        name="keys",
+    )
+    write(clip, tmp_path / "k.gltf", mesh=False)
+    g = pygltflib.GLTF2().load(str(tmp_path / "k.gltf"))
+    interps = {(c.target.node, c.target.path): g.animations[0].samplers[c.sampler].interpolation
+               for c in g.animations[0].channels}  # fmt: skip
+    assert interps == {(1, "rotation"): "CUBICSPLINE", (2, "rotation"): "STEP", (0, "translation"): "CUBICSPLINE"}
+    back = quatrig.load(tmp_path / "k.gltf")
+    t = np.linspace(-0.1, 1.6, 40)
+    assert np.allclose(back.world_positions(t), clip.world_positions(t), atol=1e-6)
+
+
+def test_interpolants_gltf_lacks_are_sampled(tmp_path):
+    sk = Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [1, 0, 0]])
+    qs = from_axis_angle([0, 0, 1], [0.0, 1.0, 2.0, 0.5])
+    clip = KeyframeClip(sk, {"a": Track([0, 1, 2, 3], qs, "squad")})
+    write(clip, tmp_path / "q.glb", mesh=False, fps=60)
+    back = quatrig.load(tmp_path / "q.glb")
+    assert back.rotation_tracks[0].interpolation.name == "linear"
+    t = np.linspace(0, 3, 50)
+    assert np.abs(back.world_positions(t) - clip.world_positions(t)).max() < 2e-3
+
+
+def test_scale_inferred_for_centimetres_and_given(tmp_path):
+    sk = humanoid()
+    cm = sk.replace(offsets=sk.offsets * 100)
+    clip = walk_clip(cm)
+    assert infer_scale(cm).unit == "cm"
+    rep = write(clip, tmp_path / "cm.glb")
+    assert rep.scale == 0.01 and "cm" in rep.scale_reason
+    back = quatrig.load(tmp_path / "cm.glb")
+    t = clip.frame_times
+    assert max_err_rel(back.world_positions(t), clip.world_positions(t) * 0.01) <= 1e-5
+    rep = write(clip, tmp_path / "given.glb", scale=0.5)
+    assert rep.scale == 0.5 and rep.unit == "given"
+    with pytest.raises(QuatrigError, match="scale"):
+        write(clip, tmp_path / "bad.glb", scale=-1)
+
+
+@pytest.mark.parametrize(("size", "unit"), [(1.8, "m"), (175.0, "cm"), (1700.0, "mm"), (66.0, "in"), (32.0, "cmu")])
+def test_infer_scale_units(size, unit):
+    sk = Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [0, size, 0]])
+    assert infer_scale(sk).unit == unit
+
+
+def test_negative_start_is_shifted_and_positive_start_kept(tmp_path):
+    rep = write(walk_clip(frames=5, start=-1.0), tmp_path / "n.glb")
+    assert rep.time_shifts == [1.0]
+    assert abs(quatrig.load(tmp_path / "n.glb").start) < 1e-6
+    write(walk_clip(frames=5, start=2.5), tmp_path / "p.glb")
+    assert abs(quatrig.load(tmp_path / "p.glb").start - 2.5) < 1e-6
+
+
+def test_times_colliding_in_float32_are_refused(tmp_path):
+    sk = Skeleton(["a"], [-1], [[0, 0, 0]])
+    clip = KeyframeClip(sk, {"a": Track([1000.0, 1000.00000001], [[1, 0, 0, 0], [0, 1, 0, 0]])})
+    with pytest.raises(QuatrigError, match="float32"):
+        write(clip, tmp_path / "t.glb")
+
+
+def test_no_mesh_option(tmp_path):
+    write(walk_clip(frames=3), tmp_path / "n.glb", mesh=False)
+    g = pygltflib.GLTF2().load(str(tmp_path / "n.glb"))
+    assert not g.meshes and not g.skins
+    back = quatrig.load(tmp_path / "n.glb")  # nodes as joints
+    assert len(back.skeleton) == 31
+
+
+def test_gltf_skeleton_rewritten_keeps_rest_rotations(tmp_path, corpus_dir):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        clips = quatrig.load(corpus_dir / "gltf" / "Fox.glb", animation="all")
+    rep = write(clips, tmp_path / "fox.glb", scale=1.0)
+    again = quatrig.load(tmp_path / "fox.glb", animation="all")
+    assert rep.animations == ["Survey", "Walk", "Run"]
+    for a, b in zip(clips, again):
+        t = np.linspace(a.start, a.end, 17)
+        assert max_err_rel(b.world_positions(t), a.world_positions(t)) <= 1e-5
+
+
+# ----------------------------------------------------------------------------- mesh
+def test_capsule_normals_point_outwards_and_triangles_ccw():
+    pos, nrm, tri, along = capsule([0, 0, 0], [0, 2, 0], 0.2, 0.15, sides=10)
+    axis_point = np.array([0, 1, 0]) * np.clip(pos[:, 1], 0, 2)[:, None]
+    assert np.all(np.einsum("ij,ij->i", nrm, pos - axis_point) > 0)
+    face = np.cross(pos[tri[:, 1]] - pos[tri[:, 0]], pos[tri[:, 2]] - pos[tri[:, 0]])
+    centre = pos[tri].mean(1)
+    assert np.all(np.einsum("ij,ij->i", face, centre - np.array([0, 1, 0]) * np.clip(centre[:, 1], 0, 2)[:, None]) > 0)
+    # closed surface: every edge is shared by exactly two triangles
+    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(counts == 2)
+
+
+def test_body_mesh_weights_and_influences():
+    sk = humanoid()
+    m = body_mesh(sk)
+    assert m.joints.shape == m.weights.shape == (m.n_vertices, 4)
+    assert np.allclose(m.weights.sum(1), 1)
+    assert np.all(m.weights >= 0) and m.joints.max() < len(sk)
+    assert np.all(m.joints[m.weights == 0] == 0)
+    # every influence of a vertex is a joint next to its bone: driver, grandparent or child
+    assert (m.weights > 0).sum(1).max() <= 3
+    # the body spans the figure
+    span = np.ptp(m.positions, axis=0)
+    assert np.all(span >= np.ptp(sk.world_positions(), axis=0) * 0.99)
+
+
+def test_body_mesh_without_bones_gives_spheres():
+    m = body_mesh(Skeleton(["a"], [-1], [[0, 0, 0]]))
+    assert m.n_vertices > 0 and np.all(m.joints[:, 0] == 0)
+
+
+# ----------------------------------------------------------------------------- property
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(n=st.integers(1, 6), frames=st.integers(1, 6), seed=st.integers(0, 10_000), glb=st.booleans())
+def test_random_skeletons_round_trip(tmp_path, n, frames, seed, glb):
+    rng = np.random.default_rng(seed)
+    parents = [-1] + [int(rng.integers(0, k)) for k in range(1, n)]
+    rest = from_xyzw(Rotation.random(n, random_state=seed).as_quat())
+    sk = Skeleton([f"j{k}" for k in range(n)], parents, rng.normal(size=(n, 3)), rest_rotations=rest)
+    rot = from_xyzw(Rotation.random(frames * n, random_state=seed + 1).as_quat()).reshape(frames, n, 4)
+    tr = np.broadcast_to(sk.offsets, (frames, n, 3)) + rng.normal(scale=0.1, size=(frames, n, 3))
+    clip = FrameClip(sk, rot, tr, fps=24)
+    path = tmp_path / f"r{seed}_{n}_{frames}.{'glb' if glb else 'gltf'}"
+    write(clip, path, scale=1.0)
+    back = quatrig.load(path)
+    assert back.skeleton.names == sk.names
+    t = clip.frame_times
+    assert np.abs(back.world_positions(t) - clip.world_positions(t)).max() <= 1e-5 * max(
+        np.ptp(clip.world_positions(t).reshape(-1, 3), axis=0).max(), 1.0)
