@@ -11,7 +11,7 @@ import numpy as np
 
 from ...anim import Clip, FrameClip
 from ...errors import QuatrigError
-from ...quat import from_euler, to_euler
+from ...quat import to_euler
 from ._hierarchy import CHANNEL_NAMES
 
 __all__ = ["write", "to_text", "channel_layout"]
@@ -101,19 +101,42 @@ def channel_layout(clip: FrameClip, rotation_order: str | None = None, precision
     return out
 
 
-def _complete(axes: str) -> str:
-    return axes + "".join(a for a in "XYZ" if a not in axes)[: 3 - len(axes)]
+_UNIT = np.eye(3)
+
+
+def _angles(q: np.ndarray, axes: str) -> tuple[np.ndarray, bool]:
+    """Degrees (F, len(axes)) with q = Π q_axis(angle) in listed order, and whether q is exactly that.
+
+    Three axes: Euler angles.  Two axes A, B: a turns e_B about A to q e_B,
+    then b is what is left about B.  One axis: the angle about it.
+    """
+    from ...quat import mul, rotate
+
+    n = len(axes)
+    if n == 3:
+        return np.degrees(to_euler(q, axes)), True
+    if n == 0:
+        return np.zeros((len(q), 0)), bool(np.all(np.abs(np.abs(q[:, 0]) - 1.0) < 1e-10))
+    ia = "XYZ".index(axes[0])
+    if n == 1:
+        ang = 2.0 * np.arctan2(q[:, 1 + ia], q[:, 0])
+        rest = np.delete(q[:, 1:], ia, axis=1)
+        return np.degrees(ang)[:, None], bool(np.all(np.abs(rest) < 1e-10))
+    ib = "XYZ".index(axes[1])
+    v = rotate(q, _UNIT[ib])
+    a = np.arctan2(v @ np.cross(_UNIT[ia], _UNIT[ib]), v[:, ib])
+    qa = np.zeros((len(q), 4))
+    qa[:, 0] = np.cos(a / 2)
+    qa[:, 1 + ia] = -np.sin(a / 2)  # the inverse of the rotation about A
+    r = mul(qa, q)
+    b = 2.0 * np.arctan2(r[:, 1 + ib], r[:, 0])
+    rest = np.delete(r[:, 1:], ib, axis=1)
+    return np.degrees(np.stack([a, b], axis=1)), bool(np.all(np.abs(rest) < 1e-10))
 
 
 def _fits(q: np.ndarray, axes: str) -> bool:
-    """Whether rotations q are products of rotations about ``axes`` alone."""
-    if len(axes) == 0:
-        return bool(np.all(np.abs(np.abs(q[:, 0]) - 1.0) < 1e-10))
-    full = _complete(axes)
-    ang = to_euler(q, full)
-    ang[:, len(axes) :] = 0.0
-    back = from_euler(ang, full)
-    return bool(np.all(np.abs(np.abs(np.sum(back * q, axis=-1)) - 1.0) < 1e-10))
+    """Whether rotations q are products of rotations about ``axes`` alone (in that order)."""
+    return _angles(q, axes)[1]
 
 
 def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scale: float) -> np.ndarray:
@@ -125,8 +148,7 @@ def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scal
         axes = "".join(c[0] for c in ch if c.endswith("rotation"))
         ang = None
         if axes:
-            full = _complete(axes)
-            ang = np.degrees(to_euler(rotations[:, j], full))
+            ang = _angles(rotations[:, j], axes)[0]
             ang = np.unwrap(ang, period=360.0, axis=0) if nf > 1 else ang
         k = 0
         for c in ch:
@@ -163,9 +185,10 @@ def _name(name: str, j: int) -> str:
     return name
 
 
-def _fmt(v: float, precision: int) -> str:
-    s = f"{v:.{precision}f}"
-    return "0" + s[2:] if s.startswith("-") and float(s) == 0 else s
+def _fmt_exact(v: float) -> str:
+    """Shortest positional decimal that reads back as exactly ``v`` (no exponent, no '-0')."""
+    v = float(v) + 0.0
+    return np.format_float_positional(v, unique=True, trim="0")
 
 
 def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *, scale: float = 1.0) -> str:
@@ -189,7 +212,7 @@ def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *
         while open_depths and open_depths[-1] >= d:
             lines.append("\t" * open_depths.pop() + "}")
         ind = "\t" * d
-        off = " ".join(_fmt(v * scale, precision) for v in sk.offsets[j])
+        off = " ".join(_fmt_exact(v * scale) for v in sk.offsets[j])
         if not layout[j] and sk.end_sites[j] and not children[j] and d > 0:
             lines += [f"{ind}End Site", f"{ind}{{", f"{ind}\tOFFSET {off}", f"{ind}}}"]
             continue
@@ -246,7 +269,8 @@ def write(
         E.g. 'ZXY' or 'XYZ' (intrinsic, = the channel order): every joint's
         rotation channels, overriding the stored layout.
     precision : int
-        Digits after the decimal point (offsets and values).
+        Digits after the decimal point of the motion values.  Offsets are
+        written exactly (the shortest decimal that reads back the same double).
     scale : float
         Multiplies offsets and positions (100: metres → centimetres).
 

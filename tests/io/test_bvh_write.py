@@ -1,0 +1,164 @@
+"""BVH writing: round trips keep skeleton, layout and values; any clip can be written."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quatrig
+from quatrig import KeyframeClip, Track
+from quatrig.anim import FrameClip
+from quatrig.io import bvh
+from quatrig.quat import from_axis_angle, from_euler, random
+from support import same_rotation
+
+
+def angle_error(a, b) -> float:
+    d = np.clip(np.abs(np.sum(a * b, axis=-1)), 0, 1)
+    return float(np.max(2 * np.arccos(d)))
+
+
+def assert_same_motion(a: FrameClip, b: FrameClip, precision: int = 6) -> None:
+    """Same skeleton and the same local transforms to the printed precision (degrees / units)."""
+    assert a.skeleton == b.skeleton
+    assert len(a) == len(b) and a.fps == pytest.approx(b.fps, rel=1e-12)
+    tol = 10.0**-precision
+    moving = ~a.skeleton.end_sites  # an End Site has no channels: its rotation moves nothing
+    err = angle_error(a.rotations[:, moving], b.rotations[:, moving])
+    assert np.degrees(err) < 4 * tol  # three angles each off by ≤ tol/2
+    np.testing.assert_allclose(a.translations, b.translations, rtol=0, atol=tol)
+
+
+def test_round_trip_fixtures(fixtures_dir, tmp_path):
+    for name in ("simple.bvh", "odd_channels.bvh", "two_roots_whitespace.bvh"):
+        a = bvh.read(fixtures_dir / "bvh" / name)
+        out = bvh.write(a, tmp_path / name)
+        b = bvh.read(out)
+        assert b.metadata["bvh"]["channels"] == a.metadata["bvh"]["channels"], name
+        assert b.metadata["bvh"]["frame_time_text"] == a.metadata["bvh"]["frame_time_text"]
+        assert_same_motion(a, b)
+        # writing again gives the same text: the format is a fixed point
+        assert bvh.to_text(b) == out.read_text()
+
+
+def test_save_refuses_to_overwrite(fixtures_dir, tmp_path):
+    clip = bvh.read(fixtures_dir / "bvh" / "simple.bvh")
+    p = quatrig.save(clip, tmp_path / "a.bvh")
+    with pytest.raises(quatrig.QuatrigError, match="exists"):
+        quatrig.save(clip, p)
+    quatrig.save(clip, p, overwrite=True, precision=3)
+    assert "0.500" not in p.read_text().split("MOTION")[0]
+    assert [f.name for f in tmp_path.iterdir()] == ["a.bvh"]  # no temporary left behind
+
+
+def test_rotation_order_override(fixtures_dir):
+    a = bvh.read(fixtures_dir / "bvh" / "odd_channels.bvh")
+    b = bvh.read(bvh.to_text(a, rotation_order="XYZ"))
+    chans = b.metadata["bvh"]["channels"]
+    for c, end in zip(chans, b.skeleton.end_sites, strict=True):
+        assert [x for x in c if x.endswith("rotation")] == ([] if end else ["Xrotation", "Yrotation", "Zrotation"])
+    # position channels stay as they were; rotations go where the first rotation channel was
+    assert chans[0] == ("Xrotation", "Yrotation", "Zrotation", "Xposition", "Yposition", "Zposition")
+    assert chans[1] == ("Yposition", "Xrotation", "Yrotation", "Zrotation")
+    assert_same_motion(a, b)
+    with pytest.raises(quatrig.QuatrigError, match="rotation_order"):
+        bvh.to_text(a, rotation_order="zxy")
+
+
+def test_precision_controls_digits(fixtures_dir):
+    a = bvh.read(fixtures_dir / "bvh" / "odd_channels.bvh")
+    text = bvh.to_text(a, precision=2)
+    last = text.strip().splitlines()[-1].split()
+    assert all(len(v.split(".")[1]) == 2 for v in last)
+    assert_same_motion(a, bvh.read(text), precision=2)
+
+
+def test_keyframe_clip_with_rest_rotations(rng):
+    """A glTF-like clip: rest rotations, keyframes, a moving child translation."""
+    sk = quatrig.Skeleton(
+        ["root", "spine", "head", "tip"],
+        [-1, 0, 1, 2],
+        [[0, 1, 0], [0, 0.3, 0], [0, 0.25, 0.05], [0, 0.1, 0]],
+        rest_rotations=random((4,), rng),
+        end_sites=[False, False, False, True],
+    )
+    t = np.array([0.0, 0.5, 1.0])
+    clip = KeyframeClip(
+        sk,
+        {"spine": Track(t, random((3,), rng)), "root": Track(t, random((3,), rng))},
+        {"root": Track(t, rng.normal(size=(3, 3))), "head": Track(t, rng.normal(size=(3, 3)))},
+    )
+    back = bvh.read(bvh.to_text(clip))
+    frames = clip.to_frames()
+    # the End Site comes back under the name BVH readers give it
+    assert back.names == sk.names[:3] + ("head_End",) and len(back) == len(frames) == 31
+    chans = back.metadata["bvh"]["channels"]
+    assert chans[0][:3] == ("Xposition", "Yposition", "Zposition") and len(chans[0]) == 6
+    assert len(chans[2]) == 6  # the head's translation varies: position channels added
+    assert len(chans[1]) == 3 and chans[3] == ()
+    # same world positions (the BVH rest pose has no rest rotations, the motion carries them)
+    np.testing.assert_allclose(back.world_positions(), frames.world_positions(), atol=5e-6)
+
+
+def test_default_layout_for_plain_frame_clip(rng):
+    sk = quatrig.figures.humanoid()
+    rot = random((5, len(sk)), rng)
+    clip = FrameClip(sk, rot, fps=24)
+    layout = bvh.channel_layout(clip)
+    assert layout[0] == ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
+    for j in range(1, len(sk)):
+        assert layout[j] == (() if sk.end_sites[j] else ("Zrotation", "Xrotation", "Yrotation"))
+    back = bvh.read(bvh.to_text(clip))
+    assert back.fps == 24.0
+    assert_same_motion(clip, back)
+
+
+def test_two_channel_joint_that_no_longer_fits_gets_three(fixtures_dir):
+    a = bvh.read(fixtures_dir / "bvh" / "odd_channels.bvh")
+    rot = a.rotations.copy()
+    rot[:, 5] = from_axis_angle([0, 0, 1], [0.1, 0.2, 0.3])  # twoaxis had Xrotation Yrotation only
+    b = FrameClip(a.skeleton, rot, a.translations, a.fps, metadata=a.metadata)
+    layout = bvh.channel_layout(b)
+    assert layout[5] == ("Xrotation", "Yrotation", "Zrotation")
+    assert layout[1] == ("Yposition", "Xrotation")  # unchanged where it fits
+    assert_same_motion(b, bvh.read(bvh.to_text(b)))
+
+
+def test_partial_position_channels_completed_when_needed(fixtures_dir):
+    a = bvh.read(fixtures_dir / "bvh" / "odd_channels.bvh")
+    trans = a.translations.copy()
+    trans[:, 1, 2] = 1.5  # slider had Yposition only
+    b = FrameClip(a.skeleton, a.rotations, trans, a.fps, metadata=a.metadata)
+    assert bvh.channel_layout(b)[1] == ("Yposition", "Xrotation", "Xposition", "Zposition")
+    assert_same_motion(b, bvh.read(bvh.to_text(b)))
+
+
+def test_angles_unwrapped_over_time():
+    sk = quatrig.Skeleton(["r"], [-1], [[0, 0, 0]])
+    ang = np.zeros((50, 1, 3))
+    ang[:, 0, 0] = np.linspace(0, 720, 50)
+    clip = FrameClip(sk, from_euler(ang, "ZXY", degrees=True), fps=10)
+    back = bvh.read(bvh.to_text(clip))
+    z = np.loadtxt(bvh.to_text(clip).split("Frame Time: ")[1].splitlines()[1:])[:, 3]
+    assert np.all(np.abs(np.diff(z)) < 20)
+    assert same_rotation(back.rotations, clip.rotations, atol=1e-10)
+
+
+def test_dfs_order_for_bfs_skeletons():
+    # parents-first but breadth-first: BVH needs depth-first
+    sk = quatrig.Skeleton(["r", "a", "b", "a1", "b1"], [-1, 0, 0, 1, 2], np.eye(5, 3))
+    clip = FrameClip(sk, np.tile([1.0, 0, 0, 0], (2, 5, 1)))
+    back = bvh.read(bvh.to_text(clip))
+    assert back.names == ("r", "a", "a1", "b", "b1")
+    np.testing.assert_allclose(back.world_positions()[:, [0, 1, 3, 2, 4]], clip.world_positions(), atol=1e-12)
+
+
+def test_names_are_sanitized():
+    sk = quatrig.Skeleton(["my\tjoint", "", "x"], [-1, 0, 1], np.ones((3, 3)))
+    back = bvh.read(bvh.to_text(FrameClip(sk, np.tile([1.0, 0, 0, 0], (1, 3, 1)))))
+    assert back.names == ("my joint", "joint1", "x")
+
+
+def test_write_rejects_non_clip(tmp_path):
+    with pytest.raises(quatrig.QuatrigError, match="expected a clip"):
+        bvh.write("nope", tmp_path / "x.bvh")
