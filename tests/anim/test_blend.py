@@ -6,8 +6,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quatrig import quat
-from quatrig.anim import (FrameClip, add_layer, additive_clip, blend, blend_many, crossfade, difference, joint_mask,
-                          layer, upper_body_mask)  # fmt: skip
+from quatrig.anim import (
+    FrameClip,
+    add_layer,
+    additive_clip,
+    blend,
+    blend_many,
+    crossfade,
+    difference,
+    joint_mask,
+    layer,
+    upper_body_mask,
+)
 from quatrig.figures import humanoid
 from quatrig.skeleton import Pose
 

@@ -100,7 +100,7 @@ def test_concatenate_with_sign_continuity(frames):
     assert len(c) == 2 * len(frames) and np.isclose(c.duration, (2 * len(frames) - 1) / 20)
     d = np.sum(c.rotations[1:] * c.rotations[:-1], axis=-1)
     assert np.all(d >= 0)
-    assert same_rot(c.rotations[len(frames):], frames.rotations)
+    assert same_rot(c.rotations[len(frames) :], frames.rotations)
     mixed = frames.then(frames.resample(40))
     assert mixed.fps == 20
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from support import corpus_files
 
 import quatrig
 from quatrig import quat
@@ -11,6 +10,7 @@ from quatrig.anim.demos import wave
 from quatrig.anim.reduce import decimate
 from quatrig.errors import QuatrigError
 from quatrig.figures import humanoid
+from support import corpus_files
 
 
 def _check(clip, tol):

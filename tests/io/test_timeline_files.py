@@ -65,18 +65,33 @@ easing = "linear"
 
 
 BAD_TOML = [
-    ('[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = 1\naxis = [0, 0, 1]\n'
-     'angle = "ninety"\n', 8, "move[0].angle"),
-    ('[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = 1\nangle = 3\n'
-     'axis = [1, 0, 0]\n[[move]]\nbone = "Tail"\n', 10, "move[1].bone"),
+    (
+        '[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = 1\naxis = [0, 0, 1]\n'
+        'angle = "ninety"\n',
+        8,
+        "move[0].angle",
+    ),
+    (
+        '[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = 1\nangle = 3\n'
+        'axis = [1, 0, 0]\n[[move]]\nbone = "Tail"\n',
+        10,
+        "move[1].bone",
+    ),
     ('[skeleton]\nfigure = "robot"\n', 2, "skeleton.figure"),
     ('[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = -1\n', 6, "move[0].duration"),
     ('fps = 30\nspeed = 2\n[skeleton]\nfigure = "humanoid"\n', 2, "speed"),
-    ('[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = 1\neuler = [1, 2]\n', 7,
-     "move[0].euler"),
+    (
+        '[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = 1\neuler = [1, 2]\n',
+        7,
+        "move[0].euler",
+    ),
     ('[skeleton]\nfigure = "humanoid"\n[[move]]\nbone = "Head"\nstart = 0\nduration = 1\n', 3, "move[0]"),
-    ('[skeleton]\nbones = [\n  {name = "a", direction = [0, 1, 0], length = 1},\n'
-     '  {name = "b", parent = "zz", direction = [0, 1, 0], length = 1},\n]\n', 4, "skeleton.bones[1].parent"),
+    (
+        '[skeleton]\nbones = [\n  {name = "a", direction = [0, 1, 0], length = 1},\n'
+        '  {name = "b", parent = "zz", direction = [0, 1, 0], length = 1},\n]\n',
+        4,
+        "skeleton.bones[1].parent",
+    ),
     ('name = "x"\nfps = = 3\n', 2, "TOML syntax"),
 ]
 
@@ -92,8 +107,8 @@ def test_malformed_toml_names_key_and_line(tmp_path, text, line, key):
 
 
 def test_malformed_json_has_pointer_and_line(tmp_path):
-    data = {"skeleton": {"figure": "humanoid"}, "move": [{"bone": "Head", "start": 0, "duration": 1, "angle": 3,
-                                                          "axis": [0, 0, 1]}, {"bone": "Head", "start": "late"}]}  # fmt: skip
+    good = {"bone": "Head", "start": 0, "duration": 1, "angle": 3, "axis": [0, 0, 1]}
+    data = {"skeleton": {"figure": "humanoid"}, "move": [good, {"bone": "Head", "start": "late"}]}
     p = tmp_path / "bad.json"
     p.write_text(json.dumps(data, indent=2))
     with pytest.raises(FormatError) as e:

@@ -272,7 +272,13 @@ class FrameClip(Clip):
             return Pose(self.rotations[i0], self.translations[i0])
         i0 = np.clip(np.floor(u).astype(np.int64), 0, f - 2)
         a = np.clip(u - i0, 0.0, 1.0)
-        r = _slerp_unit(self.rotations[i0], self.rotations[i0 + 1], a[:, None])
+        if len(t) >= 4096:  # joint by joint: (T, 4) temporaries stay in cache
+            r = np.empty((len(t), self.rotations.shape[1], 4))
+            for j in range(self.rotations.shape[1]):
+                q = self.rotations[:, j]
+                r[:, j] = _slerp_unit(q[i0], q[i0 + 1], a)
+        else:
+            r = _slerp_unit(self.rotations[i0], self.rotations[i0 + 1], a[:, None])
         t0, t1 = self.translations[i0], self.translations[i0 + 1]
         tr = t0 + (t1 - t0) * a[:, None, None]
         return Pose(r, tr)

@@ -27,20 +27,20 @@ import numpy as np
 def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Slerp of unit quaternions on the shortest arc, broadcasting (numpy; trusts its input).
 
-    Weights sin((1-t)θ)/sin θ and sin(tθ)/sin θ with θ from atan2(|a-b|, |a+b|), accurate for tiny angles.
+    out ∝ sin((1-t)θ)/sin θ · a + sin(tθ)/sin θ · b, θ = acos|a·b|; lerp weights below θ = 1e-6, where
+    they agree with the sines to rounding (the weights depend on θ only at second order).
     """
     d = np.einsum("...i,...i->...", a, b)
-    b = np.where((d < 0)[..., None], -b, b)
-    theta = 2 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
-    small = theta < 1e-6
-    st = np.sin(np.where(small, 1.0, theta))
+    sign = np.where(d < 0, -1.0, 1.0)
+    theta = np.arccos(np.minimum(np.abs(d), 1.0))
+    st = np.sin(theta)
+    small = st < 1e-6
+    st = np.where(small, 1.0, st)
     wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / st)
-    wb = np.where(small, t, np.sin(t * theta) / st)
+    wb = np.where(small, t, np.sin(t * theta) / st) * sign
     out = wa[..., None] * a + wb[..., None] * b
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
-
-
-__all__ = ["Interpolant", "Step", "Linear", "Cubic", "Squad", "get_interpolant", "INTERPOLANTS", "hermite_basis"]
+    out /= np.sqrt(np.einsum("...i,...i->...", out, out))[..., None]
+    return out
 
 
 def locate(times: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

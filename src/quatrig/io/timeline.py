@@ -173,7 +173,7 @@ def toml_key_lines(text: str) -> dict[tuple, int]:
         if m:
             key = table + _split_key(m.group(1))
             out.setdefault(key, n)
-            rest = stripped[m.end():]
+            rest = stripped[m.end() :]
             for k in _INLINE_KEY.findall(rest):
                 out.setdefault(key + _split_key(k), n)
             opened = rest.count("[") - rest.count("]")
