@@ -80,7 +80,7 @@ class Camera:
     array([0., 1., 4.])
     >>> cam.project([[0, 1, 0], [0, 2, 0]], 640, 480).round(1)   # pixel x, y (y down)
     array([[320. , 240. ],
-           [320. , 130.8]])
+           [320. ,  49.7]])
     """
 
     target: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))

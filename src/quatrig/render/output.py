@@ -100,7 +100,7 @@ def camera_from_spec(spec: str | None, scene: Scene, aspect: float) -> Camera:
         distance = vals[2] if len(vals) == 3 else None
     cam.yaw, cam.pitch = np.radians(yaw), np.radians(np.clip(pitch, -89.0, 89.0))
     lo, hi = scene.bounds()
-    cam.frame(np.stack([lo, hi]), aspect, margin=1.02)
+    cam.frame(np.stack([lo, hi]), aspect, margin=scene.margin)
     if distance is not None:
         if distance <= 0:
             raise QuatrigError(f"camera distance must be positive, got {distance}")

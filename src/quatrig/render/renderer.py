@@ -215,11 +215,16 @@ class Renderer:
             atlas, tex = self.atlas(size)
             rows = []
             for anchor, text, col, _, align, off in group:
-                q = atlas.layout(str(text), align)
+                lines = str(text).split("\n")
+                qs = []
+                for k, line in enumerate(lines):
+                    q = atlas.layout(line, align)
+                    q[:, 0] += off[0]
+                    q[:, 1] += off[1] + (k - (len(lines) - 1) / 2 * (align == "center")) * atlas.line_height
+                    qs.append(q)
+                q = np.concatenate(qs)
                 if len(q) == 0:
                     continue
-                q[:, 0] += off[0]
-                q[:, 1] += off[1]
                 n = len(q)
                 a = np.broadcast_to(np.asarray(anchor, dtype=np.float64).reshape(1, -1)[:, :3], (n, 3))
                 c = np.broadcast_to(np.asarray(col, dtype=np.float64).reshape(1, 4), (n, 4))

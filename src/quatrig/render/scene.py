@@ -63,6 +63,8 @@ class Character:
         Wrap times past the end (else hold the last pose).
     scale : float
         Uniform display scale about the world origin (to show clips in different units together).
+    thickness : float
+        Multiplies the bone and joint thickness (1 suits a human figure).
     """
 
     clip: Clip
@@ -71,6 +73,7 @@ class Character:
     loop: bool = True
     name: str = ""
     scale: float = 1.0
+    thickness: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.clip, Clip):
@@ -87,9 +90,12 @@ class Character:
         # A root far from all its children is a reference point (e.g. on the floor under the hips), not a
         # body joint: its bones and sphere are not drawn.
         self.hidden = np.zeros(len(sk), dtype=bool)
+        bones = np.linalg.norm(first[self.parents >= 0] - first[self.parents[self.parents >= 0]], axis=1)
+        typical = float(np.median(bones)) if len(bones) else 0.0
         for r in np.nonzero(self.parents < 0)[0]:
             kids = np.nonzero(self.parents == r)[0]
-            if len(kids) and np.all(np.linalg.norm(first[kids] - first[r], axis=1) > 0.25 * self.size):
+            d = np.linalg.norm(first[kids] - first[r], axis=1)
+            if len(kids) and np.all(d > 0.25 * self.size) and np.all(d > 3.0 * typical):
                 self.hidden[r] = True
         if self.hidden.any():
             self.size = float(max(np.ptp(first[~self.hidden], axis=0).max(), 1e-3))
@@ -129,14 +135,31 @@ class Character:
 
 @dataclass
 class Path:
-    """A polyline drawn as a thin tube: points (N, 3) in world space."""
+    """A polyline drawn as a thin tube: points (N, 3) in world space.
+
+    With ``times`` (N,) the path grows: only the points up to the current time are drawn (a trace).
+    """
 
     points: np.ndarray
     color: object = "#ffffff"
     radius: float | None = None
+    times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
+        if self.times is not None:
+            self.times = np.asarray(self.times, dtype=np.float64).reshape(-1)
+            if self.times.shape != (len(self.points),):
+                raise RenderError(f"path times must be ({len(self.points)},), got {self.times.shape}")
+
+    def visible(self, time: float) -> np.ndarray:
+        """The points drawn at ``time`` (all of them without ``times``; looping past the end)."""
+        if self.times is None or len(self.times) == 0:
+            return self.points
+        t0, t1 = self.times[0], self.times[-1]
+        if time > t1 and t1 > t0:
+            time = t0 + float(np.mod(time - t0, t1 - t0))
+        return self.points[: int(np.searchsorted(self.times, time + 1e-9, side="right"))]
 
 
 @dataclass
@@ -202,6 +225,10 @@ class Scene:
         self.paths: list[Path] = list(paths)
         self.labels: list[Label] = list(labels)
         self.title = title
+        #: (yaw, pitch) in radians of the default camera.
+        self.view_angles = (np.radians(28.0), np.radians(14.0))
+        #: How much room the default camera leaves around the motion's bounding box.
+        self.margin = 1.02
         self.background_top = np.array([0.30, 0.34, 0.40])
         self.background_bottom = np.array([0.10, 0.11, 0.13])
         self._bounds: tuple[np.ndarray, np.ndarray] | None = None
@@ -312,12 +339,13 @@ class Scene:
             keep = length > 1e-6 * ch.size
             kids, head, tail, length = kids[keep], head[keep], tail[keep], length[keep]
             # half-width of the waist: Blender's 0.1·length, kept between 1.6 % and 2.8 % of the figure size
-            half = np.clip(0.1 * length, np.minimum(0.016 * ch.size, 0.3 * length), 0.028 * ch.size)
+            k = ch.thickness
+            half = np.clip(0.1 * length, np.minimum(0.016 * k * ch.size, 0.3 * length), 0.028 * k * ch.size)
             width = half / (0.1 * np.maximum(length, 1e-12))
             bm.append(bone_frames(head, tail, rot[par[kids]], width))
             bc.append(np.repeat(col[None], len(kids), axis=0))
             joints = np.nonzero(~ch.end_sites & ~ch.hidden)[0]
-            r = np.full(len(joints), 0.016 * ch.size)
+            r = np.full(len(joints), 0.016 * k * ch.size)
             r[par[joints] < 0] *= 1.4
             jm.append(_translate_scale(pos[joints], r))
             jc.append(np.repeat(_shade(col, 1.35)[None], len(joints), axis=0))
@@ -338,9 +366,10 @@ class Scene:
                 for j in joints:
                     names.append((pos[j], ch.clip.skeleton.names[j], np.array([1.0, 1.0, 1.0, 1.0])))
         for p in self.paths:
-            if len(p.points) < 2:
+            pts = p.visible(time)
+            if len(pts) < 2:
                 continue
-            a, b = p.points[:-1], p.points[1:]
+            a, b = pts[:-1], pts[1:]
             ok = np.linalg.norm(b - a, axis=1) > 1e-9
             a, b = a[ok], b[ok]
             radius = p.radius if p.radius is not None else 0.006 * self.size
@@ -360,5 +389,5 @@ class Scene:
         from .camera import Camera
 
         lo, hi = self.bounds()
-        cam = Camera(yaw=np.radians(28.0), pitch=np.radians(14.0))
-        return cam.frame(np.stack([lo, hi]), aspect, margin=1.02)
+        cam = Camera(yaw=self.view_angles[0], pitch=self.view_angles[1])
+        return cam.frame(np.stack([lo, hi]), aspect, margin=self.margin)
