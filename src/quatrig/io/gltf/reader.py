@@ -537,8 +537,15 @@ def read_bytes(data: bytes, path: str | None = None, base_dir=None, **options):
         raise FormatError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno, column=exc.colno) from None
     except RecursionError:
         raise FormatError("JSON nested too deeply", path=path) from None
-    doc = Document(js, bin_chunk, Path(base_dir) if base_dir is not None else None, path)
-    return _Reader(doc, dict(options)).run()
+    try:
+        doc = Document(js, bin_chunk, Path(base_dir) if base_dir is not None else None, path)
+        return _Reader(doc, dict(options)).run()
+    except QuatrigError:
+        raise
+    except (IndexError, KeyError, TypeError, ValueError, AttributeError, OverflowError, RecursionError,
+            MemoryError) as exc:  # fmt: skip
+        # a safety net: every check above should have caught the problem first (the fuzz tests look for this)
+        raise FormatError(f"malformed glTF (internal error: {type(exc).__name__}: {exc})", path=path) from exc
 
 
 def read(path, **options):
