@@ -1,0 +1,222 @@
+"""``quatrig info FILE``: what a motion file holds — joints as a tree, channels, frames, rate, duration, extent.
+
+Works for every file :func:`quatrig.load` reads, from the generic clip
+attributes; BVH files add their channel layout from ``metadata['bvh']``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections import Counter
+
+import numpy as np
+
+__all__ = ["register", "run", "describe", "joint_tree"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "info",
+        help="describe a motion file (joints, channels, frames, fps, duration, extent)",
+        description="Describe a motion file: joints as a tree, channels, frames, fps, duration and extent.",
+    )
+    p.add_argument("file", help="a file quatrig can load (.bvh, .glb, .gltf, .toml, .json)")
+    p.add_argument("--no-tree", action="store_true", help="leave out the joint tree")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+
+
+def _channel_text(chans: tuple[str, ...]) -> str:
+    """'pos XYZ rot ZXY' for ('Xposition', 'Yposition', 'Zposition', 'Zrotation', …), in listed order."""
+    parts: list[str] = []
+    for c in chans:
+        kind = "pos" if c.endswith("position") else "rot"
+        if parts and parts[-1].startswith(kind + " "):
+            parts[-1] += c[0]
+        else:
+            parts.append(f"{kind} {c[0]}")
+    return " ".join(parts) if parts else "no channels"
+
+
+def joint_tree(skeleton, notes: list[str] | None = None) -> str:
+    """The skeleton as an indented tree (iterative), with a note per joint in an aligned column."""
+    n = len(skeleton)
+    kids: list[list[int]] = [[] for _ in range(n)]
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0:
+            kids[p].append(j)
+    rows: list[tuple[str, int]] = []
+    stack = [(r, "", True, True) for r in reversed(skeleton.roots)]
+    while stack:
+        j, prefix, last, root = stack.pop()
+        mark = "" if root else ("└─ " if last else "├─ ")
+        rows.append((f"{prefix}{mark}{skeleton.names[j]}", j))
+        child_prefix = prefix if root else prefix + ("   " if last else "│  ")
+        for k, c in enumerate(reversed(kids[j])):
+            stack.append((c, child_prefix, k == 0, False))
+    width = min(60, max((len(r) for r, _ in rows), default=0))
+    out = []
+    for text, j in rows:
+        note = notes[j] if notes else ""
+        out.append(f"{text:<{width}}  {note}".rstrip())
+    return "\n".join(out)
+
+
+def describe(obj, path: str | None = None) -> dict:
+    """A JSON-ready summary of a loaded clip (or list of clips, or skeleton)."""
+    from ..anim import Clip, FrameClip, KeyframeClip
+    from ..skeleton import Skeleton
+
+    info: dict = {}
+    if path is not None:
+        info["file"] = os.fspath(path)
+        try:
+            info["bytes"] = os.path.getsize(path)
+        except OSError:
+            pass
+    if isinstance(obj, (list, tuple)) and obj and all(isinstance(c, Clip) for c in obj):
+        info["clips"] = [describe(c) for c in obj]
+        return info
+    if isinstance(obj, Skeleton):
+        info["type"] = "Skeleton"
+        info.update(_skeleton_info(obj))
+        return info
+    if not isinstance(obj, Clip):
+        info["type"] = type(obj).__name__
+        info["repr"] = repr(obj)
+        return info
+    sk = obj.skeleton
+    info["type"] = type(obj).__name__
+    info["name"] = obj.name
+    info.update(_skeleton_info(sk))
+    meta = obj.metadata.get("bvh") if isinstance(obj.metadata, dict) else None
+    if isinstance(obj, FrameClip):
+        info["frames"] = len(obj)
+        info["fps"] = obj.fps
+        times = None
+    else:
+        times = obj.frame_times
+        info["frames"] = len(times)
+        info["fps"] = getattr(obj, "fps", None)
+    if isinstance(obj, KeyframeClip):
+        info["keys"] = obj.n_keys
+        info["tracks"] = {"rotation": len(obj.rotation_tracks), "translation": len(obj.translation_tracks)}
+    info["duration"] = obj.duration
+    if isinstance(meta, dict) and "channels" in meta:
+        chans = meta["channels"]
+        info["channels"] = int(sum(len(c) for c in chans))
+        info["frame_time"] = meta.get("frame_time_text") or meta.get("frame_time")
+        if meta.get("frames_declared") not in (None, info["frames"]):
+            info["frames_declared"] = meta["frames_declared"]
+        orders = Counter(o for o, e in zip(meta.get("rotation_orders", []), sk.end_sites, strict=False) if not e)
+        info["rotation_orders"] = dict(orders.most_common())
+        info["joint_channels"] = [list(c) for c in chans]
+    pos = obj.world_positions(times) if times is not None else obj.world_positions()
+    lo, hi = pos.reshape(-1, 3).min(axis=0), pos.reshape(-1, 3).max(axis=0)
+    info["extent"] = {"min": lo.tolist(), "max": hi.tolist(), "size": (hi - lo).tolist()}
+    return info
+
+
+def _skeleton_info(sk) -> dict:
+    return {
+        "joints": int(len(sk) - sk.end_sites.sum()),
+        "end_sites": int(sk.end_sites.sum()),
+        "roots": [sk.names[r] for r in sk.roots],
+        "names": list(sk.names),
+    }
+
+
+def _num(v: float) -> str:
+    return f"{float(v) + 0.0:.4g}"  # no "-0"
+
+
+def _text(info: dict, obj, tree: bool) -> str:
+    from ..anim import KeyframeClip
+
+    lines = []
+    head = info.get("file", "")
+    if "bytes" in info:
+        b = info["bytes"]
+        head += f"  ({b / 1e6:.2f} MB)" if b >= 1e5 else f"  ({b} bytes)"
+    if head:
+        lines.append(head)
+    if "clips" in info:
+        for k, (sub, clip) in enumerate(zip(info["clips"], obj, strict=True)):
+            lines.append(f"clip {k}:")
+            lines += ["  " + ln for ln in _text(sub, clip, tree).splitlines()]
+        return "\n".join(lines)
+    if "repr" in info:
+        lines.append(f"  {info['type']}: {info['repr']}")
+        return "\n".join(lines)
+
+    def row(key: str, value: str) -> None:
+        lines.append(f"  {key:<11} {value}")
+
+    if info.get("name"):
+        row("clip", f"{info['type']} {info['name']!r}")
+    else:
+        row("clip", info["type"])
+    ends = f" + {info['end_sites']} End Sites" if info["end_sites"] else ""
+    roots = info["roots"]
+    row("joints", f"{info['joints']}{ends}; root{'s' if len(roots) > 1 else ''} {', '.join(roots)}")
+    if "channels" in info:
+        orders = ", ".join(f"{o or 'none'} ×{n}" for o, n in info["rotation_orders"].items())
+        row("channels", f"{info['channels']} per frame; rotation orders {orders}")
+    if "keys" in info:
+        t = info["tracks"]
+        row("keys", f"{info['keys']} in {t['rotation']} rotation and {t['translation']} translation tracks")
+    if "frames" in info:
+        decl = f" (the header says {info['frames_declared']})" if "frames_declared" in info else ""
+        row("key times" if "keys" in info else "frames", f"{info['frames']}{decl}")
+        if info.get("fps"):
+            ft = f" (frame time {info['frame_time']})" if info.get("frame_time") else ""
+            row("fps", f"{info['fps']:.6g}{ft}")
+        row("duration", f"{info['duration']:.4f} s")
+        e = info["extent"]
+        rng = ", ".join(f"{a} {_num(lo)} … {_num(hi)}" for a, lo, hi in zip("xyz", e["min"], e["max"], strict=True))
+        row("extent", f"{rng}  (size {' × '.join(_num(s) for s in e['size'])})")
+    sk = getattr(obj, "skeleton", obj if "names" in info else None)
+    if tree and sk is not None:
+        notes = _notes(info, obj, sk, KeyframeClip)
+        lines.append("  joints:")
+        lines += ["    " + ln for ln in joint_tree(sk, notes).splitlines()]
+    return "\n".join(lines)
+
+
+def _notes(info: dict, obj, sk, keyframe_type) -> list[str]:
+    notes = []
+    chans = info.get("joint_channels")
+    for j in range(len(sk)):
+        off = "offset " + " ".join(_num(v) for v in sk.offsets[j])
+        if sk.end_sites[j]:
+            notes.append(f"End Site, {off}")
+        elif chans is not None:
+            notes.append(f"{_channel_text(tuple(chans[j])):<20} {off}")
+        elif isinstance(obj, keyframe_type):
+            kinds = ("R" if j in obj.rotation_tracks else "-") + ("T" if j in obj.translation_tracks else "-")
+            notes.append(f"tracks {kinds}  {off}")
+        else:
+            notes.append(off)
+    return notes
+
+
+def run(args) -> int:
+    from .. import load
+
+    obj = load(args.file)
+    info = describe(obj, args.file)
+    if args.json:
+        if args.no_tree:
+            info.pop("names", None)
+            info.pop("joint_channels", None)
+        print(json.dumps(info, indent=2, default=_json_default))
+    else:
+        print(_text(info, obj, not args.no_tree))
+    return 0
+
+
+def _json_default(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    return str(v)

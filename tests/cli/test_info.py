@@ -1,0 +1,90 @@
+"""``quatrig info``: readable summaries of BVH and other files, through main() and once as a process."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import quatrig
+from quatrig.cli.main import main
+from support import corpus_files
+
+
+def run_info(capsys, *args) -> tuple[int, str, str]:
+    code = main(["info", *map(str, args)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_bvh_summary_and_tree(capsys, fixtures_dir):
+    code, out, _ = run_info(capsys, fixtures_dir / "bvh" / "odd_channels.bvh")
+    assert code == 0
+    assert "joints      5 + 2 End Sites; root pelvis" in out
+    assert "channels    11 per frame" in out
+    assert "frames      3" in out and "fps         25 (frame time 0.04)" in out
+    assert "duration    0.0800 s" in out
+    tree = out.split("joints:")[1].splitlines()
+    assert tree[1].split() == ["pelvis", "rot", "Z", "pos", "X", "rot", "Y", "pos", "Y", "rot", "X", "pos", "Z",
+                               "offset", "1", "2", "3"]  # fmt: skip
+    assert tree[2].split()[:4] == ["├─", "slider", "pos", "Y"]
+    assert tree[4].split()[:4] == ["│", "└─", "hinge_End", "End"]
+    assert "no channels" in tree[5] and "rot XY" in tree[6]
+
+
+def test_extent_is_the_world_bounding_box(capsys, fixtures_dir):
+    path = fixtures_dir / "bvh" / "simple.bvh"
+    code, out, _ = run_info(capsys, "--json", path)
+    info = json.loads(out)
+    pos = quatrig.load(path).world_positions().reshape(-1, 3)
+    assert info["extent"]["min"] == pos.min(0).tolist() and info["extent"]["max"] == pos.max(0).tolist()
+    assert info["extent"]["min"] == [0.0, 82.0, -8.0] and info["extent"]["max"] == [20.0, 100.0, 0.0]
+    assert (info["frames"], info["fps"], info["duration"], info["channels"]) == (2, 2.0, 0.5, 9)
+    assert info["names"] == ["hip", "knee", "knee_End"]
+    code, out, _ = run_info(capsys, "--json", "--no-tree", path)
+    assert "names" not in json.loads(out)
+
+
+def test_no_tree(capsys, fixtures_dir):
+    _, out, _ = run_info(capsys, "--no-tree", fixtures_dir / "bvh" / "simple.bvh")
+    assert "joints:" not in out and "extent" in out
+
+
+def test_generic_clip_without_bvh_metadata(capsys, tmp_path, rng):
+    """A file written from a keyframe clip: info uses the generic attributes (and BVH extras once written)."""
+    sk = quatrig.Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [1, 0, 0]])
+    clip = quatrig.KeyframeClip(sk, {"b": quatrig.Track([0, 1], quatrig.quat.random((2,), rng))})
+    p = quatrig.save(clip, tmp_path / "k.bvh")
+    _, out, _ = run_info(capsys, p)
+    assert "frames      31" in out and "duration    1.0000 s" in out
+
+
+@pytest.mark.skipif(not corpus_files("gltf"), reason="third-party corpus absent")
+def test_gltf_file(capsys, corpus_dir):
+    code, out, _ = run_info(capsys, corpus_dir / "gltf" / "Fox.glb")
+    assert code == 0 and "KeyframeClip" in out and "key times" in out and "_rootJoint" in out
+
+
+def test_errors_are_one_line(capsys, tmp_path):
+    p = tmp_path / "bad.bvh"
+    p.write_text("HIERARCHY\nROOT a\n{\n OFFSET 0 0 x\n}\n")
+    code, out, err = run_info(capsys, p)
+    assert code == 1 and out == ""
+    assert err.strip().count("\n") == 0 and "bad.bvh:4:13: expected 3 numbers after OFFSET" in err
+    code, _, err = run_info(capsys, tmp_path / "missing.bvh")
+    assert code == 1 and "no such file" in err
+
+
+def test_subprocess(fixtures_dir):
+    res = subprocess.run(
+        [sys.executable, "-m", "quatrig", "info", str(fixtures_dir / "bvh" / "two_roots_whitespace.bvh")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "roots A, B" in res.stdout and "A_End2" in res.stdout
+    assert np.isclose(float(res.stdout.split("fps")[1].split()[0]), 1 / 0.0083333, rtol=1e-5)
