@@ -116,8 +116,8 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
     >>> clip.names, len(clip), clip.fps
     (('hip', 'hip_End'), 2, 2.0)
     >>> clip.world_positions()[:, 1].round(6)
-    array([[  0., 10.,   0.],
-           [ -9.,  0.,   0.]])
+    array([[ 0., 10.,  0.],
+           [-9.,  0.,  0.]])
     """
     data, path, p = _source(path_or_text)
     loc = Locator(data, path)
