@@ -1,31 +1,103 @@
-"""``quatrig demo``: the built-in figure."""
+"""``quatrig demo [NAME]``: a built-in choreography (or the gimbal-lock demo) in a window, or to a video."""
 
 from __future__ import annotations
 
-import numpy as np
+import sys
+from pathlib import Path
+
+from .play import add_window_options
+from .render import add_output_options, add_view_options
+
+
+def demo_names() -> list[str]:
+    from ..anim.demos import DEMOS
+
+    return sorted(DEMOS) + ["gimbal"]
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="show the built-in humanoid", description="Show the built-in humanoid figure.")
-    p.add_argument("--frames", type=int, default=3, help="how many frames of joint positions to print")
+    p = sub.add_parser(
+        "demo",
+        help="show a built-in demo (window, or quatrig-demo.mp4 with no display)",
+        description="Play a built-in demo in a window. Names: the choreographies of quatrig.anim.demos "
+        "(e.g. wave) and 'gimbal' (one limb moved between the same two orientations by Euler-angle "
+        "interpolation and by slerp, side by side, with their tip paths and a plot of the angle curves). "
+        "With no display the demo is rendered to quatrig-demo.mp4 (quatrig-demo-NAME.mp4) in the current folder.",
+    )
+    p.add_argument("name", nargs="?", default="wave", metavar="NAME", help="demo name (default wave; see above)")
+    p.add_argument("-o", "--out", metavar="OUT", help="render to .mp4/.gif/.png instead of opening a window")
+    p.add_argument("--plot", metavar="PNG", help="gimbal: where to save the angle-curve plot (default: beside the video)")
+    p.add_argument("--list", action="store_true", help="list the demo names and exit")
+    add_window_options(p)
+    add_view_options(p)
+    add_output_options(p)
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from ..figures import humanoid
-    from ..quat import from_axis_angle
+def build(name: str, args):
+    """(scene, gimbal data or None) of a demo."""
+    from ..anim.demos import DEMOS
+    from ..errors import QuatrigError
+    from ..render.gimbal import gimbal_scene
+    from .render import build_scene
 
-    sk = humanoid()
-    print(sk)
-    n = max(1, args.frames)
-    rot = np.tile(sk.rest_rotations, (n, 1, 1))
-    angles = np.linspace(0, np.pi / 2, n)
-    rot[:, sk.index("LeftUpperArm")] = from_axis_angle([0, 0, 1], angles)
-    rot[:, sk.index("RightUpperArm")] = from_axis_angle([0, 0, -1], angles)
-    pos = sk.fk(rot).positions
-    for f in range(n):
-        print(f"\nframe {f}: arms raised {np.degrees(angles[f]):.0f}°")
-        for j, name in enumerate(sk.names):
-            x, y, z = pos[f, j]
-            print(f"  {name:<16} {x:8.3f} {y:8.3f} {z:8.3f}")
-    return 0
+    if name == "gimbal":
+        scene, data = gimbal_scene()
+        scene.show_axes, scene.show_names, scene.show_grid = args.axes, args.names, args.grid
+        return scene, data
+    if name not in DEMOS:
+        raise QuatrigError(f"no demo {name!r}; demos: {', '.join(demo_names())}")
+    return build_scene([DEMOS[name]()], args), None
+
+
+def save_plot(data, path: Path, force: bool) -> Path:
+    from .. import plot
+    from ..errors import QuatrigError
+
+    if path.exists() and not force:
+        raise QuatrigError(f"{path}: already exists (use --force to overwrite)")
+    plot.use_agg()
+    fig = plot.gimbal_curves(data)
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def run(args) -> int:
+    from ..errors import QuatrigError
+    from ..render.context import has_display
+    from ..render.video import check_output, output_kind
+    from .play import open_window, render_out
+
+    if args.list:
+        print("\n".join(demo_names()))
+        return 0
+    name = args.name
+    if name not in demo_names():
+        raise QuatrigError(f"no demo {name!r}; demos: {', '.join(demo_names())}")
+    headless = not args.out and not has_display()
+    if headless:
+        args.out = "quatrig-demo.mp4" if name == "wave" else f"quatrig-demo-{name}.mp4"
+        if Path(args.out).exists() and not args.force:
+            raise QuatrigError(f"no display, and {Path(args.out).resolve()} already exists: use --force or --out FILE")
+    if args.out:
+        output_kind(args.out)
+        check_output(args.out, args.force)
+        if args.fps is None and output_kind(args.out) == "mp4":
+            args.fps = 30.0
+    plot_path = None
+    if name == "gimbal" and (args.plot or args.out):
+        plot_path = Path(args.plot) if args.plot else Path(args.out).with_name(Path(args.out).stem + "-curves.png")
+        if plot_path.exists() and not args.force:
+            raise QuatrigError(f"{plot_path}: already exists (use --force or --plot FILE)")
+    scene, data = build(name, args)
+    if headless:
+        print(f"no display: rendering the {name!r} demo to {Path(args.out).resolve()}", file=sys.stderr)
+    if args.out:
+        code = render_out(scene, args)
+    else:
+        print(f"playing the {name!r} demo; Esc closes the window", file=sys.stderr)
+        code = open_window(scene, args, f"quatrig demo {name}")
+    if plot_path is not None:
+        save_plot(data, plot_path, args.force)
+        print(f"wrote {plot_path.resolve()} (Euler angles and angular speed of both paths)")
+    return code
