@@ -210,7 +210,9 @@ def _rest_world_matrices(sk, scale: float) -> np.ndarray:
     return m
 
 
-def _resolve_scale(scale, sk) -> ScaleChoice:
+def _resolve_scale(scale, sk, clips) -> ScaleChoice:
+    if scale is None and all("gltf" in c.metadata for c in clips):
+        return ScaleChoice(1.0, "m", "read from glTF, which is in metres already")
     if scale is None or (isinstance(scale, str) and scale == "auto"):
         return infer_scale(sk)
     try:
@@ -271,8 +273,9 @@ def write(
         The caller (``quatrig.save``) decides about overwriting ``path``; a ``.bin``
         that exists while the ``.gltf`` does not is never replaced.
     scale : float or 'auto' or None
-        Metres per unit of the clip; positions are multiplied by it.  None / 'auto':
-        :func:`~quatrig.io.gltf.infer_scale` from the rest figure's size.
+        Metres per unit of the clip; positions are multiplied by it.  'auto':
+        :func:`~quatrig.io.gltf.infer_scale` from the rest figure's size.  None (default):
+        1 for clips read from glTF (already metres), else 'auto'.
     mesh : bool or SkinnedMesh
         True: generate a capsule body (:func:`quatrig.mesh.body_mesh`); False: the
         skeleton only; a :class:`~quatrig.mesh.SkinnedMesh` (in the clip's units) is used as given.
@@ -310,7 +313,7 @@ def write(
     clips = _as_clips(clip)
     sk = clips[0].skeleton
     nj = len(sk)
-    choice = _resolve_scale(scale, sk)
+    choice = _resolve_scale(scale, sk, clips)
     s = choice.scale
     bin_path = path.with_suffix(".bin") if suffix == ".gltf" else None
     if bin_path is not None and bin_path.exists() and not path.exists():

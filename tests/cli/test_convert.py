@@ -1,0 +1,127 @@
+"""``quatrig convert``: BVH ⇄ glTF round trips, options, and never replacing OUT without --force."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import quatrig
+from quatrig import FrameClip
+from quatrig.cli.main import main
+from quatrig.figures import humanoid
+from quatrig.quat import from_axis_angle
+from support import corpus_files
+
+
+def _clip(scale=1.0, frames=30):
+    sk = humanoid()
+    sk = sk.replace(offsets=sk.offsets * scale)
+    rot = np.tile(sk.rest_rotations, (frames, 1, 1))
+    ang = np.linspace(0, 1.5, frames)
+    rot[:, sk.index("LeftUpperArm")] = from_axis_angle([0, 0, 1], ang)
+    rot[:, sk.index("Spine")] = from_axis_angle([0, 1, 0], 0.3 * ang)
+    tr = np.tile(sk.offsets, (frames, 1, 1))
+    tr[:, 0, 2] += np.linspace(0, 1, frames) * scale
+    return FrameClip(sk, rot, tr, fps=30, name="wave")
+
+
+def _rel_err(a, b):
+    return np.abs(a - b).max() / max(np.ptp(b.reshape(-1, 3), axis=0).max(), 1e-12)
+
+
+def test_glb_written_by_us_converts_to_gltf_and_back(tmp_path, capsys):
+    clip = _clip()
+    quatrig.save(clip, tmp_path / "a.glb")
+    assert main(["convert", str(tmp_path / "a.glb"), str(tmp_path / "b.gltf")]) == 0
+    out = capsys.readouterr().out
+    assert "scale: 1" in out and "wrote" in out
+    back = quatrig.load(tmp_path / "b.gltf")
+    t = clip.frame_times
+    assert _rel_err(back.world_positions(t), clip.world_positions(t)) <= 1e-5
+
+
+def test_bvh_to_gltf_round_trip_in_centimetres(tmp_path, capsys):
+    clip = _clip(scale=100.0)
+    try:
+        quatrig.save(clip, tmp_path / "cm.bvh")
+        src = quatrig.load(tmp_path / "cm.bvh")
+    except (NotImplementedError, ImportError) as exc:
+        pytest.skip(f"BVH reader/writer not available yet: {exc}")
+    assert main(["convert", str(tmp_path / "cm.bvh"), str(tmp_path / "cm.glb")]) == 0
+    out = capsys.readouterr().out
+    assert "scale: 0.01" in out and "cm" in out
+    back = quatrig.load(tmp_path / "cm.glb")
+    t = src.frame_times
+    assert _rel_err(back.world_positions(t), src.world_positions(t) * 0.01) <= 1e-5
+
+
+BVH = corpus_files("bvh", "*.bvh")
+PICK = [p for p in BVH if p.name in ("bvh11_cmu_131_01.bvh", "bvhtoolbox_walk01.bvh", "games105_lab1_walk60.bvh",
+                                      "bvhpython_test_freebvh.bvh", "fairmotion_sinusoidal.bvh")]  # fmt: skip
+
+
+@pytest.mark.parametrize("path", PICK, ids=[p.name for p in PICK])
+def test_corpus_bvh_to_gltf_same_world_positions(tmp_path, path, capsys):
+    try:
+        src = quatrig.load(path)
+    except (NotImplementedError, ImportError) as exc:
+        pytest.skip(f"BVH reader not available yet: {exc}")
+    assert main(["convert", str(path), str(tmp_path / "x.glb")]) == 0
+    out = capsys.readouterr().out
+    s = float(out.split("scale: ")[1].split()[0])
+    back = quatrig.load(tmp_path / "x.glb")
+    assert back.skeleton.names == src.skeleton.names
+    t = src.frame_times
+    assert _rel_err(back.world_positions(t), src.world_positions(t) * s) <= 1e-5
+
+
+def test_gltf_to_bvh_and_back(tmp_path, corpus_dir, capsys):
+    fox = corpus_dir / "gltf" / "Fox.glb"
+    assert main(["convert", str(fox), str(tmp_path / "walk.bvh"), "--animation", "Walk", "--fps", "60"]) == 0
+    assert "units unchanged" in capsys.readouterr().out
+    walk = quatrig.load(fox, animation="Walk")
+    back = quatrig.load(tmp_path / "walk.bvh")
+    assert back.fps == 60
+    t = back.frame_times
+    assert _rel_err(back.world_positions(t), walk.world_positions(t)) <= 1e-4  # BVH: 6 decimals in degrees
+
+
+def test_never_overwrites_without_force(tmp_path, capsys):
+    quatrig.save(_clip(frames=3), tmp_path / "a.glb")
+    (tmp_path / "out.gltf").write_text("mine")
+    assert main(["convert", str(tmp_path / "a.glb"), str(tmp_path / "out.gltf")]) == 1
+    assert "--force" in capsys.readouterr().err
+    assert (tmp_path / "out.gltf").read_text() == "mine"
+    assert main(["convert", str(tmp_path / "a.glb"), str(tmp_path / "out.gltf"), "--force"]) == 0
+    assert quatrig.load(tmp_path / "out.gltf").skeleton.names == humanoid().names
+
+
+def test_options_animation_scale_mesh_fps(tmp_path, corpus_dir, capsys):
+    fox = corpus_dir / "gltf" / "Fox.glb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["convert", str(fox), str(tmp_path / "all.gltf"), "--animation", "all", "--no-mesh",
+                     "--scale", "0.5", "--fps", "24"]) == 0  # fmt: skip
+    assert "scale: 0.5" in capsys.readouterr().out
+    clips = quatrig.load(tmp_path / "all.gltf", animation="all")
+    assert [c.name for c in clips] == ["Survey", "Walk", "Run"]
+    assert clips[0].metadata["gltf"]["meshes"] == []
+    keys = clips[1].rotation_tracks[next(iter(clips[1].rotation_tracks))]
+    assert np.allclose(np.diff(keys.times), 1 / 24, atol=1e-5)
+    orig = quatrig.load(fox, animation="Walk")
+    assert _rel_err(clips[1].world_positions([0.25]), orig.world_positions([0.25]) * 0.5) < 1e-3
+
+
+def test_user_errors_exit_1_with_one_line(tmp_path, corpus_dir, capsys):
+    fox = corpus_dir / "gltf" / "Fox.glb"
+    assert main(["convert", str(fox), str(tmp_path / "x.bvh"), "--animation", "all"]) == 1
+    assert "choose one with --animation" in capsys.readouterr().err
+    assert main(["convert", str(fox), str(tmp_path / "x.glb"), "--animation", "Dance"]) == 1
+    assert "Survey, Walk, Run" in capsys.readouterr().err
+    assert main(["convert", str(fox), str(tmp_path / "x.glb"), "--scale", "-2"]) == 1
+    assert main(["convert", str(tmp_path / "nope.bvh"), str(tmp_path / "x.glb")]) == 1
+    assert main(["convert", str(fox), str(tmp_path / "x.obj")]) == 1
+    assert "supported" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
