@@ -169,7 +169,10 @@ def test_indices_out_of_range(small_files):
     cases = [
         (lambda js: js["nodes"][0]["children"].append(999), "/nodes/0/children/1"),
         (lambda js: js["animations"][0]["channels"][0].update(sampler=50), "/animations/0/channels/0/sampler"),
-        (lambda js: js["animations"][0]["channels"][0]["target"].update(node=-1), "/animations/0/channels/0/target/node"),
+        (
+            lambda js: js["animations"][0]["channels"][0]["target"].update(node=-1),
+            "/animations/0/channels/0/target/node",
+        ),
         (lambda js: js["animations"][0]["samplers"][0].update(input=10**6), "/animations/0/samplers/0/input"),
         (lambda js: js["skins"][0]["joints"].append(77), "/skins/0/joints/3"),
         (lambda js: js["accessors"][0].update(bufferView=99), "/accessors/0/bufferView"),
@@ -226,8 +229,12 @@ def test_bad_values(small_files):
         (lambda js: js["bufferViews"][0].update(byteStride=3), "/bufferViews/0/byteStride"),
     ]  # fmt: skip
     n_channels = len(glb_parts((small_files / "s.glb").read_bytes())[0]["animations"][0]["channels"])
-    cases.append((lambda js: js["animations"][0]["channels"].append(js["animations"][0]["channels"][0]),
-                  f"/animations/0/channels/{n_channels}/target"))
+    cases.append(
+        (
+            lambda js: js["animations"][0]["channels"].append(js["animations"][0]["channels"][0]),
+            f"/animations/0/channels/{n_channels}/target",
+        )
+    )
     for fn, pointer in cases:
         data, _ = _mutate(small_files, lambda js, b, fn=fn: fn(js))
         expect(data, pointer=pointer)
@@ -349,9 +356,13 @@ def _read_or_format_error(data):
             assert "internal error" not in str(exc), str(exc)
 
 
-@settings(max_examples=int(os.environ.get("QUATRIG_FUZZ", 250)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(edits=st.lists(st.tuples(st.integers(0, 1 << 20), st.integers(0, 255)), min_size=1, max_size=8),
-       cut=st.none() | st.integers(0, 1 << 20))
+@settings(
+    max_examples=int(os.environ.get("QUATRIG_FUZZ", 250)), deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(
+    edits=st.lists(st.tuples(st.integers(0, 1 << 20), st.integers(0, 255)), min_size=1, max_size=8),
+    cut=st.none() | st.integers(0, 1 << 20),
+)
 def test_fuzz_bytes(edits, cut):
     data = bytearray(_seed_files()["glb"])
     for pos, val in edits:
@@ -363,7 +374,8 @@ def test_fuzz_bytes(edits, cut):
 
 _values = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.integers(-(2**40), 2**40),
                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=4),
-                    st.lists(st.integers(-2, 40), max_size=5), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))  # fmt: skip
+                    st.lists(st.integers(-2, 40), max_size=5),
+                    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))  # fmt: skip
 
 
 def _paths(obj, prefix=()):
@@ -377,7 +389,9 @@ def _paths(obj, prefix=()):
     return out
 
 
-@settings(max_examples=int(os.environ.get("QUATRIG_FUZZ", 300)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=int(os.environ.get("QUATRIG_FUZZ", 300)), deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(picks=st.lists(st.tuples(st.integers(0, 10**6), _values, st.booleans()), min_size=1, max_size=4))
 def test_fuzz_json(picks):
     seeds = _seed_files()

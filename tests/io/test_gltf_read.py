@@ -32,8 +32,7 @@ class Oracle:
     def __init__(self, path) -> None:
         g = pygltflib.GLTF2().load(str(path))
         self.g = g
-        self.blobs = [g.binary_blob() if b.uri is None else base64.b64decode(b.uri.split(",", 1)[1])
-                      for b in g.buffers]
+        self.blobs = [g.binary_blob() if b.uri is None else base64.b64decode(b.uri.split(",", 1)[1]) for b in g.buffers]
         n = len(g.nodes)
         self.parent = [-1] * n
         for i, node in enumerate(g.nodes):
@@ -47,7 +46,9 @@ class Oracle:
         dt = np.dtype(_DT[a.componentType])
         stride = bv.byteStride or k * dt.itemsize
         start = (bv.byteOffset or 0) + (a.byteOffset or 0)
-        raw = np.frombuffer(self.blobs[bv.buffer], np.uint8, count=stride * (a.count - 1) + k * dt.itemsize, offset=start)
+        raw = np.frombuffer(
+            self.blobs[bv.buffer], np.uint8, count=stride * (a.count - 1) + k * dt.itemsize, offset=start
+        )
         out = np.lib.stride_tricks.as_strided(raw, (a.count, k * dt.itemsize), (stride, 1)).copy()
         return out.view(dt).reshape(a.count, k).astype(np.float64)
 
@@ -243,8 +244,12 @@ def build(nodes, *, arrays=(), skins=None, animations=None, meshes=None, scenes=
         blob.extend(b"\0" * (-len(blob) % 4))
     doc = {"asset": {"version": "2.0"}, "nodes": nodes}
     if arrays:
-        doc["buffers"] = [{"byteLength": len(blob),
-                           "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode()}]
+        doc["buffers"] = [
+            {
+                "byteLength": len(blob),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode(),
+            }
+        ]
         doc["bufferViews"], doc["accessors"] = views, accessors  # fmt: skip
     for key, val in (("skins", skins), ("animations", animations), ("meshes", meshes), ("scenes", scenes)):
         if val is not None:
@@ -335,8 +340,12 @@ def test_morph_targets_warn_and_are_ignored(tmp_path):
     pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
     nodes = [{"name": "m", "mesh": 0}]
     meshes = [{"primitives": [{"attributes": {"POSITION": 2}, "targets": [{"POSITION": 2}]}], "weights": [0]}]
-    anim = [{"samplers": [{"input": 0, "output": 1}], "channels": [{"sampler": 0, "target": {"node": 0,
-                                                                                              "path": "weights"}}]}]
+    anim = [
+        {
+            "samplers": [{"input": 0, "output": 1}],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+        }
+    ]
     data = build(nodes, arrays=[(t, "SCALAR"), (w, "SCALAR"), (pos, "VEC3")], meshes=meshes, animations=anim)
     with pytest.warns(UserWarning, match="morph"):
         clip, _ = _load(tmp_path, data)
@@ -347,8 +356,9 @@ def test_morph_targets_warn_and_are_ignored(tmp_path):
 def test_nonunit_scale_animation_warns(tmp_path):
     t = np.array([0.0, 1.0], np.float32)
     s = np.array([[1, 1, 1], [2, 2, 2]], np.float32)
-    anim = [{"samplers": [{"input": 0, "output": 1}], "channels": [{"sampler": 0, "target": {"node": 0,
-                                                                                              "path": "scale"}}]}]
+    anim = [
+        {"samplers": [{"input": 0, "output": 1}], "channels": [{"sampler": 0, "target": {"node": 0, "path": "scale"}}]}
+    ]
     data = build([{"name": "a"}], arrays=[(t, "SCALAR"), (s, "VEC3")], animations=anim)
     with pytest.warns(UserWarning, match="scale animation"):
         clip, _ = _load(tmp_path, data)
@@ -386,11 +396,16 @@ def test_external_bin_inside_folder_is_read(tmp_path):
     pos = np.array([0.0, 1.0], np.float32)
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "d a.bin").write_bytes(pos.tobytes())
-    doc = {"asset": {"version": "2.0"}, "nodes": [{"name": "a"}],
-           "buffers": [{"byteLength": 8, "uri": "sub/d%20a.bin"}],
-           "bufferViews": [{"buffer": 0, "byteLength": 8}],
-           "accessors": [{"bufferView": 0, "componentType": 5126, "count": 2, "type": "SCALAR"},
-                         {"bufferView": 0, "componentType": 5126, "count": 1, "type": "VEC3", "byteOffset": 0}]}
+    doc = {
+        "asset": {"version": "2.0"},
+        "nodes": [{"name": "a"}],
+        "buffers": [{"byteLength": 8, "uri": "sub/d%20a.bin"}],
+        "bufferViews": [{"buffer": 0, "byteLength": 8}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 2, "type": "SCALAR"},
+            {"bufferView": 0, "componentType": 5126, "count": 1, "type": "VEC3", "byteOffset": 0},
+        ],
+    }
     # the VEC3 accessor needs 12 bytes of an 8-byte view: reading the animation must fail with its pointer
     doc["animations"] = [{"samplers": [{"input": 0, "output": 0}],
                           "channels": [{"sampler": 0, "target": {"node": 0, "path": "rotation"}}]}]  # fmt: skip

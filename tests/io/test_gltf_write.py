@@ -129,7 +129,7 @@ def test_several_clips_become_named_animations(tmp_path):
     assert rep.animations == ["Walk", "Run", "Walk.2"]
     clips = quatrig.load(tmp_path / "m.glb", animation="all")
     assert [x.name for x in clips] == ["Walk", "Run", "Walk.2"]
-    for orig, back in zip([a, b, c], clips):
+    for orig, back in zip([a, b, c], clips, strict=True):
         t = orig.frame_times
         assert max_err_rel(back.world_positions(t), orig.world_positions(t)) <= 1e-5
     run = quatrig.load(tmp_path / "m.glb", animation="Run")
@@ -228,7 +228,7 @@ def test_gltf_skeleton_rewritten_keeps_rest_rotations(tmp_path, corpus_dir):
     rep = write(clips, tmp_path / "fox.glb", scale=1.0)
     again = quatrig.load(tmp_path / "fox.glb", animation="all")
     assert rep.animations == ["Survey", "Walk", "Run"]
-    for a, b in zip(clips, again):
+    for a, b in zip(clips, again, strict=True):
         t = np.linspace(a.start, a.end, 17)
         assert max_err_rel(b.world_positions(t), a.world_positions(t)) <= 1e-5
 
@@ -283,4 +283,5 @@ def test_random_skeletons_round_trip(tmp_path, n, frames, seed, glb):
     assert back.skeleton.names == sk.names
     t = clip.frame_times
     assert np.abs(back.world_positions(t) - clip.world_positions(t)).max() <= 1e-5 * max(
-        np.ptp(clip.world_positions(t).reshape(-1, 3), axis=0).max(), 1.0)
+        np.ptp(clip.world_positions(t).reshape(-1, 3), axis=0).max(), 1.0
+    )

@@ -105,9 +105,7 @@ def capsule(a, b, r0: float, r1: float | None = None, sides: int = 12, cap_rings
     ring = 1 + np.arange(n_rings)[:, None] * sides + np.arange(sides)[None, :]  # vertex index (R, S)
     nxt = np.roll(ring, -1, axis=1)
     lo, lo_n, hi, hi_n = ring[:-1], nxt[:-1], ring[1:], nxt[1:]
-    quads = np.concatenate(
-        [np.stack([lo, lo_n, hi_n], -1).reshape(-1, 3), np.stack([lo, hi_n, hi], -1).reshape(-1, 3)]
-    )
+    quads = np.concatenate([np.stack([lo, lo_n, hi_n], -1).reshape(-1, 3), np.stack([lo, hi_n, hi], -1).reshape(-1, 3)])
     last = len(positions) - 1
     fan0 = np.stack([np.zeros(sides, np.int64), nxt[0], ring[0]], -1)
     fan1 = np.stack([ring[-1], nxt[-1], np.full(sides, last)], -1)

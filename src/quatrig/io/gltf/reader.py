@@ -217,8 +217,9 @@ class _Reader:
                 ancestors.add(p)
                 p = int(self.parent[p])
         animated = set()
-        for a, anim in animations:
-            for c, ch in enumerate(anim.get("channels", []) if isinstance(anim.get("channels", []), list) else []):
+        for _, anim in animations:
+            chans = anim.get("channels", [])
+            for ch in chans if isinstance(chans, list) else []:
                 tgt = ch.get("target") if isinstance(ch, dict) else None
                 node = tgt.get("node") if isinstance(tgt, dict) else None
                 if isinstance(node, int) and node in ancestors and tgt.get("path") in ("translation", "rotation"):

@@ -23,7 +23,7 @@ from urllib.parse import quote
 
 import numpy as np
 
-from ...anim import Clip, FrameClip, KeyframeClip, Track
+from ...anim import Clip, FrameClip, KeyframeClip
 from ...errors import QuatrigError
 from ...quat import to_matrix, to_xyzw, unroll
 from ._container import pack_glb
@@ -121,7 +121,9 @@ def _as_clips(clip) -> list[Clip]:
         if o is sk:
             continue
         if o.names != sk.names or not np.array_equal(o.parents, sk.parents):
-            raise QuatrigError(f"clip {k} ({c.name!r}) has another skeleton (joint names or parents differ from clip 0)")
+            raise QuatrigError(
+                f"clip {k} ({c.name!r}) has another skeleton (joint names or parents differ from clip 0)"
+            )
         if not (np.allclose(o.offsets, sk.offsets, rtol=1e-6, atol=1e-9)
                 and np.allclose(o.rest_rotations, sk.rest_rotations, atol=1e-9)):  # fmt: skip
             raise QuatrigError(f"clip {k} ({c.name!r}) has the same joints as clip 0 but other rest offsets/rotations")
@@ -393,7 +395,7 @@ def write(
     total_keys = sum(getattr(c, "n_keys", None) or len(c.frame_times) * nj for c in clips)
     with Progress(total_keys, "writing glTF", enabled=progress if progress is not None else
                   (None if total_keys > 200_000 else False), unit="keys") as bar:  # fmt: skip
-        for c, anim_name in zip(clips, names):
+        for c, anim_name in zip(clips, names, strict=True):
             chans, c2 = _channels_of(c, fps, moving)
             if not chans:  # glTF wants ≥ 1 channel: key the first root's rest rotation
                 r = sk.roots[0]
@@ -429,8 +431,9 @@ def write(
 
     blob = buf.finish()
     doc = pg.GLTF2(
-        asset=pg.Asset(generator="quatrig", version="2.0",
-                       extras={"quatrig": {"scale": s, "unit": choice.unit}}),  # fmt: skip
+        asset=pg.Asset(
+            generator="quatrig", version="2.0", extras={"quatrig": {"scale": s, "unit": choice.unit}}
+        ),  # fmt: skip
         scene=0,
         scenes=[pg.Scene(name=title, nodes=scene_nodes)],
         nodes=nodes,
