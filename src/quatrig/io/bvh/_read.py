@@ -119,6 +119,9 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
     array([[ 0., 10.,  0.],
            [-9.,  0.,  0.]])
     """
+    scale = float(scale)
+    if not np.isfinite(scale) or scale == 0:
+        raise QuatrigError(f"scale must be a finite, non-zero number, got {scale}")
     data, path, p = _source(path_or_text)
     loc = Locator(data, path)
     h = parse_header(data, loc, strict)
