@@ -219,8 +219,8 @@ def _build_slerp(nb, T):
             aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
             bw, bx, by, bz = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
             ti = t[i]
-            bad += ((aw - aw) + (ax - ax) + (ay - ay) + (az - az)) + ((bw - bw) + (bx - bx) + (by - by) + (bz - bz))
-            bad += ti - ti
+            fa = (aw - aw) + (ax - ax) + (ay - ay) + (az - az)
+            bad += fa + ((bw - bw) + (bx - bx) + (by - by) + (bz - bz)) + (ti - ti)
             if normalize:
                 na2 = aw * aw + ax * ax + ay * ay + az * az
                 nb2 = bw * bw + bx * bx + by * by + bz * bz
@@ -266,6 +266,23 @@ _BUILDERS = {
 }
 
 
+#: Dynamic scheduling: threads take chunks of this many iterations (frames for FK, elements otherwise)
+#: instead of one static half each, so a thread that the OS pauses (2 cores shared with other work)
+#: delays one chunk, not half of the call.  FK with 64-frame chunks measured ~1.3x faster here.
+CHUNK = {"fk": 64, "mul": 16384, "rotate": 16384, "to_matrix": 16384, "slerp": 4096}
+
+
+def run(name: str, *args):
+    """Run kernel ``name`` on ``args`` with its chunk size (see :data:`CHUNK`)."""
+    k = kernel(name)
+    nb = _state["numba"]
+    old = nb.set_parallel_chunksize(CHUNK[name])
+    try:
+        return k(*args)
+    finally:
+        nb.set_parallel_chunksize(old)
+
+
 def kernel(name: str):
     """The numba kernel ``name`` ('mul', 'rotate', 'fk', 'to_matrix', 'slerp'), built once per process.
 
@@ -278,6 +295,7 @@ def kernel(name: str):
 
         if "types" not in _state:
             _state["types"] = _types(numba)
+            _state["numba"] = numba
         k = _state[name] = _BUILDERS[name](numba, _state["types"])
     return k
 
@@ -406,7 +424,7 @@ def mul(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarr
     if _use_numba(n):
         rows = _writable_rows(out, n, (4,))
         target = rows if rows is not None else np.empty((n, 4))
-        kernel("mul")(_broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
+        run("mul", _broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
         if rows is None:
             out[...] = target.reshape(shape)
         return out
@@ -423,7 +441,7 @@ def rotate(q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.nd
     if _use_numba(n):
         rows = _writable_rows(out, n, (3,))
         target = rows if rows is not None else np.empty((n, 3))
-        kernel("rotate")(_broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
+        run("rotate", _broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
         if rows is None:
             out[...] = target.reshape(shape)
         return out
@@ -457,7 +475,7 @@ def fk(parents, levels, rot, trans, out_rot=None, out_pos=None):
     if not direct:
         rows_r, rows_p = np.empty((n, nj, 4)), np.empty((n, nj, 3))
     if _use_numba(n * nj):
-        kernel("fk")(parents, r, t, rows_r, rows_p)
+        run("fk", parents, r, t, rows_r, rows_p)
     else:
         fk_np(parents, levels, r, t, rows_r, rows_p)
     if not direct:
@@ -499,7 +517,7 @@ def try_mul(a, b, out: np.ndarray | None = None) -> np.ndarray | None:
         return None
     rows = _writable_rows(out, n, (4,))
     target = rows if rows is not None else np.empty((n, 4))
-    bad = kernel("mul")(_broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
+    bad = run("mul", _broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
     if bad != 0.0:
         return None
     if rows is None:
@@ -525,7 +543,7 @@ def try_rotate(q, v, out: np.ndarray | None = None) -> np.ndarray | None:
         return None
     rows = _writable_rows(out, n, (3,))
     target = rows if rows is not None else np.empty((n, 3))
-    bad, zeros = kernel("rotate")(_broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
+    bad, zeros = run("rotate", _broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
     if bad != 0.0 or zeros:
         return None
     if rows is None:
@@ -544,7 +562,7 @@ def try_to_matrix(q) -> np.ndarray | None:
     if not _use_numba(n):
         return None
     m = np.empty(lead + (3, 3))
-    bad, zeros = kernel("to_matrix")(q.reshape(n, 4), m.reshape(n, 3, 3))
+    bad, zeros = run("to_matrix", q.reshape(n, 4), m.reshape(n, 3, 3))
     if bad != 0.0 or zeros:
         return None
     return m
@@ -571,10 +589,12 @@ def try_slerp(a, b, t, normalize: bool) -> np.ndarray | None:
     if not _use_numba(n):
         return None
     out = np.empty(lead + (4,))
-    bad, zeros = kernel("slerp")(
-        _broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), _broadcast_rows(t, 0, lead, n),
-        out.reshape(n, 4), normalize,
-    )  # fmt: skip
+    a_rows, b_rows, t_rows = (
+        _broadcast_rows(a, 1, lead, n),
+        _broadcast_rows(b, 1, lead, n),
+        _broadcast_rows(t, 0, lead, n),
+    )
+    bad, zeros = run("slerp", a_rows, b_rows, t_rows, out.reshape(n, 4), normalize)
     if bad != 0.0 or zeros:
         return None
     return out
