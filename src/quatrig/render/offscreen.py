@@ -46,6 +46,7 @@ class OffscreenRenderer:
     """
 
     def __init__(self, size: tuple[int, int] = (1280, 720), samples: int = 4, ctx=None) -> None:
+        self._owns_ctx = ctx is None
         self.ctx = ctx if ctx is not None else create_offscreen_context()
         self.size = (int(size[0]), int(size[1]))
         self.samples = int(min(max(samples, 0), self.ctx.max_samples))
@@ -68,16 +69,18 @@ class OffscreenRenderer:
     def draw(self, scene: Scene, time: float, camera: Camera | None = None) -> None:
         """Render into the internal framebuffer (no read-back)."""
         cam = camera if camera is not None else scene.default_camera(self.aspect)
-        self.renderer.render(scene, time, cam, self.fbo, self.size)
+        with self.ctx:  # several standalone contexts may live in one process: make ours current
+            self.renderer.render(scene, time, cam, self.fbo, self.size)
 
     def read(self) -> np.ndarray:
         """(H, W, 3) uint8 image of the last :meth:`draw`, top row first."""
         w, h = self.size
-        src = self.fbo
-        if self.samples > 1:
-            self.ctx.copy_framebuffer(self.resolved, self.fbo)
-            src = self.resolved
-        raw = src.read(components=4, alignment=1)
+        with self.ctx:
+            src = self.fbo
+            if self.samples > 1:
+                self.ctx.copy_framebuffer(self.resolved, self.fbo)
+                src = self.resolved
+            raw = src.read(components=4, alignment=1)
         return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 4)[::-1, :, :3].copy()
 
     def render(self, scene: Scene, time: float = 0.0, camera: Camera | None = None) -> np.ndarray:
@@ -98,3 +101,5 @@ class OffscreenRenderer:
         """Free the GL objects (the context too when this renderer made it)."""
         self.fbo.release()
         self.resolved.release()
+        if self._owns_ctx:
+            self.ctx.release()

@@ -118,8 +118,11 @@ def render_image(content, time: float | None = None, size: tuple[int, int] = (12
 
     scene = as_scene(content, **scene_options)
     r = OffscreenRenderer(size, samples=samples)
-    cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
-    return r.render(scene, scene.start if time is None else float(time), cam)
+    try:
+        cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
+        return r.render(scene, scene.start if time is None else float(time), cam)
+    finally:
+        r.release()
 
 
 def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: float | None = None,
@@ -157,9 +160,12 @@ def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: floa
     cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
     rate = float(fps or scene.fps)
     name = os.fspath(path)
-    with FrameWriter(path, fps=rate, overwrite=overwrite) as writer:
-        with Progress(len(times), f"rendering {Path(name).name}", enabled=progress, unit="frame") as bar:
-            for img in r.frames(scene, times, cam):
-                writer.write(img)
-                bar.update(1)
+    try:
+        with FrameWriter(path, fps=rate, overwrite=overwrite) as writer:
+            with Progress(len(times), f"rendering {Path(name).name}", enabled=progress, unit="frame") as bar:
+                for img in r.frames(scene, times, cam):
+                    writer.write(img)
+                    bar.update(1)
+    finally:
+        r.release()
     return Path(name), writer.count

@@ -103,7 +103,10 @@ class Character:
     def world_at(self, times) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (T, J, 4) and positions (T, J, 3) at ``times`` (offset applied)."""
         t = np.atleast_1d(np.asarray(times, dtype=np.float64))
-        wp = self.clip.fk(t, loop=self.loop)
+        c = self.clip
+        if self.loop and c.duration > 0:  # wrap only past the end: the end time itself shows the last frame
+            t = np.where(t > c.end, c.start + np.mod(t - c.start, c.duration), t)
+        wp = c.fk(t)
         return wp.rotations, wp.positions * self.scale + self.offset
 
     def precompute(self, times) -> None:
