@@ -102,7 +102,7 @@ def _kernels():
                 i += 1
             elif c == 43:  # '+'
                 i += 1
-            m = np.uint64(0)
+            m = 0
             nd = 0  # significant digits taken into m
             over = False  # more digits than m can hold exactly
             e10 = 0
@@ -113,8 +113,8 @@ def _kernels():
                     ndig += 1
                     if m == 0 and c == 48:
                         pass  # leading zero
-                    elif nd < 19:
-                        m = m * np.uint64(10) + np.uint64(c - 48)
+                    elif nd < 18:
+                        m = m * 10 + (c - 48)
                         nd += 1
                     else:
                         over = True
@@ -130,8 +130,8 @@ def _kernels():
                         ndig += 1
                         if m == 0 and c == 48:
                             e10 -= 1
-                        elif nd < 19:
-                            m = m * np.uint64(10) + np.uint64(c - 48)
+                        elif nd < 18:
+                            m = m * 10 + (c - 48)
                             nd += 1
                             e10 -= 1
                         else:
@@ -170,7 +170,7 @@ def _kernels():
                     break
             if m == 0 and not over:
                 v = 0.0
-            elif over or m > np.uint64(9007199254740992) or e10 > 22 or e10 < -22:
+            elif over or m > 9007199254740992 or e10 > 22 or e10 < -22:
                 v = nan  # left for Python's float()
             elif e10 >= 0:
                 v = float(m) * p10[e10]
@@ -260,19 +260,25 @@ def _scan_chunked(buf: np.ndarray, start: int, stop: int, limit: int):
         m = _SPACE.search(buf.data, c, stop) if c < stop else None
         cuts.append(m.start() if m else stop)
     cuts.append(stop)
-    outs = [np.empty(min(limit, max_tokens(b - a)), dtype=np.float64) for a, b in zip(cuts, cuts[1:], strict=False)]
-    futs = [_pool().submit(scan, buf, a, b, o, len(o)) for a, b, o in zip(cuts, cuts[1:], outs, strict=False)]
+    # chunk 0 writes straight into the result (sized for the whole block, pages touched only when written)
+    out = np.empty(min(limit, max_tokens(stop - start)), dtype=np.float64)
+    outs = [out] + [
+        np.empty(min(limit, max_tokens(b - a)), dtype=np.float64) for a, b in zip(cuts[1:], cuts[2:], strict=False)
+    ]
+    futs = [
+        _pool().submit(scan, buf, a, b, o, min(len(o), limit)) for a, b, o in zip(cuts, cuts[1:], outs, strict=False)
+    ]
     res = [f.result() for f in futs]
-    total = sum(r[0] for r in res)
-    out = np.empty(min(limit, total), dtype=np.float64)
     n = 0
     for i, ((cnt, bad, extra), o) in enumerate(zip(res, outs, strict=True)):
         if n + cnt > limit or (n + cnt == limit and extra >= 0):
             take = limit - n
-            out[n:limit] = o[:take]
+            if i:
+                out[n:limit] = o[:take]
             s, _ = token_spans_nb(buf, cuts[i], cuts[i + 1], np.array([take]))
             return out, limit, -1, int(s[0])
-        out[n : n + cnt] = o[:cnt]
+        if i:
+            out[n : n + cnt] = o[:cnt]
         n += cnt
         if n == limit:  # the next token, whatever it is, is the extra one
             if bad >= 0:
