@@ -162,3 +162,20 @@ def test_names_are_sanitized():
 def test_write_rejects_non_clip(tmp_path):
     with pytest.raises(quatrig.QuatrigError, match="expected a clip"):
         bvh.write("nope", tmp_path / "x.bvh")
+
+
+@pytest.mark.parametrize("name", ["Fox.glb", "CesiumMan.glb"])
+def test_gltf_clip_to_bvh_keeps_world_positions(corpus_dir, name):
+    """A real glTF clip (rest rotations, keyframes) written as BVH: same world positions at every frame."""
+    path = corpus_dir / "gltf" / name
+    if not path.exists():
+        pytest.skip(f"{name} not in the corpus")
+    clip = quatrig.load(path)
+    frames = clip.to_frames()
+    back = bvh.read(bvh.to_text(clip, precision=8))
+    assert len(back) == len(frames)
+    keep = [back.names.index(n) for n in frames.names if n in back.names]
+    ours = [j for j, n in enumerate(frames.names) if n in back.names]
+    assert len(keep) >= len(frames.names) - int(frames.skeleton.end_sites.sum())
+    size = max(1.0, float(np.abs(frames.world_positions()).max()))
+    np.testing.assert_allclose(back.world_positions()[:, keep], frames.world_positions()[:, ours], atol=1e-6 * size)
