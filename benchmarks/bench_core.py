@@ -477,9 +477,10 @@ def main(argv: list[str] | None = None) -> int:
         print(torch_fk_rate(args.torch_fk))
         return 0
     rng = np.random.default_rng(12345)
-    n = 100_000 if args.quick else 1_000_000
-    n_small = 5_000 if args.quick else 20_000
-    fk_frames = (10_000, 40_000) if args.quick else (10_000, 400_000)
+    quick = args.quick or os.environ.get("QUATRIG_BENCH_QUICK") == "1"
+    n = 100_000 if quick else 1_000_000
+    n_small = 5_000 if quick else 20_000
+    fk_frames = (10_000, 40_000) if quick else (10_000, 400_000)
 
     t_start = time.perf_counter()
     warm_up()
