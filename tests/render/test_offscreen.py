@@ -124,7 +124,6 @@ def test_gimbal_scene_renders_both_limbs(renderer):
     assert np.nonzero(orange.any(0))[0].mean() < np.nonzero(blue.any(0))[0].mean()  # Euler left, slerp right
 
 
-
 def test_two_contexts_in_one_process_do_not_mix(renderer):
     scene = Scene([_moving_clip()])
     cam = scene.default_camera(W / H)

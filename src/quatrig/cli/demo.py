@@ -26,7 +26,9 @@ def register(sub) -> None:
     )
     p.add_argument("name", nargs="?", default="wave", metavar="NAME", help="demo name (default wave; see above)")
     p.add_argument("-o", "--out", metavar="OUT", help="render to .mp4/.gif/.png instead of opening a window")
-    p.add_argument("--plot", metavar="PNG", help="gimbal: where to save the angle-curve plot (default: beside the video)")
+    p.add_argument(
+        "--plot", metavar="PNG", help="gimbal: where to save the angle-curve plot (default: beside the video)"
+    )
     p.add_argument("--list", action="store_true", help="list the demo names and exit")
     add_window_options(p)
     add_view_options(p)

@@ -8,8 +8,8 @@ import sys
 def add_view_options(p) -> None:
     """Options shared by render, play and demo (what to show and how)."""
     g = p.add_argument_group("view")
-    g.add_argument("--camera", metavar="VIEW",
-                   help="front, back, left, right, side, top, three-quarter (default), or YAW,PITCH[,DIST] in degrees")  # fmt: skip
+    views = "front, back, left, right, side, top, three-quarter (default)"
+    g.add_argument("--camera", metavar="VIEW", help=f"{views}, or YAW,PITCH[,DIST] in degrees")
     g.add_argument("--axes", action="store_true", help="draw each joint's local axes (X red, Y green, Z blue)")
     g.add_argument("--names", action="store_true", help="draw joint names")
     g.add_argument("--no-grid", dest="grid", action="store_false", help="hide the ground grid")
@@ -37,8 +37,10 @@ def build_scene(clips, args):
         for ch in chars[1:]:
             ch.scale = sizes[0] / ch.size
             ch.size = sizes[0]
-        print(f"note: figures of different sizes ({', '.join(f'{s:.3g}' for s in sizes)}) shown at the first's size",
-              file=sys.stderr)
+        print(
+            f"note: figures of different sizes ({', '.join(f'{s:.3g}' for s in sizes)}) shown at the first's size",
+            file=sys.stderr,
+        )
     scene = Scene(chars, show_axes=args.axes, show_names=args.names, show_grid=args.grid)
     scene.arrange()
     return scene
@@ -93,8 +95,10 @@ def run(args) -> int:
             raise QuatrigError(f"--frame must be >= 0, got {args.frame}")
         frames = slice(args.frame, args.frame + 1)
     scene = build_scene(load_clips(args.files), args)
-    path, n = render_file(scene, args.out, size=size, fps=args.fps, frames=frames, camera=args.camera,
-                          overwrite=args.force, samples=args.samples, progress=False if args.quiet else None)  # fmt: skip
+    path, n = render_file(
+        scene, args.out, size=size, fps=args.fps, frames=frames, camera=args.camera,
+        overwrite=args.force, samples=args.samples, progress=False if args.quiet else None,
+    )  # fmt: skip
     what = "1 frame" if n == 1 else f"{n} frames"
     print(f"wrote {path} ({kind}, {size[0]}x{size[1]}, {what})", file=sys.stdout)
     return 0

@@ -18,7 +18,7 @@ def _import_moderngl():
     try:
         import moderngl
     except ImportError as exc:
-        raise RenderError(f"rendering needs moderngl ({exc}); pip install \"quatrig[viewer]\"") from None
+        raise RenderError(f'rendering needs moderngl ({exc}); pip install "quatrig[viewer]"') from None
     return moderngl
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..anim import FrameClip
-from ..quat import angle, from_euler, rotate, slerp, to_euler
+from ..quat import angle, from_euler, slerp, to_euler
 from ..skeleton import Skeleton
 
 __all__ = ["GimbalDemo", "gimbal_demo", "gimbal_scene", "EULER_A", "EULER_B", "ORDER"]
@@ -122,7 +122,10 @@ def gimbal_scene(demo: GimbalDemo | None = None):
     euler_col, slerp_col = "#f28e2b", "#4c9be8"
     le, ls = d.path_lengths
     scene = Scene(
-        [Character(d.clip_euler, color=euler_col, thickness=2.0), Character(d.clip_slerp, color=slerp_col, thickness=2.0)],
+        [
+            Character(d.clip_euler, color=euler_col, thickness=2.0),
+            Character(d.clip_slerp, color=slerp_col, thickness=2.0),
+        ],
         paths=[
             Path(d.tip_euler, color="#7a4a1e", radius=0.006),
             Path(d.tip_slerp, color="#264d74", radius=0.006),
@@ -135,7 +138,12 @@ def gimbal_scene(demo: GimbalDemo | None = None):
     xe = (d.tip_euler[:, 0].min() + d.tip_euler[:, 0].max()) / 2
     xs = (d.tip_slerp[:, 0].min() + d.clip_slerp.translations[0, 0, 0]) / 2
     scene.labels = [
-        Label(np.array([xe, top, 0.0]), f"Euler angles ({d.order}), interpolated\nthe tip travels {le:.2f} m", "#ffcf99", 20),
+        Label(
+            np.array([xe, top, 0.0]),
+            f"Euler angles ({d.order}), interpolated\nthe tip travels {le:.2f} m",
+            "#ffcf99",
+            20,
+        ),
         Label(np.array([xs, top, 0.0]), f"quaternions, slerp\nthe tip travels {ls:.2f} m", "#bfe0ff", 20),
     ]
     scene.view_angles = (0.0, np.radians(10.0))

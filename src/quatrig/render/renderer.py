@@ -69,7 +69,11 @@ class Renderer:
         self.meshes = {}
         self.instances = {}
         self.vaos = {}
-        for key, verts in (("bone", meshes.octahedral_bone()), ("joint", meshes.sphere(1)), ("tube", meshes.cylinder(8))):
+        for key, verts in (
+            ("bone", meshes.octahedral_bone()),
+            ("joint", meshes.sphere(1)),
+            ("tube", meshes.cylinder(8)),
+        ):
             vbo = ctx.buffer(verts.tobytes())
             inst = _InstanceBuffer(ctx, 80 * 64)
             self.meshes[key] = (vbo, len(verts))

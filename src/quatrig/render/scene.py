@@ -29,8 +29,10 @@ def parse_color(color) -> np.ndarray:
     >>> parse_color((0, 1, 0))
     array([0., 1., 0., 1.])
     """
-    named = {"red": "#e15759", "green": "#59c26b", "blue": "#4c9be8", "orange": "#f28e2b", "white": "#ffffff",
-             "black": "#000000", "grey": "#888888", "gray": "#888888", "yellow": "#edc948", "purple": "#b07aa1"}  # fmt: skip
+    named = {
+        "red": "#e15759", "green": "#59c26b", "blue": "#4c9be8", "orange": "#f28e2b", "white": "#ffffff",
+        "black": "#000000", "grey": "#888888", "gray": "#888888", "yellow": "#edc948", "purple": "#b07aa1",
+    }  # fmt: skip
     if isinstance(color, str):
         s = named.get(color.lower(), color)
         if not (s.startswith("#") and len(s) in (7, 9)):

@@ -29,7 +29,9 @@ def output_kind(path) -> str:
     """
     ext = Path(os.fspath(path)).suffix.lower()
     if ext not in OUTPUT_KINDS:
-        raise QuatrigError(f"{os.fspath(path)}: output must end in {', '.join(OUTPUT_KINDS)}; got {ext or 'no extension'!r}")
+        raise QuatrigError(
+            f"{os.fspath(path)}: output must end in {', '.join(OUTPUT_KINDS)}; got {ext or 'no extension'!r}"
+        )
     return OUTPUT_KINDS[ext]
 
 
