@@ -171,3 +171,23 @@ def test_numpy_and_numba_paths_agree(monkeypatch, fixtures_dir, corpus_dir):
     slow = bvh.read(path)
     np.testing.assert_array_equal(fast.translations, slow.translations)
     np.testing.assert_allclose(fast.rotations, slow.rotations, rtol=0, atol=1e-15)
+
+
+def test_pose_kernel_matches_numpy_for_any_angle(monkeypatch, rng):
+    """The numba pose kernel (polynomial sin/cos, libm past 1e6°) equals the numpy path for every magnitude."""
+    from quatrig.io.bvh import _channels
+
+    mags = 10.0 ** rng.integers(-3, 10, (400, 1))
+    vals = rng.uniform(-1, 1, (400, 9)) * mags
+    special = [180.0, -180.0, 90.0, 270.0, 0.0, -0.0, 1e6, -1e6, 360.0 * 1e4, 45.0, 720.0, 1e300]
+    vals[: len(special), 3] = special
+    root = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
+    lay = _channels.layout_of([root, ("Yrotation", "Xrotation", "Zrotation")])
+    off = np.zeros((2, 3))
+    monkeypatch.setattr(_channels, "NUMBA_MIN_JOINT_FRAMES", 0)
+    fast = _channels.values_to_pose(vals, lay, off)
+    monkeypatch.setenv("QUATRIG_NUMBA", "0")
+    slow = _channels.values_to_pose(vals, lay, off)
+    np.testing.assert_allclose(fast[0], slow[0], rtol=0, atol=2e-15)
+    np.testing.assert_array_equal(fast[1], slow[1])
+    assert same_rotation(fast[0][:, 1], scipy_local(vals[:, 6:9], "YXZ"), atol=1e-12)
