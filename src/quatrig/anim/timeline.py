@@ -46,6 +46,13 @@ __all__ = ["Move", "Timeline", "rotation", "timeline_from_dict", "TimelineSpecEr
 
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 
+#: Limits on what a timeline may ask for (files are untrusted): frame rate (frames/s), frames of
+#: :meth:`Timeline.to_clip`, repetitions of one move, and any time or duration (seconds, ~11.6 days).
+MAX_FPS = 1000.0
+MAX_FRAMES = 10_000_000
+MAX_REPEAT = 100_000
+MAX_TIME = 1e6
+
 
 def rotation(quat=None, *, axis=None, angle=None, euler=None, order: str = "XYZ", rotvec=None,
              degrees: bool = False) -> np.ndarray:  # fmt: skip
@@ -124,11 +131,15 @@ class Move:
         object.__setattr__(self, "target", q / np.linalg.norm(q))
         for k in ("start", "duration"):
             v = float(getattr(self, k))
-            if not np.isfinite(v) or (k == "duration" and v < 0):
-                raise QuatrigError(f"move of {self.bone!r}: {k} must be a finite number{' ≥ 0' * (k == 'duration')}")
+            if not np.isfinite(v) or (k == "duration" and v < 0) or abs(v) > MAX_TIME:
+                raise QuatrigError(f"move of {self.bone!r}: {k} must be a finite number{' ≥ 0' * (k == 'duration')}"
+                                   f" of at most {MAX_TIME:g} s, got {v!r}")  # fmt: skip
             object.__setattr__(self, k, v)
-        if int(self.repeat) != self.repeat or self.repeat < 1:
-            raise QuatrigError(f"move of {self.bone!r}: repeat must be an integer ≥ 1, got {self.repeat!r}")
+        if (isinstance(self.repeat, bool) or not isinstance(self.repeat, (int, float, np.integer, np.floating))
+                or not np.isfinite(self.repeat) or int(self.repeat) != self.repeat or self.repeat < 1
+                or self.repeat > MAX_REPEAT):  # fmt: skip
+            raise QuatrigError(f"move of {self.bone!r}: repeat must be an integer in [1, {MAX_REPEAT}], got "
+                               f"{self.repeat!r}")  # fmt: skip
         object.__setattr__(self, "repeat", int(self.repeat))
         rel = {False: False, True: "local", "local": "local", "parent": "parent", "absolute": False}.get(
             self.relative if isinstance(self.relative, (bool, str)) else None, None
@@ -293,8 +304,12 @@ class Timeline:
         fps = float(fps or self.fps)
         if not np.isfinite(fps) or fps <= 0:
             raise QuatrigError(f"fps must be a positive number, got {fps}")
+        if self.end * fps > MAX_FRAMES:
+            raise QuatrigError(f"timeline of {self.end:g} s at {fps:g} fps would need {self.end * fps:.3g} frames; "
+                               f"at most {MAX_FRAMES:,} are allowed (lower fps or shorten it)")  # fmt: skip
         n = int(np.ceil(self.end * fps - 1e-9)) + 1
-        pose = self.sample(np.arange(n) / fps)
+        t = np.minimum(np.arange(n) / fps, self.end)  # the last frame lands exactly on end
+        pose = self.sample(t)
         meta = {"timeline": self}
         return FrameClip(self.skeleton, unroll(pose.rotations), pose.translations, fps=fps, name=self.name,
                          metadata=meta)  # fmt: skip
@@ -330,7 +345,7 @@ def _typename(v) -> str:
             dict: "a table"}.get(type(v), type(v).__name__)  # fmt: skip
 
 
-def _number(d: dict, key: str, keys: tuple, default=None, minimum=None, integer=False):
+def _number(d: dict, key: str, keys: tuple, default=None, minimum=None, maximum=None, integer=False):
     if key not in d:
         if default is None:
             raise TimelineSpecError(f"missing key {key!r}", keys)
@@ -341,7 +356,9 @@ def _number(d: dict, key: str, keys: tuple, default=None, minimum=None, integer=
     if integer and int(v) != v:
         raise TimelineSpecError(f"expected an integer, found {v!r}", keys + (key,))
     if minimum is not None and v < minimum:
-        raise TimelineSpecError(f"expected a number ≥ {minimum}, found {v!r}", keys + (key,))
+        raise TimelineSpecError(f"expected a number ≥ {minimum:g}, found {v!r}", keys + (key,))
+    if maximum is not None and v > maximum:
+        raise TimelineSpecError(f"expected a number ≤ {maximum:g}, found {v!r}", keys + (key,))
     return int(v) if integer else float(v)
 
 
@@ -489,9 +506,12 @@ def timeline_from_dict(data) -> Timeline:
     if not isinstance(name, str):
         raise TimelineSpecError(f"expected a string, found {_typename(name)}", ("name",))
     fps = _number(data, "fps", (), default=30.0)
-    if fps <= 0:
-        raise TimelineSpecError(f"expected a positive frame rate, found {fps!r}", ("fps",))
-    duration = _number(data, "duration", (), minimum=0.0) if "duration" in data else None
+    if fps <= 0 or fps > MAX_FPS:
+        raise TimelineSpecError(f"expected a frame rate in (0, {MAX_FPS:g}], found {fps!r}", ("fps",))
+    duration = _number(data, "duration", (), minimum=0.0, maximum=MAX_TIME) if "duration" in data else None
+    if duration is not None and duration * fps > MAX_FRAMES:
+        raise TimelineSpecError(f"expected at most {MAX_FRAMES:,} frames (duration × fps), found {duration:g} s × "
+                                f"{fps:g} fps", ("duration",))  # fmt: skip
 
     def bone_of(v, keys):
         if not isinstance(v, str) or v not in sk.names:
@@ -515,10 +535,10 @@ def timeline_from_dict(data) -> Timeline:
         if "bone" not in m:
             raise TimelineSpecError("missing key 'bone'", mk)
         bone = bone_of(m["bone"], mk + ("bone",))
-        start = _number(m, "start", mk)
-        dur = _number(m, "duration", mk, minimum=0.0)
+        start = _number(m, "start", mk, minimum=-MAX_TIME, maximum=MAX_TIME)
+        dur = _number(m, "duration", mk, minimum=0.0, maximum=MAX_TIME)
         rel = m.get("relative", False)
-        if rel not in (False, True, "local", "parent"):
+        if not (isinstance(rel, bool) or (isinstance(rel, str) and rel in ("local", "parent"))):
             raise TimelineSpecError(f"expected true, false, 'local' or 'parent', found {rel!r}", mk + ("relative",))
         easing = m.get("easing", "smoothstep")
         try:
@@ -528,7 +548,15 @@ def timeline_from_dict(data) -> Timeline:
 
             raise TimelineSpecError(f"expected an easing ({', '.join(EASINGS)}), found {easing!r}",
                                     mk + ("easing",)) from None  # fmt: skip
-        repeat = _number(m, "repeat", mk, default=1, minimum=1, integer=True)
+        repeat = _number(m, "repeat", mk, default=1, minimum=1, maximum=MAX_REPEAT, integer=True)
+        end = start + dur * repeat
+        if abs(end) > MAX_TIME:
+            raise TimelineSpecError(f"expected the move to end within {MAX_TIME:g} s, found start + duration × repeat"
+                                    f" = {end:g} s", mk + ("repeat" if repeat > 1 else "duration",))  # fmt: skip
+        if duration is None and end * fps > MAX_FRAMES:
+            raise TimelineSpecError(f"expected at most {MAX_FRAMES:,} frames up to the move's end × fps, "
+                                    f"found {end:g} s × {fps:g} fps",
+                                    mk + ("repeat" if repeat > 1 else "duration",))  # fmt: skip
         alternate = m.get("alternate", False)
         if not isinstance(alternate, bool):
             raise TimelineSpecError(f"expected true or false, found {_typename(alternate)}", mk + ("alternate",))

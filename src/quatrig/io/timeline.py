@@ -77,6 +77,8 @@ def loads(text: str, format: str = "toml", path: str = "<string>") -> Timeline:
             raise QuatrigError("reading TOML on Python 3.10 needs the 'tomli' package: pip install tomli")
         try:
             data = _toml.loads(text)
+        except RecursionError:
+            raise FormatError("TOML nested too deeply", path) from None
         except _toml.TOMLDecodeError as e:
             msg = str(e)
             m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
@@ -117,72 +119,191 @@ def _lookup(lines: dict, keys: tuple) -> int | None:
     return None
 
 
-_KEY = r'(?:[A-Za-z0-9_-]+|"(?:[^"\\]|\\.)*"|\'[^\']*\')'
-_HEADER = re.compile(rf"^\s*(\[\[?)\s*({_KEY}(?:\s*\.\s*{_KEY})*)\s*\]\]?")
-_ASSIGN = re.compile(rf"^\s*({_KEY}(?:\s*\.\s*{_KEY})*)\s*=")
-_INLINE_KEY = re.compile(rf"({_KEY})\s*=")
+_BARE = re.compile(r"[A-Za-z0-9_-]+")
 
 
-def _split_key(k: str) -> tuple:
-    parts = re.findall(_KEY, k)
-    return tuple(p[1:-1] if p[:1] in "\"'" else p for p in parts)
+class _TomlScanner:
+    """Walks a (syntactically valid) TOML text and records the line where each key path starts.
+
+    Knows strings (basic, literal and their multi-line forms, with escapes), comments, table headers,
+    arrays of tables, dotted keys, inline tables and arrays (nested, several per line).
+    """
+
+    def __init__(self, text: str) -> None:
+        self.s = text
+        self.n = len(text)
+        self.i = 0
+        self.line = 1
+        self.out: dict[tuple, int] = {}
+
+    def _adv(self, k: int = 1) -> None:
+        self.line += self.s.count("\n", self.i, self.i + k)
+        self.i += k
+
+    def _skip(self, newlines: bool) -> None:
+        s = self.s
+        while self.i < self.n:
+            c = s[self.i]
+            if c in " \t\r" or (newlines and c == "\n"):
+                self._adv()
+            elif c == "#":
+                j = s.find("\n", self.i)
+                self.i = self.n if j < 0 else j
+            else:
+                return
+
+    def _record(self, path: tuple, line: int) -> None:
+        for k in range(1, len(path) + 1):
+            self.out.setdefault(path[:k], line)
+
+    def _string(self) -> str:
+        s, i = self.s, self.i
+        for q in ('"""', "'''"):
+            if s.startswith(q, i):
+                j = i + 3
+                while True:
+                    j = s.find(q, j)
+                    if j < 0:
+                        j = self.n
+                        break
+                    if q[0] == '"':  # an odd number of backslashes before it escapes the first quote
+                        b = j
+                        while b > i + 3 and s[b - 1] == "\\":
+                            b -= 1
+                        if (j - b) % 2:
+                            j += 1
+                            continue
+                    break
+                end = j + 3
+                while end < self.n and s[end] == q[0] and end - j < 5:  # up to two quotes may close it
+                    end += 1
+                text = s[i + 3 : end - 3]
+                self._adv(end - i)
+                return text
+        q = s[i]
+        j = i + 1
+        while j < self.n and s[j] != q and s[j] != "\n":
+            j += 2 if (q == '"' and s[j] == "\\") else 1
+        text = s[i + 1 : j]
+        self._adv(j + 1 - i)
+        return text
+
+    def _key(self) -> tuple:
+        parts = []
+        while True:
+            self._skip(False)
+            if self.i < self.n and self.s[self.i] in "\"'":
+                raw = self._string()
+                parts.append(raw.encode().decode("unicode_escape") if "\\" in raw else raw)
+            else:
+                m = _BARE.match(self.s, self.i)
+                if not m:
+                    break
+                parts.append(m.group(0))
+                self._adv(m.end() - self.i)
+            self._skip(False)
+            if self.i < self.n and self.s[self.i] == ".":
+                self._adv()
+                continue
+            break
+        return tuple(parts)
+
+    def _value(self, path: tuple, depth: int) -> None:
+        self._skip(False)
+        if self.i >= self.n:
+            return
+        c = self.s[self.i]
+        if c in "\"'":
+            self._string()
+        elif c == "[" and depth < 500:
+            self._adv()
+            index = 0
+            while True:
+                self._skip(True)
+                if self.i >= self.n or self.s[self.i] == "]":
+                    self._adv()
+                    return
+                if self.s[self.i] == ",":
+                    index += 1
+                    self._adv()
+                    continue
+                self._record(path + (index,), self.line)
+                self._value(path + (index,), depth + 1)
+        elif c == "{" and depth < 500:
+            self._adv()
+            while True:
+                self._skip(False)
+                if self.i >= self.n or self.s[self.i] == "}":
+                    self._adv()
+                    return
+                if self.s[self.i] == ",":
+                    self._adv()
+                    continue
+                line = self.line
+                key = self._key()
+                if not key:  # not valid TOML; stop here
+                    self.i = self.n
+                    return
+                self._record(path + key, line)
+                self._skip(False)
+                if self.i < self.n and self.s[self.i] == "=":
+                    self._adv()
+                self._value(path + key, depth + 1)
+        else:  # number, boolean, date: up to a delimiter
+            j = self.i
+            while j < self.n and self.s[j] not in ",]}\n#":
+                j += 1
+            self._adv(max(j - self.i, 1))
+
+    def scan(self) -> dict[tuple, int]:
+        counters: dict[tuple, int] = {}
+        table: tuple = ()
+        while True:
+            self._skip(True)
+            if self.i >= self.n:
+                return self.out
+            line = self.line
+            if self.s[self.i] == "[":
+                double = self.s.startswith("[[", self.i)
+                self._adv(2 if double else 1)
+                path = self._key()
+                self._skip(False)
+                self._adv(2 if double else 1)
+                if double:
+                    k = counters.get(path, -1) + 1
+                    counters[path] = k
+                    # a sub-table of an array element ([[move.x]]) counts within that element
+                    table = path + (k,)
+                else:
+                    table = path
+                self._record(table, line)
+                continue
+            key = self._key()
+            if not key:  # not valid TOML; stop here
+                return self.out
+            self._record(table + key, line)
+            self._skip(False)
+            if self.i < self.n and self.s[self.i] == "=":
+                self._adv()
+            self._value(table + key, 0)
 
 
 def toml_key_lines(text: str) -> dict[tuple, int]:
     """Map key paths (('move', 3, 'angle'), …) to 1-based lines, for error messages.
 
-    Understands table headers, arrays of tables, dotted keys, inline tables and
-    multi-line arrays of inline tables one per line; good enough to point at a line.
+    A small scanner of valid TOML: strings of every kind (so ``[[move]]`` inside a
+    ``\"\"\"`` string is text, not a header), comments, table headers, arrays of tables,
+    dotted keys, and inline tables and arrays nested to any depth, several on one line.
 
     Examples
     --------
     >>> lines = toml_key_lines('a = 1\\n[[move]]\\nbone = "x"\\n[[move]]\\nangle = 3\\n')
     >>> lines[("move", 1, "angle")], lines[("move", 0)]
     (5, 2)
+    >>> toml_key_lines('m = [\\n {a = 1}, {a = 2},\\n {a = "x"}]\\n')[("m", 2, "a")]
+    3
     """
-    out: dict[tuple, int] = {}
-    counters: dict[tuple, int] = {}
-    table: tuple = ()
-    array_key: tuple | None = None
-    array_index = -1
-    depth = 0
-    for n, line in enumerate(text.splitlines(), start=1):
-        stripped = line.split("#", 1)[0] if '"' not in line and "'" not in line else line
-        if array_key is not None:
-            if stripped.lstrip().startswith("{"):
-                array_index += 1
-                out.setdefault(array_key + (array_index,), n)
-                for k in _INLINE_KEY.findall(stripped):
-                    out.setdefault(array_key + (array_index,) + _split_key(k), n)
-            depth += stripped.count("[") - stripped.count("]")
-            if depth <= 0:
-                array_key = None
-            continue
-        m = _HEADER.match(stripped)
-        if m:
-            path = _split_key(m.group(2))
-            if m.group(1) == "[[":
-                i = counters.get(path, -1) + 1
-                counters[path] = i
-                table = path + (i,)
-            else:
-                table = path
-            out.setdefault(table, n)
-            continue
-        m = _ASSIGN.match(stripped)
-        if m:
-            key = table + _split_key(m.group(1))
-            out.setdefault(key, n)
-            rest = stripped[m.end() :]
-            for k in _INLINE_KEY.findall(rest):
-                out.setdefault(key + _split_key(k), n)
-            opened = rest.count("[") - rest.count("]")
-            if rest.strip().startswith("[") and opened > 0:
-                array_key, array_index, depth = key, -1, opened
-                if "{" in rest:
-                    array_index = rest.count("{") - 1
-                    out.setdefault(key + (0,), n)
-    return out
+    return _TomlScanner(text).scan()
 
 
 _TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|[{}\[\]:,]|[^\s{}\[\]:,"]+')
