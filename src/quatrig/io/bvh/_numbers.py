@@ -233,7 +233,13 @@ def token_spans(data: bytes, start: int, stop: int, wanted: np.ndarray) -> tuple
 
 
 def _threads() -> int:
-    return min(MAX_THREADS, os.cpu_count() or 1)
+    if "threads" not in _state:
+        try:
+            n = len(os.sched_getaffinity(0))
+        except (AttributeError, OSError):  # pragma: no cover - not Linux
+            n = os.cpu_count() or 1
+        _state["threads"] = max(1, min(MAX_THREADS, n))
+    return _state["threads"]
 
 
 def _pool():
