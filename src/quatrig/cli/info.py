@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections import Counter
 
 import numpy as np
@@ -210,9 +211,14 @@ def run(args) -> int:
         if args.no_tree:
             info.pop("names", None)
             info.pop("joint_channels", None)
-        print(json.dumps(info, indent=2, default=_json_default))
+        text = json.dumps(info, indent=2, default=_json_default)
     else:
-        print(_text(info, obj, not args.no_tree))
+        text = _text(info, obj, not args.no_tree)
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:  # `quatrig info x.bvh | head`: the reader left, that is fine
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
     return 0
 
 
