@@ -65,27 +65,18 @@ def layout_of(channels: list[tuple[str, ...]]) -> Layout:
     return Layout(n_rot, rot_axis, rot_col, pos_col, np.any(pos_col >= 0, axis=1), col)
 
 
-# fdlibm's sin/cos kernels on [-π/4, π/4] (error < 1 ulp) and a two-part Cody–Waite reduction by π/2,
-# exact enough for |x| < 2**19 π/2; larger angles take libm's sin/cos.
-_S = (
-    -1.66666666666666324348e-01,
-    8.33333333332248946124e-03,
-    -1.98412698298579493134e-04,
-    2.75573137070700676789e-06,
-    -2.50507602534068634195e-08,
-    1.58969099521155010221e-10,
-)
-_C = (
-    4.16666666666666019037e-02,
-    -1.38888888888741095749e-03,
-    2.48015872894767294178e-05,
-    -2.75573143513906633035e-07,
-    2.08757232129817482790e-09,
-    -1.13596475577881948265e-11,
-)
+# fdlibm's sin/cos kernels on [-π/4, π/4] (error < 1 ulp) after a two-part Cody–Waite reduction by
+# π/2, accurate for the angles of motion files; past POLY_MAX_DEGREES (and for NaN) libm is used.
+# Module-level constants: numba freezes them into the compiled (and disk-cached) kernel.
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 _PIO2_1, _PIO2_1T, _INVPIO2 = 1.57079632673412561417e00, 6.07710050650619224932e-11, 6.36619772367581382433e-01
-#: Largest |angle| (degrees) for the polynomial sin/cos; beyond it (and for NaN) libm is used.
+#: Largest |angle| (degrees) for the polynomial sin/cos.
 POLY_MAX_DEGREES = 1e6
+_HALF = np.pi / 360.0  # degrees → half-angle radians
+_POLY_MAX = POLY_MAX_DEGREES * _HALF
 _BLOCK = 64  # frames per work item
 
 
@@ -94,37 +85,10 @@ def _kernel():
         return _state["k"]
     import numba
 
-    s1, s2, s3, s4, s5, s6 = _S
-    c1, c2, c3, c4, c5, c6 = _C
-    pio2_1, pio2_1t, invpio2 = _PIO2_1, _PIO2_1T, _INVPIO2
-    poly_max = POLY_MAX_DEGREES * np.pi / 360.0
-
-    @numba.njit(cache=True, nogil=True, boundscheck=False, inline="always")
-    def half_sincos(values_row, cols, half, sn, cs):  # pragma: no cover - compiled
-        for r in range(cols.shape[0]):
-            x = values_row[cols[r]] * half
-            if not abs(x) <= poly_max:  # huge angles (and NaN) go to libm
-                sn[r] = np.sin(x)
-                cs[r] = np.cos(x)
-                continue
-            k = np.rint(x * invpio2)
-            y = (x - k * pio2_1) - k * pio2_1t
-            z = y * y
-            sy = y + z * y * (s1 + z * (s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)))))
-            hz = 0.5 * z
-            w = 1.0 - hz
-            cy = w + (((1.0 - w) - hz) + z * z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6))))))
-            n = np.int64(k) & 3
-            a = cy if n & 1 else sy
-            b = sy if n & 1 else cy
-            sn[r] = -a if n & 2 else a
-            cs[r] = -b if (n + 1) & 2 else b
-
     @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
     def pose_nb(values, n_rot, rot_axis, rot_col, pos_col, has_pos, offsets, out_rot, out_trans):  # pragma: no cover
         nf = values.shape[0]
         nj = n_rot.shape[0]
-        half = np.pi / 360.0  # degrees → half-angle radians
         nr = 0
         for j in range(nj):
             nr += n_rot[j]
@@ -141,7 +105,28 @@ def _kernel():
             sn = np.empty(nr)
             cs = np.empty(nr)
             for f in range(f0, f1):
-                half_sincos(values[f], cols, half, sn, cs)
+                # sin and cos of every half angle of the frame
+                for r in range(nr):
+                    x = values[f, cols[r]] * _HALF
+                    if not abs(x) <= _POLY_MAX:
+                        sn[r] = np.sin(x)
+                        cs[r] = np.cos(x)
+                        continue
+                    q = np.rint(x * _INVPIO2)
+                    y = (x - q * _PIO2_1) - q * _PIO2_1T
+                    z = y * y
+                    sy = y + z * y * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+                    hz = 0.5 * z
+                    w = 1.0 - hz
+                    cy = w + (
+                        ((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+                    )
+                    n = np.int64(q) & 3
+                    a = cy if n & 1 else sy
+                    b = sy if n & 1 else cy
+                    sn[r] = -a if n & 2 else a
+                    cs[r] = -b if (n + 1) & 2 else b
+                # each joint: q = Π (c + s e_axis) in listed order; translation from channels or OFFSET
                 k = 0
                 for j in range(nj):
                     w, x, y, z = 1.0, 0.0, 0.0, 0.0
@@ -150,7 +135,6 @@ def _kernel():
                         s = sn[k]
                         k += 1
                         ax = rot_axis[j, m]
-                        # q * (c + s e_axis)
                         if ax == 0:
                             w, x, y, z = w * c - x * s, x * c + w * s, y * c + z * s, z * c - y * s
                         elif ax == 1:
