@@ -1,5 +1,6 @@
 """The numba kernels against the numpy paths (same answers), dispatch, out=, layouts, fused validation."""
 
+import os
 import subprocess
 import sys
 
@@ -333,3 +334,13 @@ def test_small_calls_do_not_import_numba_large_ones_do():
         f"q = quatrig.quat.random({N}, np.random.default_rng(0)); quatrig.quat.mul(q, q)\n"
         "assert 'numba' in sys.modules\n"
     )
+
+
+def test_users_threading_layer_choice_is_kept():
+    code = (
+        "import numpy as np, numba, quatrig\n"
+        f"q = quatrig.quat.random({N}, np.random.default_rng(0)); quatrig.quat.to_matrix(q)\n"
+        "assert numba.threading_layer() == 'workqueue', numba.threading_layer()\n"
+    )
+    env = dict(os.environ, NUMBA_THREADING_LAYER="workqueue")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120, env=env)
