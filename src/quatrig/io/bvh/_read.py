@@ -53,11 +53,13 @@ def _end_site_names(h: Header) -> list[str]:
     return names
 
 
-def read_header(path_or_text, *, strict: bool = True) -> tuple[Header, bytes, Locator]:
-    """Only the header (hierarchy, frame count, frame time) of a BVH file."""
+def read_header(path_or_text, *, strict: bool = True) -> Header:
+    """Only the header of a BVH file: joints as written (End Sites unnamed), channels, frame count and time.
+
+    The motion block is not parsed, so this is quick on any file.
+    """
     data, name, _ = _source(path_or_text)
-    loc = Locator(data, name)
-    return parse_header(data, loc, strict), data, loc
+    return parse_header(data, Locator(data, name), strict)
 
 
 def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | None = None) -> FrameClip:
