@@ -166,6 +166,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 reason = f"{type(exc).__name__}: {exc}".splitlines()[0][:60]
                 rows.append({"name": name, "mbps": None, "note": f"n/a ({reason})", "size": size})
     ours = rows[0]["mbps"]
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"(machine: {os.cpu_count()} cores, load average {load:.1f} while running: other work slows every row)")
     print(f"BVH load, 31 joints × 96 channels, generated file {rows[0]['size'] / 1e6:.1f} MB "
           f"({args.frames} frames; slow peers on the first {args.short_frames})")  # fmt: skip
     print(f"{'library':<14} {'frames':>7} {'seconds':>9} {'MB/s':>9} {'quatrig ×':>10}  what is timed")
