@@ -82,9 +82,10 @@ def load(path, **options):
 def save(clip, path, *, overwrite: bool = False, **options) -> Path:
     """Write a clip to a file, format chosen by extension.
 
-    An existing file is never replaced unless ``overwrite=True``; the file is
-    written to a temporary name first and moved into place, so a failed write
-    leaves nothing half-written.
+    An existing file is never replaced unless ``overwrite=True``.  Every
+    registered writer writes to a temporary name in the target folder first and
+    moves it into place, so a failed write leaves nothing half-written and the
+    old file intact.
 
     Returns
     -------
