@@ -117,3 +117,36 @@ def test_keyframe_tracks_need_not_share_times(keys):
     p = keys.sample([0.05])  # before LeftHand's first key: it holds
     k = keys.skeleton.index("LeftHand")
     assert np.allclose(p.rotations[0, k], keys.rotation_tracks[k].values[0])
+
+
+@pytest.mark.parametrize("kind,tangents", [("step", False), ("linear", False), ("cubic", False), ("cubic", True),
+                                           ("squad", False)])  # fmt: skip
+def test_slice_is_exact_for_every_interpolant(rng, kind, tangents):
+    sk = humanoid()
+    times = np.array([0.0, 0.7, 1.0, 2.2, 3.0, 4.0])
+    q = quat.unroll(quat.random(6, rng))
+    v = rng.normal(size=(6, 3))
+    rt = rng.normal(scale=0.5, size=(6, 2, 4)) if tangents else None
+    vt = rng.normal(scale=2.0, size=(6, 2, 3)) if tangents else None
+    clip = KeyframeClip(sk, {"Head": Track(times, q, kind, tangents=rt)}, {"Hips": Track(times, v, kind, tangents=vt)})
+    h = sk.index("Head")
+    for t0, t1 in ((0.5, 3.5), (1.5, 4.0), (0.0, 0.8), (0.7, 2.2), (1.2, 1.3)):
+        s = clip.slice(t0, t1)
+        assert np.isclose(s.start, t0) and np.isclose(s.end, t1)
+        t = np.linspace(t0, t1, 61)
+        a, b = s.sample(t), clip.sample(t)
+        assert np.allclose(a.translations, b.translations, atol=1e-12), (t0, t1)
+        assert same_rot(a.rotations[:, h], b.rotations[:, h], 1e-12), (t0, t1)
+        # outside the slice: clamps to the slice's ends
+        out = s.sample([t0 - 1, t1 + 1])
+        assert np.allclose(out.translations[:, 0], b.translations[[0, -1], 0], atol=1e-12)
+        # time editing of the slice keeps it exact
+        moved = s.shift(-t0)
+        assert np.isclose(moved.start, 0) and np.allclose(moved.sample(t - t0).translations, b.translations, atol=1e-12)
+        if kind != "step":
+            r = s.reverse()
+            assert np.isclose(r.start, t0) and np.isclose(r.end, t1)
+            assert np.allclose(r.sample(t).translations, clip.sample(t0 + t1 - t).translations, atol=1e-12)
+        slow = s.scale_time(2.0)
+        assert np.isclose(slow.duration, 2 * (t1 - t0))
+        assert np.allclose(slow.sample(t0 + 2 * (t - t0)).translations, b.translations, atol=1e-12)

@@ -312,6 +312,10 @@ class KeyframeClip(Clip):
     translations : mapping joint → Track with (K, 3) values
     name : str
     metadata : dict, optional
+    window : (float, float), optional
+        Time span of the clip, seconds (default: from the first to the last key of
+        any track).  Sampling clamps (or wraps) to it; tracks may hold keys outside
+        it (that is how :func:`~quatrig.anim.edit.slice_clip` cuts cubic tracks exactly).
 
     Examples
     --------
@@ -330,6 +334,7 @@ class KeyframeClip(Clip):
         translations: Mapping | None = None,
         name: str = "",
         metadata: dict | None = None,
+        window: tuple[float, float] | None = None,
     ) -> None:
         if not isinstance(skeleton, Skeleton):
             raise QuatrigError(f"expected a Skeleton, got {type(skeleton).__name__}")
@@ -349,6 +354,13 @@ class KeyframeClip(Clip):
         else:
             tracks = list(self.rotation_tracks.values()) + list(self.translation_tracks.values())
             self._span = (min(t.start for t in tracks), max(t.end for t in tracks))
+        self.window = None
+        if window is not None:
+            w0, w1 = (float(x) for x in window)
+            if not (np.isfinite(w0) and np.isfinite(w1)) or w1 < w0:
+                raise QuatrigError(f"window must be finite (t0, t1) with t0 ≤ t1, got {window!r}")
+            self.window = (w0, w1)
+            self._span = self.window
         self.name = name
         self.metadata = {} if metadata is None else dict(metadata)
         self.fps = None
@@ -377,12 +389,18 @@ class KeyframeClip(Clip):
     def frame_times(self) -> np.ndarray:
         """Sorted union of every track's key times."""
         ts = [t.times for _, _, t in self.tracks]
+        if self.window is not None:
+            t0, t1 = self.window
+            keys = np.concatenate(ts) if ts else np.zeros(0)
+            return np.unique(np.concatenate([[t0], keys[(keys > t0) & (keys < t1)], [t1]]))
         if not ts:
             return np.array([0.0])
         return np.unique(np.concatenate(ts))
 
     def _sample(self, t: np.ndarray) -> Pose:
         sk = self.skeleton
+        if self.window is not None:
+            t = np.clip(t, *self.window)
         n = len(t)
         rot = np.empty((n, len(sk), 4))
         rot[:] = sk.rest_rotations

@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import QuatrigError
 from ..quat.interp import unroll
 from .clip import Clip, FrameClip, KeyframeClip
-from .interpolants import Step
+from .interpolants import Linear, Step
 from .tracks import Track
 
 __all__ = ["slice_clip", "reverse", "scale_time", "shift", "concatenate"]
@@ -28,16 +28,27 @@ def _frames(like: FrameClip, rotations, translations, fps=None, start=None) -> F
                      interpolation=like.interpolation)  # fmt: skip
 
 
-def _keyframes(like: KeyframeClip, rot: dict, trans: dict) -> KeyframeClip:
-    return KeyframeClip(like.skeleton, rot, trans, name=like.name, metadata=dict(like.metadata))
+def _keyframes(like: KeyframeClip, rot: dict, trans: dict, window=None) -> KeyframeClip:
+    return KeyframeClip(like.skeleton, rot, trans, name=like.name, metadata=dict(like.metadata), window=window)
 
 
-def _map_tracks(clip: KeyframeClip, fn) -> KeyframeClip:
+def _map_tracks(clip: KeyframeClip, fn, window_fn=None) -> KeyframeClip:
+    """Each track mapped by ``fn``; the clip's window (if any) by ``window_fn`` ((t0, t1) → (t0', t1'))."""
+    window = None if (clip.window is None or window_fn is None) else window_fn(*clip.window)
     return _keyframes(clip, {j: fn(t) for j, t in clip.rotation_tracks.items()},
-                      {j: fn(t) for j, t in clip.translation_tracks.items()})  # fmt: skip
+                      {j: fn(t) for j, t in clip.translation_tracks.items()}, window)  # fmt: skip
 
 
 def _slice_track(tr: Track, t0: float, t1: float) -> Track:
+    if not isinstance(tr.interpolation, (Step, Linear)):
+        # cubic / squad: a segment's curve depends on the keys around it (tangents from neighbours), so keep
+        # the keys of the segments containing t0 and t1 and one more on each side; the clip's window clamps
+        # sampling to [t0, t1], so the result is the original curve exactly
+        lo = max(0, int(np.searchsorted(tr.times, t0, side="right")) - 2)
+        hi = min(len(tr), int(np.searchsorted(tr.times, t1, side="left")) + 2)
+        sel = slice(lo, max(hi, lo + 1))
+        tan = None if tr.tangents is None else tr.tangents[sel]
+        return Track(tr.times[sel], tr.values[sel], tr.interpolation, tan)
     inside = (tr.times > t0 + _EPS) & (tr.times < t1 - _EPS)
     times = np.concatenate([[t0], tr.times[inside], [t1]]) if t1 > t0 else np.array([t0])
     ends = tr.sample(np.array([t0, t1]))
@@ -45,22 +56,39 @@ def _slice_track(tr: Track, t0: float, t1: float) -> Track:
         values = np.concatenate([ends[:1], tr.values[inside], ends[1:]])
     else:
         values = ends[:1]
-    tangents = None
-    if tr.tangents is not None:
-        h = 1e-6 * max(1.0, abs(t1 - t0))
-        d = (tr.sample(np.array([t0 + h, t1 + h])) - tr.sample(np.array([t0 - h, t1 - h]))) / (2 * h)
-        tend = np.stack([d, d], axis=1)  # (2, 2, C): in = out at the cut
-        tangents = np.concatenate([tend[:1], tr.tangents[inside], tend[1:]]) if t1 > t0 else tend[:1]
-    return Track(times, values, tr.interpolation, tangents)
+    return Track(times, values, tr.interpolation)
 
 
 def slice_clip(clip: Clip, t0: float, t1: float) -> Clip:
     """The part of ``clip`` between ``t0`` and ``t1`` seconds (times kept, not shifted to 0).
 
-    A FrameClip keeps the frames inside [t0, t1]; a KeyframeClip keeps the keys
-    inside and gets keys at t0 and t1 on its curves (exact for step and linear
-    tracks; cubic tracks get end keys on the curve with the curve's derivative).
+    A FrameClip keeps the frames inside [t0, t1].  A KeyframeClip is exact for
+    every interpolant: step and linear tracks keep the keys inside and get keys at
+    t0 and t1 on their curves; cubic and squad tracks keep the keys that shape
+    the curve inside (those of the segments containing t0 and t1 and one
+    neighbour each side), and the result's ``window = (t0, t1)`` clamps sampling.
     Use :func:`shift` to start the result at 0.
+
+    Parameters
+    ----------
+    clip : Clip
+    t0, t1 : float
+        Seconds, t0 ≤ t1; clamped to the clip's [start, end].
+
+    Returns
+    -------
+    Clip
+        A FrameClip for a FrameClip (frames (F', J, ·)), else a KeyframeClip spanning [t0, t1].
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> tr = Track([0, 1, 2, 3], [[0, 0, 0], [1, 0, 0], [0, 2, 0], [3, 0, 0]], "cubic")
+    >>> clip = KeyframeClip(humanoid(), translations={"Hips": tr})
+    >>> part = clip.slice(0.5, 2.5)
+    >>> t = [0.7, 2.2]
+    >>> part.start, part.end, bool(np.allclose(part.sample(t).translations, clip.sample(t).translations))
+    (0.5, 2.5, True)
     """
     t0, t1 = float(t0), float(t1)
     if not (np.isfinite(t0) and np.isfinite(t1)) or t1 < t0:
@@ -75,7 +103,9 @@ def slice_clip(clip: Clip, t0: float, t1: float) -> Clip:
             raise QuatrigError(f"no frame lies in [{t0}, {t1}]; the frames are 1/{clip.fps:g} s apart")
         return _frames(clip, clip.rotations[idx], clip.translations[idx], start=ft[idx[0]])
     if isinstance(clip, KeyframeClip):
-        return _map_tracks(clip, lambda tr: _slice_track(tr, t0, t1))
+        rot = {j: _slice_track(tr, t0, t1) for j, tr in clip.rotation_tracks.items()}
+        trans = {j: _slice_track(tr, t0, t1) for j, tr in clip.translation_tracks.items()}
+        return _keyframes(clip, rot, trans, window=(t0, t1))
     return slice_clip(clip.to_frames(), t0, t1)
 
 
@@ -99,7 +129,7 @@ def reverse(clip: Clip) -> Clip:
         return _frames(clip, clip.rotations[::-1], clip.translations[::-1])
     if isinstance(clip, KeyframeClip):
         s = clip.start + clip.end
-        return _map_tracks(clip, lambda tr: _reverse_track(tr, s, clip.start))
+        return _map_tracks(clip, lambda tr: _reverse_track(tr, s, clip.start), lambda a, b: (s - b, s - a))
     return reverse(clip.to_frames())
 
 
@@ -121,7 +151,7 @@ def scale_time(clip: Clip, factor: float) -> Clip:
             tan = None if tr.tangents is None else tr.tangents / factor
             return Track(t0 + (tr.times - t0) * factor, tr.values, tr.interpolation, tan)
 
-        return _map_tracks(clip, fn)
+        return _map_tracks(clip, fn, lambda a, b: (t0 + (a - t0) * factor, t0 + (b - t0) * factor))
     return scale_time(clip.to_frames(), factor)
 
 
@@ -133,7 +163,8 @@ def shift(clip: Clip, dt: float) -> Clip:
     if isinstance(clip, FrameClip):
         return _frames(clip, clip.rotations, clip.translations, start=clip.start + dt)
     if isinstance(clip, KeyframeClip):
-        return _map_tracks(clip, lambda tr: Track(tr.times + dt, tr.values, tr.interpolation, tr.tangents))
+        return _map_tracks(clip, lambda tr: Track(tr.times + dt, tr.values, tr.interpolation, tr.tangents),
+                           lambda a, b: (a + dt, b + dt))  # fmt: skip
     return shift(clip.to_frames(), dt)
 
 
