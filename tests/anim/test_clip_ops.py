@@ -150,3 +150,28 @@ def test_slice_is_exact_for_every_interpolant(rng, kind, tangents):
         slow = s.scale_time(2.0)
         assert np.isclose(slow.duration, 2 * (t1 - t0))
         assert np.allclose(slow.sample(t0 + 2 * (t - t0)).translations, b.translations, atol=1e-12)
+
+
+def test_reverse_step_is_exact_at_key_instants():
+    sk = humanoid()
+    tr = Track([0.0, 1.0, 2.0], [[0, 0, 0], [1, 0, 0], [2, 0, 0]], "step")
+    for start in (0.0, -0.5):  # the track's first key at the clip start, or after it
+        other = {"Head": Track([start, 2.0], [[1, 0, 0, 0], [1, 0, 0, 0]])}
+        kc = KeyframeClip(sk, other, {"Hips": tr})
+        t = np.array([start, 0.0, 0.5, 1.0, 1.5, 2.0]) if start < 0 else np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+        s = kc.start + kc.end
+        r = kc.reverse()
+        assert np.array_equal(r.sample(s - t).translations[:, 0], kc.sample(t).translations[:, 0]), start
+        rr = r.reverse()
+        assert np.array_equal(rr.sample(t).translations, kc.sample(t).translations)
+        assert np.array_equal(rr.sample(kc.end).translations[0], [2, 0, 0])
+
+
+def test_reverse_every_interpolant_at_and_between_keys(keys):
+    s = keys.start + keys.end
+    t = np.unique(np.concatenate([keys.frame_times, np.linspace(keys.start, keys.end, 29)]))  # keys included
+    rk = keys.reverse()
+    for j in ("LeftHand", "Head", "Neck"):
+        k = keys.skeleton.index(j)
+        assert same_rot(rk.sample(s - t).rotations[:, k], keys.sample(t).rotations[:, k], 1e-12), j
+    assert np.allclose(rk.sample(s - t).translations, keys.sample(t).translations, atol=1e-12)

@@ -17,12 +17,12 @@ from .blend import (
 from .clip import Clip, FrameClip, KeyframeClip
 from .easing import EASINGS, ease, get_easing
 from .edit import concatenate, reverse, scale_time, shift, slice_clip
-from .interpolants import INTERPOLANTS, Cubic, Interpolant, Linear, Squad, Step, get_interpolant
+from .interpolants import INTERPOLANTS, Cubic, Interpolant, Linear, Squad, Step, StepLeft, get_interpolant
 from .reduce import ReductionStats, reduce_clip
 from .timeline import Move, Timeline, rotation, timeline_from_dict
 from .tracks import Track
 
-__all__ = ["Clip", "FrameClip", "KeyframeClip", "Track", "Interpolant", "Step", "Linear", "Cubic", "Squad",
+__all__ = ["Clip", "FrameClip", "KeyframeClip", "Track", "Interpolant", "Step", "StepLeft", "Linear", "Cubic", "Squad",
            "INTERPOLANTS", "get_interpolant", "EASINGS", "ease", "get_easing", "Move", "Timeline", "rotation",
            "timeline_from_dict", "blend", "blend_many", "joint_mask", "upper_body_mask", "crossfade", "difference",
            "add_layer", "additive_clip", "layer", "concatenate", "reverse", "scale_time", "shift", "slice_clip",

@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import QuatrigError
 from ..quat.interp import unroll
 from .clip import Clip, FrameClip, KeyframeClip
-from .interpolants import Linear, Step
+from .interpolants import Linear, Step, StepLeft
 from .tracks import Track
 
 __all__ = ["slice_clip", "reverse", "scale_time", "shift", "concatenate"]
@@ -40,7 +40,7 @@ def _map_tracks(clip: KeyframeClip, fn, window_fn=None) -> KeyframeClip:
 
 
 def _slice_track(tr: Track, t0: float, t1: float) -> Track:
-    if not isinstance(tr.interpolation, (Step, Linear)):
+    if not isinstance(tr.interpolation, (Step, StepLeft, Linear)):
         # cubic / squad: a segment's curve depends on the keys around it (tangents from neighbours), so keep
         # the keys of the segments containing t0 and t1 and one more on each side; the clip's window clamps
         # sampling to [t0, t1], so the result is the original curve exactly
@@ -109,18 +109,20 @@ def slice_clip(clip: Clip, t0: float, t1: float) -> Clip:
     return slice_clip(clip.to_frames(), t0, t1)
 
 
-def _reverse_track(tr: Track, s: float, first: float) -> Track:
+def _reverse_track(tr: Track, s: float) -> Track:
+    """The track played backwards: r(τ) = tr(s - τ), exactly (tangents swap in/out and change sign).
+
+    A step track (v_k held on [t_k, t_{k+1})) becomes a left-continuous step track (v_k held on
+    (s - t_{k+1}, s - t_k]) and back, so key instants keep their values both ways.
+    """
     times = s - tr.times[::-1]
-    values = tr.values[::-1]
-    if isinstance(tr.interpolation, Step) and len(tr) > 1:
-        # v_k held on [t_k, t_{k+1}) becomes v_k held on (s - t_{k+1}, s - t_k]: each reversed key takes the
-        # value of the interval after it, and the last value is held before the first key
-        values = np.concatenate([tr.values[-2::-1], tr.values[:1]])
-        if first < times[0] - _EPS:
-            times = np.concatenate([[first], times])
-            values = np.concatenate([tr.values[-1:], values])
+    interp = tr.interpolation
+    if isinstance(interp, Step):
+        interp = StepLeft()
+    elif isinstance(interp, StepLeft):
+        interp = Step()
     tangents = None if tr.tangents is None else -tr.tangents[::-1, ::-1]
-    return Track(times, values, tr.interpolation, tangents)
+    return Track(times, tr.values[::-1], interp, tangents)
 
 
 def reverse(clip: Clip) -> Clip:
@@ -129,7 +131,7 @@ def reverse(clip: Clip) -> Clip:
         return _frames(clip, clip.rotations[::-1], clip.translations[::-1])
     if isinstance(clip, KeyframeClip):
         s = clip.start + clip.end
-        return _map_tracks(clip, lambda tr: _reverse_track(tr, s, clip.start), lambda a, b: (s - b, s - a))
+        return _map_tracks(clip, lambda tr: _reverse_track(tr, s), lambda a, b: (s - b, s - a))
     return reverse(clip.to_frames())
 
 

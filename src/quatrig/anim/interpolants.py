@@ -8,6 +8,7 @@ Queries outside the keys clamp to the first/last key.  Vectorized: one
 Registered names (:data:`INTERPOLANTS`):
 
 - ``'step'`` — hold the previous key (glTF STEP);
+- ``'step-left'`` — hold the next key (left-continuous; a reversed step track);
 - ``'linear'`` — slerp on the shortest arc / lerp (glTF LINEAR);
 - ``'cubic'`` — C¹ splines.  With explicit tangents (``Track.tangents``, glTF
   CUBICSPLINE) the glTF cubic Hermite on the 4 components, then renormalized;
@@ -78,6 +79,20 @@ class Step(Interpolant):
 
     def evaluate(self, times, values, t, rotation: bool, tangents=None) -> np.ndarray:
         i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1)
+        return values[i]
+
+
+class StepLeft(Interpolant):
+    """Left-continuous step: key k's value holds on (t_{k-1}, t_k] (and before the first key).
+
+    What a :class:`Step` track becomes when reversed in time (``clip.reverse()``), so
+    reversing twice gives the original back exactly, at key instants too.
+    """
+
+    name = "step-left"
+
+    def evaluate(self, times, values, t, rotation: bool, tangents=None) -> np.ndarray:
+        i = np.clip(np.searchsorted(times, t, side="left"), 0, len(times) - 1)
         return values[i]
 
 
@@ -220,7 +235,8 @@ class Squad(Interpolant):
 
 
 #: name → interpolant class.
-INTERPOLANTS: dict[str, type[Interpolant]] = {"step": Step, "linear": Linear, "cubic": Cubic, "squad": Squad}
+INTERPOLANTS: dict[str, type[Interpolant]] = {"step": Step, "step-left": StepLeft, "linear": Linear, "cubic": Cubic,
+                                              "squad": Squad}  # fmt: skip
 
 
 def get_interpolant(spec) -> Interpolant:
