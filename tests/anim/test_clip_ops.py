@@ -175,3 +175,40 @@ def test_reverse_every_interpolant_at_and_between_keys(keys):
         k = keys.skeleton.index(j)
         assert same_rot(rk.sample(s - t).rotations[:, k], keys.sample(t).rotations[:, k], 1e-12), j
     assert np.allclose(rk.sample(s - t).translations, keys.sample(t).translations, atol=1e-12)
+
+
+@pytest.mark.parametrize("fps", [7, 10, 30, 33.3])
+def test_to_frames_and_resample_end_on_the_last_pose(fps):
+    sk = humanoid()
+    h = sk.index("Head")
+    end_q = quat.from_axis_angle([0, 1, 0], 1.0)
+    kk = KeyframeClip(sk, {"Head": Track([0, 1.05], [[1, 0, 0, 0], end_q])})
+    for f in (kk.to_frames(fps), kk.resample(fps)):
+        assert f.end >= kk.end - 1e-12 and f.end < kk.end + 1 / fps
+        assert same_rot(f.rotations[-1, h], end_q, 1e-12)
+    dense = kk.to_frames(20)  # a FrameClip resampled to a rate that does not divide its duration
+    r = dense.resample(fps)
+    assert same_rot(r.rotations[-1, h], dense.rotations[-1, h], 1e-12)
+    both = concatenate([kk, kk], fps=fps)
+    assert same_rot(both.rotations[-1, h], end_q, 1e-12)
+
+
+def test_crossfade_ends_on_b_last_pose(rng):
+    from quatrig.anim import crossfade
+
+    sk = humanoid()
+    a = KeyframeClip(sk, {"Head": Track([0, 1.0], quat.random(2, rng))})
+    b = KeyframeClip(sk, {"Head": Track([0, 1.05], quat.random(2, rng))})
+    x = crossfade(a, b, 0.3, fps=10)
+    h = sk.index("Head")
+    assert same_rot(x.rotations[-1, h], b.sample(b.end).rotations[h], 1e-12)
+
+
+def test_timeline_to_clip_ends_on_the_final_pose():
+    from quatrig.anim import Timeline
+
+    sk = humanoid()
+    tl = Timeline(sk, fps=10).move("Head", 0, 1.05, axis=[0, 1, 0], angle=1.0, easing="linear")
+    clip = tl.to_clip()
+    assert same_rot(clip.rotations[-1, sk.index("Head")], quat.from_axis_angle([0, 1, 0], 1.0), 1e-12)
+    assert len(clip) == len(tl.to_clip(10)) == 12

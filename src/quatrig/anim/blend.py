@@ -168,8 +168,8 @@ def crossfade(clip_a: Clip, clip_b: Clip, duration: float, fps: float | None = N
         raise QuatrigError(f"crossfade duration must be in [0, {longest}], got {duration}")
     fps = float(fps or getattr(clip_a, "fps", None) or 30.0)
     total = clip_a.duration + clip_b.duration - duration
-    n = int(np.floor(total * fps + 1e-9)) + 1
-    t = np.arange(n) / fps
+    n = int(np.ceil(total * fps - 1e-9)) + 1
+    t = np.minimum(np.arange(n) / fps, total)  # the last frame is B's last pose
     fade_start = clip_a.duration - duration
     pa = clip_a.sample(clip_a.start + t)
     pb = clip_b.sample(clip_b.start + (t - fade_start))

@@ -100,11 +100,25 @@ class Clip:
         return self.sample(self.frame_times)
 
     def to_frames(self, fps: float | None = None) -> FrameClip:
-        """This clip as dense frames at ``fps`` (default: its own rate, or 30)."""
+        """This clip as dense frames at ``fps`` (default: its own rate, or 30).
+
+        Frames at start, start + 1/fps, …: ⌈duration·fps⌉ + 1 of them, the times
+        clamped to ``end``, so the last frame is always the pose at ``end`` (when
+        the duration is not a multiple of 1/fps the result is up to 1/fps longer,
+        holding that final pose).
+
+        Examples
+        --------
+        >>> from quatrig.figures import humanoid
+        >>> clip = KeyframeClip(humanoid(), translations={"Hips": Track([0, 1.05], [[0, 0, 0], [1, 0, 0]])})
+        >>> f = clip.to_frames(10)
+        >>> len(f), f.translations[-1, 0].tolist()
+        (12, [1.0, 0.0, 0.0])
+        """
         fps = float(fps or getattr(self, "fps", None) or 30.0)
         if fps <= 0 or not np.isfinite(fps):
             raise QuatrigError(f"fps must be a positive number, got {fps}")
-        n = max(1, int(np.floor(self.duration * fps + 1e-9)) + 1)
+        n = max(1, int(np.ceil(self.duration * fps - 1e-9)) + 1)
         t = self.start + np.arange(n) / fps
         pose = self._sample(np.clip(t, self.start, self.end))
         from ..quat.interp import unroll
@@ -113,7 +127,8 @@ class Clip:
                          name=self.name, metadata=dict(self.metadata))  # fmt: skip
 
     def resample(self, fps: float) -> FrameClip:
-        """Dense frames at a new rate (slerp between the old samples/keys)."""
+        """Dense frames at a new rate (slerp between the old samples/keys); the last frame is the pose at
+        ``end`` (see :meth:`to_frames`)."""
         return self.to_frames(fps)
 
     # ------------------------------------------------------------------ editing (each returns a new clip)
