@@ -31,7 +31,7 @@ import quatrig  # noqa: E402
 from quatrig import quat  # noqa: E402
 
 #: How long one cell may spend on repeats (seconds); each cell runs at least once after a warm-up.
-CELL_BUDGET = 0.8
+CELL_BUDGET = 0.5
 
 
 def best_time(fn: Callable[[], object], repeats: int = 7, budget: float = CELL_BUDGET, warmup: bool = True) -> float:
@@ -267,7 +267,8 @@ def pyquaternion_fk(parents, frames, offsets):
     return out
 
 
-def peer_fk(frames: int, n_small: int, rng, first: bool) -> dict[str, Cell]:
+def peer_fk(frames: int, n_small: int, rng, reuse: dict[str, Cell] | None = None) -> dict[str, Cell]:
+    """FK rates; ``reuse``: the previous row, whose few-frame (scaled) peer rates are taken over, not re-measured."""
     sk = quatrig.figures.humanoid()
     nj = len(sk)
     parents = sk.parents
@@ -278,6 +279,7 @@ def peer_fk(frames: int, n_small: int, rng, first: bool) -> dict[str, Cell]:
     res["quatrig"] = measure_quatrig(lambda: sk.fk(rot), n)
     out = quatrig.WorldPose(np.empty((frames, nj, 4)), np.empty((frames, nj, 3)))
     res["quatrig out="] = measure_quatrig(lambda: sk.fk(rot, out=out), n)
+    out = None  # free 0.7 GB at 400k frames before the peers run
 
     big = frames > 100_000  # peers allocate GBs of temporaries there: one run each
     kw = {"repeats": 1, "warmup": False} if big else {}
@@ -286,30 +288,32 @@ def peer_fk(frames: int, n_small: int, rng, first: bool) -> dict[str, Cell]:
 
         qrot = nq.as_quat_array(rot)
         res["numpy-quaternion"] = measure(lambda: numpy_quaternion_fk(parents, qrot, offsets), n, **kw)
+        qrot = None
     except ImportError:
         res["numpy-quaternion"] = Cell(note="n/a")
-    try:
-        from scipy.spatial.transform import Rotation
+    fs = max(n_small // nj, 10)  # frames for the pure-Python peers
+    if reuse is not None:
+        for k in ("scipy", "pyquaternion", "naive seed"):
+            res[k] = Cell(reuse[k].rate, True, reuse[k].note)
+    else:
+        try:
+            from scipy.spatial.transform import Rotation
 
-        fs = min(frames, 10_000)
-        rots = [Rotation.from_quat(quat.to_xyzw(rot[:fs, j])) for j in range(nj)]
-        res["scipy"] = measure(lambda: scipy_fk(parents, rots, offsets), fs * nj, scaled=fs < frames, repeats=3)
-    except ImportError:
-        res["scipy"] = Cell(note="n/a")
-    try:
-        from pyquaternion import Quaternion as PQ
+            fsc = min(frames, 10_000)
+            rots = [Rotation.from_quat(quat.to_xyzw(rot[:fsc, j])) for j in range(nj)]
+            res["scipy"] = measure(lambda: scipy_fk(parents, rots, offsets), fsc * nj, scaled=fsc < frames, repeats=3)
+        except ImportError:
+            res["scipy"] = Cell(note="n/a")
+        try:
+            from pyquaternion import Quaternion as PQ
 
-        fs = max(n_small // nj, 10)
-        pframes = [[PQ(*q) for q in fr] for fr in rot[:fs].tolist()]
-        res["pyquaternion"] = measure(lambda: pyquaternion_fk(parents, pframes, offsets), fs * nj, True, repeats=3)
-    except ImportError:
-        res["pyquaternion"] = Cell(note="n/a")
-
-    fs = max(n_small // nj, 10)
-    bones = naive_seed.build_bones(parents, offsets)
-    sframes = [[naive_seed.myQuaternion(*q) for q in fr] for fr in rot[:fs].tolist()]
-    res["naive seed"] = measure(lambda: naive_seed.fk_frames(bones, sframes), fs * nj, True, repeats=3)
-
+            pframes = [[PQ(*q) for q in fr] for fr in rot[:fs].tolist()]
+            res["pyquaternion"] = measure(lambda: pyquaternion_fk(parents, pframes, offsets), fs * nj, True, repeats=3)
+        except ImportError:
+            res["pyquaternion"] = Cell(note="n/a")
+        bones = naive_seed.build_bones(parents, offsets)
+        sframes = [[naive_seed.myQuaternion(*q) for q in fr] for fr in rot[:fs].tolist()]
+        res["naive seed"] = measure(lambda: naive_seed.fk_frames(bones, sframes), fs * nj, True, repeats=3)
     try:
         from pymotion.ops import skeleton_np
 
@@ -318,15 +322,52 @@ def peer_fk(frames: int, n_small: int, rng, first: bool) -> dict[str, Cell]:
     except ImportError:
         res["upc-pymotion"] = Cell(note="n/a (not installed)")
     res["pymotion torch"] = torch_fk_cell(frames)
-
     res["numpy loop"] = measure(lambda: numpy_loop_fk(parents, rot, offsets), n, **kw)
-    if first:
-        # sanity: every peer computes the same FK (positions)
-        ref = sk.fk(rot[:50]).positions
-        wr, wp = numpy_loop_fk(parents, rot[:50], offsets)
-        _, sp = naive_seed.fk_frames(bones, sframes[:50])
-        assert np.allclose(wp, ref, atol=1e-12) and np.allclose(np.array(sp), ref[: len(sp)], atol=1e-12)
+    if reuse is None:
+        check_peer_fk(sk, rot[:50], offsets)
     return res
+
+
+def check_peer_fk(sk, rot: np.ndarray, offsets: np.ndarray) -> None:
+    """Every peer's FK gives quatrig's world positions (so the table compares the same work)."""
+    parents = sk.parents
+    ref = sk.fk(rot).positions
+    found = {"numpy loop": numpy_loop_fk(parents, rot, offsets)[1]}
+    bones = naive_seed.build_bones(parents, offsets)
+    found["naive seed"] = np.array(
+        naive_seed.fk_frames(bones, [[naive_seed.myQuaternion(*q) for q in fr] for fr in rot.tolist()])[1]
+    )
+    try:
+        import quaternion as nq
+
+        found["numpy-quaternion"] = numpy_quaternion_fk(parents, nq.as_quat_array(rot), offsets)[1]
+    except ImportError:
+        pass
+    try:
+        from scipy.spatial.transform import Rotation
+
+        rots = [Rotation.from_quat(quat.to_xyzw(rot[:, j])) for j in range(len(sk))]
+        found["scipy"] = np.stack(scipy_fk(parents, rots, offsets)[1], axis=1)
+    except ImportError:
+        pass
+    try:
+        from pyquaternion import Quaternion as PQ
+
+        res = pyquaternion_fk(parents, [[PQ(*q) for q in fr] for fr in rot.tolist()], offsets)
+        found["pyquaternion"] = np.array([[np.asarray(p, dtype=float) for p in wp] for _, wp in res])
+    except ImportError:
+        pass
+    try:
+        from pymotion.ops import skeleton_np
+
+        found["upc-pymotion"] = skeleton_np.fk_quat(rot, np.broadcast_to(offsets[0], (len(rot), 3)), offsets, parents)[
+            0
+        ]
+    except ImportError:
+        pass
+    for name, pos in found.items():  # upc-pymotion normalizes with an epsilon: ~1e-7
+        if not np.allclose(pos, ref, atol=1e-6):
+            raise AssertionError(f"{name}'s FK differs from quatrig's by {np.abs(pos - ref).max():.3g}")
 
 
 def torch_fk_rate(frames: int) -> float:
@@ -490,8 +531,9 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((op, _n_text(n), cells))
         if "quatrig out=" in cells:
             rows.append((op + " out=", _n_text(n), {"quatrig": cells["quatrig out="]}))
-    for k, frames in enumerate(fk_frames):
-        cells = peer_fk(frames, n_small, rng, first=k == 0)
+    cells = None
+    for frames in fk_frames:
+        cells = peer_fk(frames, n_small, rng, reuse=cells)
         label = f"FK 31 joints, {frames // 1000}k frames"
         rows.append((label, f"{frames * 31 / 1e6:.3g}M jf", cells))
         rows.append((label + " out=", f"{frames * 31 / 1e6:.3g}M jf", {"quatrig": cells["quatrig out="]}))
