@@ -151,3 +151,39 @@ def test_unknown_interpolation_errors():
 
     with pytest.raises(QuatrigError, match="unknown interpolation"):
         Track([0, 1], [[0, 0, 0], [1, 1, 1]], "bezier")
+
+
+@pytest.mark.parametrize("kind", ["cubic", "squad"])
+def test_precomputed_tangents_are_cached_and_exact(rng, kind):
+    times = np.cumsum(rng.uniform(0.1, 1.0, 12))
+    for values in (quat.random(12, rng), rng.normal(size=(12, 3))):
+        tr = Track(times, values, kind)
+        t = rng.uniform(times[0] - 1, times[-1] + 1, 50)
+        first = tr.sample(t)
+        prepared = tr._prepared
+        assert prepared is not None
+        again = np.stack([tr.sample(x) for x in t])  # one time per call, as a player samples
+        assert tr._prepared is prepared  # computed once per track
+        uncached = tr.interpolation.evaluate(tr.times, tr.values, t, tr.is_rotation, None)
+        assert np.array_equal(first, uncached) and np.allclose(again, first, atol=1e-15)
+
+
+def test_packed_few_times_path_equals_per_track(rng):
+    from quatrig.anim import KeyframeClip
+    from quatrig.figures import humanoid
+
+    sk = humanoid()
+    rot, tr = {}, {}
+    for j in range(31):
+        k = int(rng.integers(1, 8))
+        kind = ("linear", "step", "step-left")[j % 3]
+        rot[j] = Track(np.sort(rng.uniform(0, 3, k)) + np.arange(k) * 1e-3, quat.random(k, rng), kind)
+        tr[j] = Track(np.sort(rng.uniform(0, 3, k)) + np.arange(k) * 1e-3, rng.normal(size=(k, 3)), kind)
+    clip = KeyframeClip(sk, rot, tr)
+    keys = clip.frame_times
+    t = np.concatenate([[-1.0, 5.0], keys, rng.uniform(0, 3, 20)])
+    for x in t:
+        p = clip.sample(x)
+        for j in range(31):
+            assert same_rot(p.rotations[j][None], rot[j].sample([x]), 1e-15), (j, x)
+            assert np.allclose(p.translations[j], tr[j].sample([x])[0], atol=1e-15), (j, x)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import QuatrigError
 from ..skeleton import Pose, Skeleton, WorldPose
-from .interpolants import _slerp_unit
+from .interpolants import Linear, Step, StepLeft, _slerp_unit
 from .tracks import Track
 
 __all__ = ["Clip", "FrameClip", "KeyframeClip"]
@@ -313,6 +313,50 @@ class FrameClip(Clip):
                 f"{len(self.skeleton)} joints)")  # fmt: skip
 
 
+#: Largest (times × padded keys of a group) sampled by the packed path of KeyframeClip._sample.
+_PACKED_WORK = 1 << 16
+
+
+class _Pack:
+    """Tracks of one interpolant (step, step-left or linear) and kind, padded to one (n, K+1) array of times.
+
+    Sampling a few times costs a handful of numpy calls for all n tracks instead of ~10 per track.
+    """
+
+    def __init__(self, kind, rotation: bool, members: list[tuple[int, Track]]) -> None:
+        self.kind = kind
+        self.rotation = rotation
+        self.tracks = members
+        self.joints = np.array([j for j, _ in members], dtype=np.int64)
+        k = max(len(tr) for _, tr in members) + 1
+        c = 4 if rotation else 3
+        self.times = np.full((len(members), k), np.inf)
+        self.values = np.empty((len(members), k, c))
+        self.lens = np.array([len(tr) for _, tr in members], dtype=np.int64)
+        for n, (_, tr) in enumerate(members):
+            self.times[n, : len(tr)] = tr.times
+            self.values[n, : len(tr)] = tr.values
+            self.values[n, len(tr) :] = tr.values[-1]
+        self.rows = np.arange(len(members))
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """(T, n, C) values of the n tracks at times t (T,); identical to each Track.sample."""
+        tt = t[:, None, None]
+        if self.kind is StepLeft:
+            i = np.minimum(np.sum(self.times < tt, axis=-1), self.lens - 1)
+            return self.values[self.rows, i]
+        count = np.sum(self.times <= tt, axis=-1)
+        if self.kind is Step:
+            return self.values[self.rows, np.clip(count - 1, 0, self.lens - 1)]
+        i = np.clip(count - 1, 0, np.maximum(self.lens - 2, 0))
+        t0 = self.times[self.rows, i]
+        u = np.clip((t[:, None] - t0) / (self.times[self.rows, i + 1] - t0), 0.0, 1.0)
+        a, b = self.values[self.rows, i], self.values[self.rows, i + 1]
+        if self.rotation:
+            return _slerp_unit(a, b, u)
+        return a + (b - a) * u[..., None]
+
+
 def _joint_key(skeleton: Skeleton, joint) -> int:
     return skeleton.index(joint)
 
@@ -421,11 +465,37 @@ class KeyframeClip(Clip):
         rot[:] = sk.rest_rotations
         trans = np.empty((n, len(sk), 3))
         trans[:] = sk.offsets
-        for j, track in self.rotation_tracks.items():
-            rot[:, j] = track.sample(t)
-        for j, track in self.translation_tracks.items():
-            trans[:, j] = track.sample(t)
+        packs, rest = self._packed()
+        for pack in packs:
+            if n * pack.times.size <= _PACKED_WORK:  # few times (a player's frame): all tracks of a kind at once
+                (rot if pack.rotation else trans)[:, pack.joints] = pack.sample(t)
+            else:
+                rest = rest + pack.tracks
+        out = {True: rot, False: trans}
+        for j, track in rest:
+            out[track.is_rotation][:, j] = track.sample(t)
         return Pose(rot, trans)
+
+    def _packed(self) -> tuple[list[_Pack], list[tuple[int, Track]]]:
+        """Step and linear tracks grouped into padded arrays (cached; rebuilt if the track dicts change)."""
+        key = tuple((j, id(tr)) for j, tr in self.rotation_tracks.items()) + tuple(
+            (-1 - j, id(tr)) for j, tr in self.translation_tracks.items()
+        )
+        cached = getattr(self, "_pack_cache", None)
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
+        groups: dict[tuple, list[tuple[int, Track]]] = {}
+        rest: list[tuple[int, Track]] = []
+        for src in (self.rotation_tracks, self.translation_tracks):
+            for j, tr in src.items():
+                kind = type(tr.interpolation)
+                if kind in (Linear, Step, StepLeft):
+                    groups.setdefault((kind, tr.is_rotation), []).append((j, tr))
+                else:
+                    rest.append((j, tr))
+        packs = [_Pack(kind, rotation, members) for (kind, rotation), members in groups.items()]
+        self._pack_cache = (key, packs, rest)
+        return packs, rest
 
     @classmethod
     def from_frames(cls, clip: FrameClip, interpolation: str = "linear") -> KeyframeClip:

@@ -61,9 +61,18 @@ def locate(times: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class Interpolant:
-    """Base strategy: ``evaluate(times, values, t, rotation, tangents)`` → (T, C)."""
+    """Base strategy: ``evaluate(times, values, t, rotation, tangents)`` → (T, C).
+
+    A strategy whose evaluation needs per-track data computed from all keys
+    (tangents, control points) overrides :meth:`prepare`, which :class:`Track`
+    calls once and caches, and takes the result as ``evaluate(..., prepared=)``.
+    """
 
     name = "base"
+
+    def prepare(self, times, values, rotation: bool, tangents=None):
+        """Per-track data for :meth:`evaluate` (computed once per Track); None if there is none."""
+        return None
 
     def evaluate(self, times, values, t, rotation: bool, tangents=None) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
@@ -185,7 +194,17 @@ class Cubic(Interpolant):
 
     name = "cubic"
 
-    def evaluate(self, times, values, t, rotation: bool, tangents=None) -> np.ndarray:
+    def prepare(self, times, values, rotation: bool, tangents=None):
+        """Catmull-Rom tangents m (K, 3) for vectors, Bézier control points (b1, b2) (K-1, 4) for rotations."""
+        if tangents is not None or len(times) < 2:
+            return None
+        if not rotation:
+            return catmull_rom_tangents(times, values)
+        w = angular_velocity_tangents(times, values)
+        seg = np.diff(times)[:, None]
+        return _qmul(values[:-1], _qexp_vec(w[:-1] * seg / 3)), _qmul(values[1:], _qexp_vec(-w[1:] * seg / 3))
+
+    def evaluate(self, times, values, t, rotation: bool, tangents=None, prepared=None) -> np.ndarray:
         i, u = locate(times, t)
         if len(times) < 2:
             return values[i]
@@ -196,14 +215,13 @@ class Cubic(Interpolant):
             if rotation:
                 out /= np.linalg.norm(out, axis=-1, keepdims=True)
             return out
+        if prepared is None:
+            prepared = self.prepare(times, values, rotation)
         if not rotation:
-            m = catmull_rom_tangents(times, values)
+            m = prepared
             h00, h10, h01, h11 = (h[..., None] for h in hermite_basis(u))
             return h00 * values[i] + h10 * dt * m[i] + h01 * values[i + 1] + h11 * dt * m[i + 1]
-        w = angular_velocity_tangents(times, values)
-        seg = np.diff(times)[:, None]
-        b1 = _qmul(values[:-1], _qexp_vec(w[:-1] * seg / 3))
-        b2 = _qmul(values[1:], _qexp_vec(-w[1:] * seg / 3))
+        b1, b2 = prepared
         p0, p1, p2, p3 = values[i], b1[i], b2[i], values[i + 1]
         a = _slerp_unit(p0, p1, u)
         b = _slerp_unit(p1, p2, u)
@@ -220,15 +238,23 @@ class Squad(Interpolant):
 
     name = "squad"
 
-    def evaluate(self, times, values, t, rotation: bool, tangents=None) -> np.ndarray:
+    def prepare(self, times, values, rotation: bool, tangents=None):
+        """Squad control points s (K, 4) for rotations; Catmull-Rom tangents for vectors."""
         if not rotation or len(times) < 2:
-            return Cubic().evaluate(times, values, t, rotation, None)
+            return Cubic().prepare(times, values, rotation, None)
         from ..quat.interp import squad_control
 
         k = len(times)
         prev = values[np.maximum(np.arange(k) - 1, 0)]
         nxt = values[np.minimum(np.arange(k) + 1, k - 1)]
-        s = squad_control(prev, values, nxt)
+        return squad_control(prev, values, nxt)
+
+    def evaluate(self, times, values, t, rotation: bool, tangents=None, prepared=None) -> np.ndarray:
+        if prepared is None:
+            prepared = self.prepare(times, values, rotation)
+        if not rotation or len(times) < 2:
+            return Cubic().evaluate(times, values, t, rotation, None, prepared)
+        s = prepared
         i, u = locate(times, t)
         q1, q2 = values[i], values[i + 1]
         return _slerp_unit(_slerp_unit(q1, q2, u), _slerp_unit(s[i], s[i + 1], u), 2 * u * (1 - u))

@@ -33,7 +33,7 @@ class Track:
            [2. , 0. , 0. ]])
     """
 
-    __slots__ = ("times", "values", "interpolation", "tangents")
+    __slots__ = ("times", "values", "interpolation", "tangents", "_prepared")
 
     def __init__(self, times, values, interpolation="linear", tangents=None) -> None:
         times = np.asarray(times, dtype=np.float64).reshape(-1)
@@ -70,6 +70,7 @@ class Track:
         self.values = values
         self.interpolation: Interpolant = get_interpolant(interpolation)
         self.tangents = tangents
+        self._prepared = None  # (interpolant data,) computed on first sample: keys are immutable
         for a in (self.times, self.values, self.tangents):
             if a is not None:
                 a.flags.writeable = False
@@ -90,9 +91,35 @@ class Track:
         return len(self.times)
 
     def sample(self, t) -> np.ndarray:
-        """Values at times ``t`` (T,) → (T, C); outside the keys, the end keys hold."""
+        """Values at times ``t``; outside the keys, the end keys hold.
+
+        Parameters
+        ----------
+        t : float or (...) array_like
+            Seconds.
+
+        Returns
+        -------
+        (..., C) ndarray
+            C = 4 (w, x, y, z) for rotation tracks, 3 for translations.
+
+        Examples
+        --------
+        >>> tr = Track([0, 1, 2], [[0, 0, 0], [1, 0, 0], [1, 2, 0]])
+        >>> tr.sample([[0.5, 1.5], [2.0, -1.0]])
+        array([[[0.5, 0. , 0. ],
+                [1. , 1. , 0. ]],
+        <BLANKLINE>
+               [[1. , 2. , 0. ],
+                [0. , 0. , 0. ]]])
+        """
         t = np.asarray(t, dtype=np.float64)
-        return self.interpolation.evaluate(self.times, self.values, t, self.is_rotation, self.tangents)
+        interp = self.interpolation
+        if type(interp).prepare is Interpolant.prepare:
+            return interp.evaluate(self.times, self.values, t, self.is_rotation, self.tangents)
+        if self._prepared is None:
+            self._prepared = (interp.prepare(self.times, self.values, self.is_rotation, self.tangents),)
+        return interp.evaluate(self.times, self.values, t, self.is_rotation, self.tangents, prepared=self._prepared[0])
 
     def __repr__(self) -> str:
         kind = "rotation" if self.is_rotation else "translation"
