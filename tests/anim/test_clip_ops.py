@@ -212,3 +212,30 @@ def test_timeline_to_clip_ends_on_the_final_pose():
     clip = tl.to_clip()
     assert same_rot(clip.rotations[-1, sk.index("Head")], quat.from_axis_angle([0, 1, 0], 1.0), 1e-12)
     assert len(clip) == len(tl.to_clip(10)) == 12
+
+
+def test_stacked_times_keep_their_shape(frames, keys):
+    from quatrig.anim import Timeline
+
+    t = np.array([[0.6, 0.9, 1.2], [1.5, 1.7, 1.9]])
+    tl = Timeline(frames.skeleton).move("Head", 0.5, 1, axis=[0, 1, 0], angle=1.0)
+    for clip in (frames, keys, tl.to_clip(), tl):
+        p = clip.sample(t)
+        assert p.rotations.shape == (2, 3, 31, 4) and p.translations.shape == (2, 3, 31, 3)
+        flat = clip.sample(t.ravel())
+        assert np.array_equal(p.rotations.reshape(6, 31, 4), flat.rotations)
+        assert np.array_equal(p.translations.reshape(6, 31, 3), flat.translations)
+        if not isinstance(clip, Timeline):
+            assert clip.world_positions(t).shape == (2, 3, 31, 3)
+            assert clip.sample(t, loop=True).rotations.shape == (2, 3, 31, 4)
+
+
+def test_loop_period_is_the_duration_and_end_wraps_to_start(frames, keys):
+    for clip in (frames, keys):
+        start = clip.sample(clip.start)
+        at_end = clip.sample(clip.end, loop=True)
+        assert np.array_equal(at_end.rotations, start.rotations) and np.array_equal(at_end.translations,
+                                                                                   start.translations)  # fmt: skip
+        assert np.array_equal(clip.sample(clip.end).rotations, clip.sample(clip.end + 5).rotations)  # clamps
+        just_before = clip.sample(clip.end - 1e-9, loop=True).rotations
+        assert same_rot(just_before, clip.sample(clip.end).rotations, 1e-6)

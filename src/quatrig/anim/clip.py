@@ -70,22 +70,39 @@ class Clip:
 
         Parameters
         ----------
-        times : float or (T,) array_like
-            Seconds.  Outside [start, end] times clamp, or wrap with ``loop=True``.
+        times : float or (...) array_like
+            Seconds, any shape.  Outside [start, end] times clamp to the ends; with
+            ``loop=True`` they wrap with **period = duration** (end - start):
+            t ↦ start + (t - start) mod duration, as three.js and glTF players do.
+            So ``sample(end, loop=True)`` is the pose at ``start``: a cyclic clip
+            (mocap or a timeline that returns to its first pose) has its last frame
+            equal to its first, and playing it looped repeats that pose once per cycle.
 
         Returns
         -------
         Pose
-            rotations (T, J, 4) and translations (T, J, 3); (J, ·) for a scalar time.
+            rotations (..., J, 4) and translations (..., J, 3), the leading axes those
+            of ``times``; (J, ·) for a scalar time.
+
+        Examples
+        --------
+        >>> from quatrig.figures import humanoid
+        >>> clip = KeyframeClip(humanoid(), translations={"Hips": Track([0, 2], [[0, 0, 0], [2, 0, 0]])})
+        >>> clip.sample(0.5).translations.shape, clip.sample([[0.5, 1.0, 3.0]]).translations[..., 0, 0]
+        ((31, 3), array([[0.5, 1. , 2. ]]))
+        >>> clip.sample([1.5, 2.0, 2.5], loop=True).translations[:, 0, 0]  # period = duration = 2 s
+        array([1.5, 0. , 0.5])
         """
-        t, scalar = _times_array(times)
-        pose = self._sample(self._wrap(t, loop))
-        if scalar:
-            return Pose(pose.rotations[0], pose.translations[0])
-        return pose
+        t = np.asarray(times, dtype=np.float64)
+        if not np.all(np.isfinite(t)):
+            raise QuatrigError("sample times must be finite")
+        shape = t.shape
+        pose = self._sample(self._wrap(t.reshape(-1), loop))
+        j = len(self.skeleton)
+        return Pose(pose.rotations.reshape(shape + (j, 4)), pose.translations.reshape(shape + (j, 3)))
 
     def fk(self, times=None, loop: bool = False) -> WorldPose:
-        """World rotations (T, J, 4) and positions (T, J, 3) at ``times`` (default: the clip's frames)."""
+        """World rotations (..., J, 4) and positions (..., J, 3) at ``times`` (any shape; default: its frames)."""
         if times is None:
             pose = self._pose_at_frames()
         else:
@@ -93,7 +110,7 @@ class Clip:
         return self.skeleton.fk(pose.rotations, pose.translations)
 
     def world_positions(self, times=None, loop: bool = False) -> np.ndarray:
-        """(T, J, 3) world joint positions at ``times`` (default: the clip's frames)."""
+        """(..., J, 3) world joint positions at ``times`` (any shape; default: the clip's frames)."""
         return self.fk(times, loop).positions
 
     def _pose_at_frames(self) -> Pose:

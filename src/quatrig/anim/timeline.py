@@ -274,9 +274,21 @@ class Timeline:
         return out
 
     def sample(self, times) -> Pose:
-        """Exact local pose at ``times`` (scalar or (T,)) → rotations (T, J, 4), translations (rest offsets)."""
+        """Exact local pose at ``times``.
+
+        Parameters
+        ----------
+        times : float or (...) array_like
+            Seconds, any shape (no clamping: before every move bones hold their initial orientation,
+            after every move their final one).
+
+        Returns
+        -------
+        Pose
+            rotations (..., J, 4), translations (..., J, 3) (the rest offsets); (J, ·) for a scalar time.
+        """
         t = np.asarray(times, dtype=np.float64)
-        scalar = t.ndim == 0
+        shape = t.shape
         t = t.reshape(-1)
         if not np.all(np.isfinite(t)):
             raise QuatrigError("sample times must be finite")
@@ -293,9 +305,8 @@ class Timeline:
                 if np.any(sel):
                     rot[sel, j] = m.evaluate(origin[k], t[sel])
         trans = np.broadcast_to(self.skeleton.offsets, rot.shape[:2] + (3,)).copy()
-        if scalar:
-            return Pose(rot[0], trans[0])
-        return Pose(rot, trans)
+        j = len(self.skeleton)
+        return Pose(rot.reshape(shape + (j, 4)), trans.reshape(shape + (j, 3)))
 
     def to_clip(self, fps: float | None = None) -> FrameClip:
         """A :class:`FrameClip` of frames at 0, 1/fps, … up to :attr:`end` (sign-continuous)."""
