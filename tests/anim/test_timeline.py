@@ -147,3 +147,21 @@ def test_wave_bones_start_staggered():
         chain = [firsts[f"{side}{b}"] for b in ("Shoulder", "UpperArm", "LowerArm", "Hand")]
         assert chain == sorted(chain) and len(set(chain)) == 4
     assert firsts["RightShoulder"] > firsts["LeftShoulder"]
+
+
+def test_repeat_absolute_restarts_relative_accumulates(sk):
+    j = sk.index("LeftHand")
+    ang = lambda tl, t: quat.angle(tl.sample(t).rotations[j], [1, 0, 0, 0])  # noqa: E731
+    tl = Timeline(sk).move("LeftHand", 0, 1, axis=Z, angle=1.0, repeat=3, easing="linear")
+    assert np.isclose(ang(tl, 0.999), 0.999) and np.isclose(ang(tl, 1.0), 0, atol=1e-12)  # pops back
+    assert np.isclose(ang(tl, 1.5), 0.5) and np.isclose(ang(tl, 5.0), 1.0)
+    for rel in ("local", "parent"):
+        tl = Timeline(sk).move("LeftHand", 0, 1, axis=Z, angle=1.0, repeat=3, relative=rel, easing="linear")
+        t = np.linspace(0, 3, 61)
+        q = tl.sample(t).rotations[:, j]
+        expect = quat.from_axis_angle(Z, t)  # a steady 1 rad/s spin, no pop between repetitions
+        assert same_rot(q, expect, 1e-12), rel
+        assert np.isclose(ang(tl, 10.0), 3.0)
+    # alternate relative: back and forth, not accumulating
+    tl = Timeline(sk).move("LeftHand", 0, 1, axis=Z, angle=1.0, repeat=4, relative=True, alternate=True)
+    assert np.isclose(ang(tl, 1.0), 1.0) and np.isclose(ang(tl, 2.0), 0, atol=1e-12) and np.isclose(ang(tl, 9), 0)

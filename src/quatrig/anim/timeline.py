@@ -11,8 +11,9 @@ Semantics, per bone:
   skeleton's rest rotation);
 - a move starts from the bone's rotation at the move's start time ("the current
   one") and reaches its target after ``duration`` (``repeat`` times; with
-  ``alternate`` every second repetition goes back);  afterwards the bone holds
-  where the move ended;
+  ``alternate`` every second repetition goes back; without it an absolute move
+  restarts from its start orientation each repetition and a relative move
+  accumulates its turns);  afterwards the bone holds where the move ended;
 - moves of one bone are applied in start order; a move that starts while an
   earlier one is still running takes over from that instant;
 - absolute targets are reached on the shortest arc; a relative target
@@ -109,9 +110,15 @@ class Move:
     easing : str or callable
         A name in :data:`quatrig.anim.easing.EASINGS`.
     repeat : int
-        How many times the move plays (≥ 1).
+        How many times the move plays (1 … :data:`MAX_REPEAT`).  Without
+        ``alternate``, an absolute move restarts from the move's start orientation
+        each time (it pops back: that is what repeating "go to this orientation"
+        means), while a relative move accumulates (3 × a 1 rad turn ends 3 rad
+        from where it started, a spin continues smoothly).
     alternate : bool
-        Every second repetition goes back to the start (a wave).
+        Every second repetition goes back to the start (a wave); relative or not,
+        it ends at the target after an odd number of repetitions, at the start
+        after an even one.
     """
 
     bone: str
@@ -167,12 +174,26 @@ class Move:
         e = np.where(back, 1.0 - u, u)
         return np.where(local >= self.repeat, final, e)
 
+    def turns(self, t: np.ndarray) -> np.ndarray:
+        """How much of ``target`` is applied at times t: :meth:`fraction`, except for a relative move
+        that repeats without alternating, whose turns add up (repetition r + eased fraction; ``repeat``
+        at the end: 3 × a 1 rad turn ends 3 rad away)."""
+        if not (self.relative and not self.alternate and self.repeat > 1):
+            return self.fraction(t)
+        t = np.asarray(t, dtype=np.float64)
+        if self.duration == 0:
+            return np.where(t >= self.start, float(self.repeat), 0.0)
+        local = np.maximum((t - self.start) / self.duration, 0.0)
+        rep = np.floor(local)
+        e = rep + np.asarray(self._ease(local - rep), dtype=np.float64)
+        return np.where(local >= self.repeat, float(self.repeat), e)
+
     def evaluate(self, start_rotation: np.ndarray, t: np.ndarray) -> np.ndarray:
         """(T, 4) the bone's rotation at times t ≥ start when it was ``start_rotation`` at ``start``."""
         delta = _qmul(start_rotation * _CONJ, self.target) if not self.relative else self.target
         if not self.relative and delta[0] < 0:
             delta = -delta  # shortest arc to an absolute target
-        e = self.fraction(t)
+        e = self.turns(t)
         step = _qexp_vec(e[..., None] * _rotvec_long(delta))
         start = np.broadcast_to(start_rotation, e.shape + (4,))
         return _qmul(step, start) if self.relative == "parent" else _qmul(start, step)
