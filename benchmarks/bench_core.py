@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import naive_seed  # noqa: E402
 import quatrig  # noqa: E402
-from quatrig import quat  # noqa: E402
+from quatrig import _kernels, quat  # noqa: E402
 
 #: How long one cell may spend on repeats (seconds); each cell runs at least once after a warm-up.
 CELL_BUDGET = 0.5
@@ -102,7 +102,10 @@ def peer_ops(n: int, n_small: int, rng) -> dict[str, dict[str, Cell]]:
 
     res["product"]["quatrig"] = measure_quatrig(lambda: quat.mul(a, b), n)
     res["product"]["quatrig out="] = measure_quatrig(lambda: quat.mul(a, b, out=out4), n)
+    # the fused validate-and-compute path (one pass over memory) that quat.mul / quat.rotate can route to
+    res["product"]["quatrig fused"] = measure_quatrig(lambda: _kernels.try_mul(a, b), n)
     res["rotate"]["quatrig"] = measure_quatrig(lambda: quat.rotate(a, v), n)
+    res["rotate"]["quatrig fused"] = measure_quatrig(lambda: _kernels.try_rotate(a, v), n)
     res["rotate"]["quatrig out="] = measure_quatrig(lambda: quat.rotate(a, v, out=out3), n)
     res["slerp"]["quatrig"] = measure_quatrig(lambda: quat.slerp(a, b, t), n)
     res["to_matrix"]["quatrig"] = measure_quatrig(lambda: quat.to_matrix(a), n)
@@ -531,6 +534,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((op, _n_text(n), cells))
         if "quatrig out=" in cells:
             rows.append((op + " out=", _n_text(n), {"quatrig": cells["quatrig out="]}))
+        if "quatrig fused" in cells:
+            rows.append((op + " (_kernels.try_*)", _n_text(n), {"quatrig": cells["quatrig fused"]}))
     cells = None
     for frames in fk_frames:
         cells = peer_fk(frames, n_small, rng, reuse=cells)
@@ -563,7 +568,8 @@ def main(argv: list[str] | None = None) -> int:
     print(machine_info())
     print("M/s = million quaternions / vectors / joint-frames (jf) per second, best of repeats; (k×) = quatrig / peer;")
     print("~ = rate measured on fewer elements (pure-Python or per-object peers);")
-    print("out= rows write into preallocated outputs (no page faults on fresh memory).\n")
+    print("out= rows write into preallocated outputs (no page faults on fresh memory); (_kernels.try_*) rows:")
+    print("validation fused into the kernel (one pass over memory), the path quat.mul / quat.rotate can take.\n")
     print(table(rows))
     print("\nnumpy fallback (QUATRIG_NUMBA=0), M/s: " + ", ".join(f"{k} {c.text(None)}" for k, c in fallback.items()))
     if not args.no_first_call:
