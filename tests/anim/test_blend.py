@@ -105,6 +105,18 @@ def test_crossfade(rng):
     assert same_rot(x.rotations[early], a.sample(x.frame_times[early]).rotations)
     assert same_rot(x.rotations[late], b.sample(x.frame_times[late] - fade_start).rotations)
     assert np.all(np.sum(x.rotations[1:] * x.rotations[:-1], axis=-1) >= 0)
+    # the fade region: slerp from A to B by the eased weight
+    from quatrig.anim import ease
+
+    mid = ~early & ~late
+    assert mid.sum() >= 14
+    tm = x.frame_times[mid]
+    w = ease("smoothstep", np.clip((tm - fade_start) / 0.5, 0, 1))
+    pa, pb = a.sample(tm), b.sample(tm - fade_start)
+    expect = quat.slerp(pa.rotations, pb.rotations, w[:, None])
+    assert same_rot(x.rotations[mid], expect, 1e-9)
+    assert np.allclose(x.translations[mid], pa.translations + (pb.translations - pa.translations) * w[:, None, None])
+    assert not same_rot(x.rotations[mid][1:-1], pa.rotations[1:-1], 1e-6)  # it really blends
 
 
 def test_layer_clip(rng):

@@ -187,3 +187,27 @@ def test_packed_few_times_path_equals_per_track(rng):
         for j in range(31):
             assert same_rot(p.rotations[j][None], rot[j].sample([x]), 1e-15), (j, x)
             assert np.allclose(p.translations[j], tr[j].sample([x])[0], atol=1e-15), (j, x)
+
+
+def test_interpolants_take_the_short_path_for_raw_keys_of_negative_dot():
+    # straight through the interpolants (Track would unroll the signs first)
+    from quatrig.anim.interpolants import Cubic, Linear, Squad
+
+    c = quat.from_axis_angle([0, 0, 1], np.radians(10))
+    d = -quat.from_axis_angle([0, 0, 1], np.radians(30))
+    keys = np.stack([c, d])
+    assert np.dot(c, d) < 0
+    u = np.array([0.0, 0.25, 0.5, 1.0])
+    for interp in (Linear(), Cubic(), Squad()):
+        got = interp.evaluate(np.array([0.0, 1.0]), keys, u, True)
+        same_sign = interp.evaluate(np.array([0.0, 1.0]), np.stack([c, -d]), u, True)
+        assert same_rot(got, same_sign, 1e-12), type(interp).__name__  # the sign of a key does not matter
+        if not isinstance(interp, Squad):  # two keys: slerp, 10° → 30° the short way
+            expect = quat.from_axis_angle([0, 0, 1], np.radians(10 + 20 * u))
+            assert same_rot(got, expect, 1e-12), type(interp).__name__
+        assert np.isclose(np.degrees(quat.angle(got[2], [1, 0, 0, 0])), 20), type(interp).__name__
+    # three raw keys with a sign flip in the middle: each segment short
+    e = quat.from_axis_angle([0, 0, 1], np.radians(50))
+    keys3 = np.stack([c, d, e])
+    got = Linear().evaluate(np.array([0.0, 1.0, 2.0]), keys3, np.array([0.5, 1.5]), True)
+    assert same_rot(got, quat.from_axis_angle([0, 0, 1], np.radians([20, 40])), 1e-12)

@@ -122,6 +122,11 @@ def test_wave_loops_cleanly_and_starts_at_rest():
     assert seam < 1e-9
     step = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max()
     assert step < 0.05  # no jumps anywhere (m per frame at 60 fps)
+    # across the seam (last frame → frame 1 of the next cycle) the motion is as smooth as anywhere:
+    # the figure is at rest at both ends, so the steps there are tiny compared with the typical step
+    steps = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max(axis=1)
+    assert np.allclose(pos[-1], pos[0], atol=1e-12)
+    assert steps[0] < 0.1 * np.median(steps[steps > 0]) and steps[-1] < 0.1 * np.median(steps[steps > 0])
 
 
 def test_wave_raises_both_hands_above_head_and_waves():

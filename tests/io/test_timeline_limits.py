@@ -101,3 +101,14 @@ def test_key_lines_scanner_details():
     assert lines[("a",)] == 1 and lines[("t", "b", "c")] == 3 and lines[("t", "b", "c", 1, 1)] == 4
     assert lines[("u", 0, "v", "w", "x")] == 6 and lines[("u", 1, "v")] == 8
     assert np.all([isinstance(v, int) for v in lines.values()])
+
+
+def test_file_size_limit(tmp_path):
+    from quatrig.io import timeline as io_timeline
+
+    p = tmp_path / "huge.toml"
+    with open(p, "wb") as f:
+        f.write(b'[skeleton]\nfigure = "humanoid"\n')
+        f.write(b"# " + b"x" * (io_timeline._MAX_BYTES + 10) + b"\n")
+    with pytest.raises(FormatError, match="small timeline"):
+        quatrig.load(p)
