@@ -112,10 +112,18 @@ def test_demo_registry_and_shape():
     assert clip.rotations.shape == (len(clip), 31, 4)
 
 
-def test_wave_loops_cleanly_and_starts_at_rest():
+def test_wave_loops_cleanly_and_starts_relaxed():
     clip = wave()
     sk = clip.skeleton
-    assert same_rot(clip.rotations[0], sk.rest_rotations) and same_rot(clip.rotations[-1], sk.rest_rotations)
+    init = wave_timeline().initial  # each bone's own initial orientation
+    assert same_rot(clip.rotations[0], init) and same_rot(clip.rotations[-1], init)
+    arms = [sk.index(f"{s}{b}") for s in ("Left", "Right") for b in ("UpperArm", "LowerArm")]
+    assert not same_rot(init[arms], sk.rest_rotations[arms], 1e-3)  # not the T-pose
+    pos = clip.world_positions()
+    for side in ("Left", "Right"):  # arms hang down at the start and the end, hands a little in front
+        for f in (0, -1):
+            hand, shoulder = pos[f, sk.index(f"{side}Hand_End")], pos[f, sk.index(f"{side}UpperArm")]
+            assert hand[1] < shoulder[1] - 0.5 and 0 < hand[2] < 0.2 and abs(hand[0]) < abs(shoulder[0]) + 0.2
     # smooth over the loop seam: the step across it is no bigger than typical steps
     pos = clip.world_positions()
     seam = np.abs(clip.sample(clip.end + 1 / clip.fps, loop=True).rotations - clip.rotations[1]).max()

@@ -42,15 +42,23 @@ def _arm(side: str, lag: float) -> list[dict]:
          "relative": "local", "easing": "ease-in-out-sine", "repeat": 6, "alternate": True},
         {"bone": f"{p}Hand", "start": wave_start + 3.42, "duration": 0.3, "axis": [0, -1, 0], "angle": -15,
          "relative": "local", "easing": "ease-in-sine"},
-        # lower: wrist and elbow first, then the upper arm, the shoulder last; back to the T-pose
+        # lower: wrist and elbow first, then the upper arm, the shoulder last; back to the relaxed start pose
         {"bone": f"{p}Hand", "start": 5.7 + lag, "duration": 0.7, "quat": [1, 0, 0, 0]},
-        {"bone": f"{p}LowerArm", "start": 5.8 + lag, "duration": 1.0, "quat": [1, 0, 0, 0],
+        {"bone": f"{p}LowerArm", "start": 5.8 + lag, "duration": 1.0, **_relaxed(side)[f"{p}LowerArm"],
          "easing": "ease-in-out-sine"},
-        {"bone": f"{p}UpperArm", "start": 6.0 + lag, "duration": 1.3, "quat": [1, 0, 0, 0],
+        {"bone": f"{p}UpperArm", "start": 6.0 + lag, "duration": 1.3, **_relaxed(side)[f"{p}UpperArm"],
          "easing": "ease-in-out-sine"},
         {"bone": f"{p}Shoulder", "start": 6.6 + lag, "duration": 0.8, "quat": [1, 0, 0, 0]},
     ]  # fmt: skip
     return moves
+
+
+def _relaxed(side: str) -> dict[str, dict]:
+    """Initial orientations of one arm, hanging relaxed: the upper arm 78° down from the T-pose, the elbow
+    bent 15° so the hand is a little in front of the hip (degrees; the right arm mirrors the left)."""
+    s = 1.0 if side == "Left" else -1.0
+    return {f"{side}UpperArm": {"axis": [0, 0, s], "angle": -78},
+            f"{side}LowerArm": {"axis": [0, s, 0], "angle": -15}}  # fmt: skip
 
 
 #: The wave choreography as timeline-file data (angles in degrees).
@@ -60,6 +68,7 @@ WAVE: dict = {
     "duration": 8.0,
     "degrees": True,
     "skeleton": {"figure": "humanoid"},
+    "initial": {**_relaxed("Left"), **_relaxed("Right")},
     "move": _arm("Left", 0.0) + _arm("Right", 0.25),
 }
 
@@ -72,9 +81,11 @@ def wave_timeline() -> Timeline:
 def wave(fps: float | None = None) -> Clip:
     """The humanoid raises both arms, waves both hands six times, and lowers them.
 
-    Staggered per bone (shoulder, upper arm, elbow, wrist each with its own start
-    and duration; the right arm 0.25 s behind the left); 8 s at 60 fps; starts and
-    ends in the T-pose at rest, so it loops cleanly.
+    Each bone's initial orientation is set on its own (the seed's wish): the arms
+    start hanging relaxed (upper arms 78° down, elbows bent 15°), not in the
+    T-pose.  Staggered per bone (shoulder, upper arm, elbow, wrist each with its
+    own start and duration; the right arm 0.25 s behind the left); 8 s at 60 fps;
+    ends in the start pose, at rest, so it loops cleanly.
 
     Examples
     --------
