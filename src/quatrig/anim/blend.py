@@ -158,8 +158,36 @@ def crossfade(clip_a: Clip, clip_b: Clip, duration: float, fps: float | None = N
     """``clip_a``, then ``clip_b``, overlapping by ``duration`` seconds with a blend from a to b.
 
     B's start is placed ``duration`` before A's end; over the overlap the weight goes
-    0 → 1 by ``easing``.  Length: A.duration + B.duration - duration.  Frames at
-    ``fps`` (default A's, else 30), starting at A's start.
+    0 → 1 by ``easing``: pose(t) = blend(A(t), B(t - fade_start), ease((t - fade_start)/duration)),
+    fade_start = A.duration - duration.  Length: A.duration + B.duration - duration.
+
+    Parameters
+    ----------
+    clip_a, clip_b : Clip
+        Same skeleton.
+    duration : float
+        Seconds of overlap, in [0, min(A.duration, B.duration)] (0 = a cut).
+    fps : float, optional
+        Frame rate (default A's, else 30); the last frame is B's pose at its end.
+    easing : str or callable
+        Weight curve over the overlap (:data:`quatrig.anim.easing.EASINGS`).
+    mask : (J,) array_like, optional
+        Per-joint factor on the weight (joints with 0 stay on A).
+
+    Returns
+    -------
+    FrameClip
+        rotations (F, J, 4), translations (F, J, 3), starting at A's start, sign-continuous.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> sk = humanoid()
+    >>> a = FrameClip(sk, np.tile(sk.rest_rotations, (31, 1, 1)), fps=30)
+    >>> b = FrameClip(sk, np.tile(sk.rest_rotations, (31, 1, 1)), np.zeros((31, 31, 3)), fps=30)
+    >>> x = crossfade(a, b, 0.5, easing="linear")
+    >>> round(x.duration, 6), x.sample([[0.5, 0.75, 1.0]]).translations[..., 0, 1].round(3)  # hips height fades
+    (1.5, array([[0.95 , 0.475, 0.   ]]))
     """
     _check_same(clip_a, clip_b)
     duration = float(duration)
@@ -224,7 +252,38 @@ def layer(base: Clip, additive: Clip, weight: float = 1.0, mask=None, loop: bool
     """``base`` with an additive clip (of deltas, :func:`additive_clip`) layered on with ``weight``.
 
     The additive clip is sampled at the base's times (from its own start; wrapping
-    with ``loop``).  Frames at ``fps`` (default the base's).
+    with ``loop``, only past its end so its last frame is kept).  Per joint:
+    rotation base · delta^w, translation base + w·Δt (see the module notes on order).
+
+    Parameters
+    ----------
+    base : Clip
+    additive : Clip
+        Of deltas (ref⁻¹ · pose, pose - ref), same skeleton.
+    weight : float or (J,) array_like
+        0 = the base, 1 = the full delta.
+    mask : (J,) array_like, optional
+        Per-joint factor on the weight.
+    loop : bool
+        Wrap the additive clip when it is shorter than the base.
+    fps : float, optional
+        Frame rate (default: the base's frames).
+
+    Returns
+    -------
+    FrameClip
+        The base's frames with the layer: rotations (F, J, 4), translations (F, J, 3).
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> sk = humanoid()
+    >>> base = FrameClip(sk, np.tile(sk.rest_rotations, (4, 1, 1)), fps=30)
+    >>> a = np.linspace(0, 0.4, 4)[:, None] + np.zeros(31)  # a turn about z growing to 0.4 rad, every joint
+    >>> nod = FrameClip(sk, np.stack(np.broadcast_arrays(np.cos(a / 2), 0 * a, 0 * a, np.sin(a / 2)), -1), fps=30)
+    >>> out = layer(base, additive_clip(nod), weight=0.5)
+    >>> out.rotations[:, 0, 3].round(4)  # half the nod's angle: sin(θ/4)
+    array([0.    , 0.0333, 0.0666, 0.0998])
     """
     _check_same(base, additive)
     fr = base.to_frames(fps) if (fps or not isinstance(base, FrameClip)) else base

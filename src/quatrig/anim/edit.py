@@ -126,7 +126,28 @@ def _reverse_track(tr: Track, s: float) -> Track:
 
 
 def reverse(clip: Clip) -> Clip:
-    """The clip played backwards over the same time span: pose(t) = original(start + end - t)."""
+    """The clip played backwards over the same time span: pose(t) = original(start + end - t).
+
+    Exact for every interpolant (step tracks become left-continuous ``'step-left'``
+    tracks and back; cubic tangents swap in/out and change sign).
+
+    Parameters
+    ----------
+    clip : Clip
+
+    Returns
+    -------
+    Clip
+        Same kind as ``clip`` (a FrameClip's frames (F, J, ·) reversed), same start and end.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> clip = KeyframeClip(humanoid(), translations={"Hips": Track([0, 2], [[0, 0, 0], [2, 0, 0]])})
+    >>> clip.reverse().sample([[0.0, 0.5], [1.5, 2.0]]).translations[..., 0, 0]
+    array([[2. , 1.5],
+           [0.5, 0. ]])
+    """
     if isinstance(clip, FrameClip):
         return _frames(clip, clip.rotations[::-1], clip.translations[::-1])
     if isinstance(clip, KeyframeClip):
@@ -139,7 +160,26 @@ def scale_time(clip: Clip, factor: float) -> Clip:
     """Stretch time by ``factor`` about the clip's start (2 = twice as long, half the speed).
 
     A FrameClip keeps its frames at ``fps / factor``; a KeyframeClip moves its keys
-    (tangents, per second, are divided by ``factor``).
+    (tangents, per second, are divided by ``factor``): new(start + factor·τ) = old(start + τ).
+
+    Parameters
+    ----------
+    clip : Clip
+    factor : float
+        > 0.
+
+    Returns
+    -------
+    Clip
+        Same kind; duration × factor.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> clip = KeyframeClip(humanoid(), translations={"Hips": Track([0, 2], [[0, 0, 0], [2, 0, 0]])})
+    >>> slow = clip.scale_time(2.0)
+    >>> slow.duration, slow.sample([1.0, 4.0]).translations[:, 0, 0]
+    (4.0, array([0.5, 2. ]))
     """
     factor = float(factor)
     if not np.isfinite(factor) or factor <= 0:
@@ -158,7 +198,27 @@ def scale_time(clip: Clip, factor: float) -> Clip:
 
 
 def shift(clip: Clip, dt: float) -> Clip:
-    """The clip moved in time by ``dt`` seconds (``shift(c, -c.start)`` starts it at 0)."""
+    """The clip moved in time by ``dt`` seconds (``shift(c, -c.start)`` starts it at 0).
+
+    Parameters
+    ----------
+    clip : Clip
+    dt : float
+        Seconds (finite); new(t + dt) = old(t).
+
+    Returns
+    -------
+    Clip
+        Same kind, start and end moved by ``dt``.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> clip = KeyframeClip(humanoid(), translations={"Hips": Track([1, 3], [[0, 0, 0], [2, 0, 0]])})
+    >>> moved = clip.shift(-1)
+    >>> moved.start, moved.sample(np.array([[0.5], [1.0]])).translations.shape
+    (0.0, (2, 1, 31, 3))
+    """
     dt = float(dt)
     if not np.isfinite(dt):
         raise QuatrigError(f"time shift must be finite, got {dt}")
@@ -177,10 +237,32 @@ def _same_skeleton(a, b) -> bool:
 def concatenate(clips: Sequence[Clip], fps: float | None = None) -> FrameClip:
     """Clips one after the other as frames at ``fps`` (default: the first clip's, else 30).
 
-    Each clip's first frame follows the previous clip's last frame by 1/fps.  Signs
-    are made continuous across the joins (each joint's quaternions flipped where
-    the next clip starts in the other hemisphere), so slerp between the last and
-    first frames takes the short way.
+    Each clip's first frame follows the previous clip's last frame by 1/fps (each
+    clip framed by :meth:`Clip.to_frames`, so each contributes its pose at its own
+    end).  Signs are made continuous across the joins (each joint's quaternions
+    flipped where the next clip starts in the other hemisphere), so slerp between
+    the last and first frames takes the short way.
+
+    Parameters
+    ----------
+    clips : sequence of Clip
+        Same skeleton (names and parents).
+    fps : float, optional
+
+    Returns
+    -------
+    FrameClip
+        Σ frames of the parts, rotations (F, J, 4), translations (F, J, 3), starting at the first clip's start.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> sk = humanoid()
+    >>> a = FrameClip(sk, np.tile(sk.rest_rotations, (10, 1, 1)), fps=30)
+    >>> b = FrameClip(sk, -np.tile(sk.rest_rotations, (5, 1, 1)), fps=30)
+    >>> ab = concatenate([a, b])
+    >>> len(ab), bool(np.all(ab.rotations[:, :, 0] > 0))  # signs continuous across the join
+    (15, True)
     """
     clips = list(clips)
     if not clips:
