@@ -284,16 +284,21 @@ def run(name: str, *args):
 
 
 def _prefer_openmp(numba) -> None:
-    """Prefer numba's OpenMP threading layer (then TBB, then workqueue) unless the user chose one.
+    """Prefer numba's OpenMP threading layer (then TBB, then workqueue), with passive waiting,
+    unless the user chose a layer or a wait policy.
 
     Measured here on 300-frame FK calls (cache-resident, so launch overhead shows): OpenMP ~150 M
-    joint-frames/s, TBB ~90, workqueue ~80.  numba's own default order is TBB first.  It only has
-    an effect if no parallel numba code has run in the process yet.
+    joint-frames/s, TBB ~90, workqueue ~80 (numba's own default order is TBB first).  OpenMP's
+    default *active* waiting (idle threads spin) collapses on a machine whose cores are busy with
+    other work: a 8192-quaternion product took 10 ms instead of 0.15 ms; ``OMP_WAIT_POLICY=PASSIVE``
+    (set here only if unset, before OpenMP starts) keeps it at 0.15 ms.  Both only take effect if no
+    parallel numba code has run in the process yet.
     """
     if "NUMBA_THREADING_LAYER" in os.environ or "NUMBA_THREADING_LAYER_PRIORITY" in os.environ:
         return
     if numba.config.THREADING_LAYER == "default":
         numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def kernel(name: str):

@@ -344,3 +344,17 @@ def test_users_threading_layer_choice_is_kept():
     )
     env = dict(os.environ, NUMBA_THREADING_LAYER="workqueue")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120, env=env)
+
+
+def test_passive_openmp_waiting_unless_user_set_it():
+    code = (
+        "import os, numpy as np, quatrig\n"
+        f"q = quatrig.quat.random({N}, np.random.default_rng(0)); quatrig.quat.to_matrix(q)\n"
+        "print(os.environ.get('OMP_WAIT_POLICY'))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMP_", "NUMBA_THREADING"))}
+    out = subprocess.run([sys.executable, "-c", code], check=True, timeout=120, env=env, capture_output=True, text=True)
+    assert out.stdout.split()[-1] == "PASSIVE"
+    env["OMP_WAIT_POLICY"] = "ACTIVE"
+    out = subprocess.run([sys.executable, "-c", code], check=True, timeout=120, env=env, capture_output=True, text=True)
+    assert out.stdout.split()[-1] == "ACTIVE"
