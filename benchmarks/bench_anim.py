@@ -67,6 +67,41 @@ def main(n_keys: int = 1000, n_times: int = 100_000, repeat: int = 3) -> list[tu
     print(f"{'method':<36} {'samples·joints/s':>18} {'× scipy':>8}")
     for name, rate, ratio in rows:
         print(f"{name:<36} {rate:>18,.0f} {ratio:>8.2f}")
+    latency(repeat)
+    return rows
+
+
+def latency(repeat: int = 3) -> list[tuple[str, float]]:
+    """What a player pays per frame (one time, 31 joints), and keyframe reduction of a long noisy clip."""
+    from quatrig import quat
+    from quatrig.anim import FrameClip, KeyframeClip, Track
+    from quatrig.figures import humanoid
+
+    rng = np.random.default_rng(1)
+    sk = humanoid()
+    nj = len(sk)
+    small = KeyframeClip(sk, {j: Track(np.sort(rng.uniform(0, 3, 10)) + np.arange(10) * 1e-3, quat.random(10, rng))
+                              for j in range(nj)})  # fmt: skip
+    big = {kind: KeyframeClip(sk, {j: Track(np.arange(1000) * 0.01, quat.random(1000, rng), kind) for j in range(nj)})
+           for kind in ("linear", "cubic")}  # fmt: skip
+    for c in big.values():
+        c.sample(0.5)  # first call builds the per-track caches
+    n = 6000
+    noisy = FrameClip(sk, quat.normalize(np.tile([1.0, 0, 0, 0], (n, nj, 1)) + rng.normal(scale=0.05, size=(n, nj, 4))),
+                      fps=120)  # fmt: skip
+    noisy.reduce(0.01)  # warm-up (numba FK compilation, caches)
+    rows = []
+    for name, fn, calls in (
+        (f"sample 1 time, {nj} linear tracks × 10 keys", lambda: small.sample(1.3), 200),
+        (f"sample 1 time, {nj} linear tracks × 1000 keys", lambda: big["linear"].sample(4.2), 200),
+        (f"sample 1 time, {nj} cubic tracks × 1000 keys", lambda: big["cubic"].sample(4.2), 50),
+        (f"reduce(1 mm) {n} noisy frames × {nj} joints", lambda: noisy.reduce(0.001), 1),
+    ):
+        sec = _best(lambda fn=fn, calls=calls: [fn() for _ in range(calls)], repeat) / calls
+        rows.append((name, sec))
+    print(f"\n{'per call':<50} {'ms':>10}")
+    for name, sec in rows:
+        print(f"{name:<50} {1e3 * sec:>10.3f}")
     return rows
 
 
