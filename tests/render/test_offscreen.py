@@ -135,3 +135,54 @@ def test_two_contexts_in_one_process_do_not_mix(renderer):
         assert np.array_equal(renderer.render(scene, 0.5, cam), before)
     finally:
         other.release()
+
+
+def test_cached_background_follows_the_camera(gl_ctx):
+    scene = Scene([_moving_clip()])
+    cam = scene.default_camera(W / H)
+    cached = OffscreenRenderer((W, H), samples=0, ctx=gl_ctx)
+    cached.render(scene, 0.0, cam)  # fills the background cache
+    a = cached.render(scene, 0.5, cam)
+    fresh = OffscreenRenderer((W, H), samples=0, ctx=gl_ctx)
+    assert np.array_equal(a, fresh.render(scene, 0.5, cam))  # the copy is what drawing it anew gives
+    moved = cam.copy()
+    moved.orbit(0.6, 0.0)
+    b = cached.render(scene, 0.5, moved)
+    assert np.array_equal(b, fresh.render(scene, 0.5, moved))  # a new camera redraws the ground
+    assert np.mean(np.any(a != b, axis=-1)) > 0.05
+    scene.show_grid = False
+    c = cached.render(scene, 0.5, moved)
+    assert np.array_equal(c, fresh.render(scene, 0.5, moved)) and not np.array_equal(b, c)
+
+
+def test_multisampled_figures_match_the_plain_render_with_smoother_edges(gl_ctx):
+    sk = humanoid()
+    clip = FrameClip(sk, sk.rest_pose((1,)).rotations, fps=30)
+    scene = Scene([Character(clip, color=RED)], show_grid=False, show_shadows=False)
+    cam = scene.default_camera(W / H)
+    plain = OffscreenRenderer((W, H), samples=0, ctx=gl_ctx).render(scene, 0.0, cam).astype(int)
+    smooth = OffscreenRenderer((W, H), samples=4, ctx=gl_ctx).render(scene, 0.0, cam).astype(int)
+    differ = np.any(np.abs(plain - smooth) > 40, axis=-1)
+    assert 0 < differ.mean() < 0.02  # only edge pixels change
+    body = ~np.asarray(sk.end_sites)
+    px = np.round(cam.project(clip.world_positions([0.0])[0][body], W, H)).astype(int)
+    r, g = smooth[px[:, 1], px[:, 0], 0], smooth[px[:, 1], px[:, 0], 1]
+    assert np.all(r >= 1.6 * g)  # the joints are still figure-coloured
+    # partly covered edge pixels: values strictly between figure and background appear only with MSAA
+    red_plain = (plain[..., 0] >= 1.6 * plain[..., 1:].max(-1)) & (plain[..., 0] >= 50)
+    mixed = lambda img: np.sum((img[..., 0] > img[..., 2] + 15) & (img[..., 0] < img[..., 2] + 60))  # noqa: E731
+    assert mixed(smooth) > mixed(plain) and red_plain.any()
+
+
+def test_characters_sharing_a_clip_share_one_fk():
+    clip = _moving_clip()
+    scene = Scene([clip, clip, clip])
+    scene.arrange()
+    scene.precompute(np.arange(8) / 8)
+    caches = {id(ch._cache) for ch in scene.characters}
+    assert len(caches) == 1
+    f = scene.frame(0.375)
+    for k, ch in enumerate(scene.characters):  # and each still stands where its own offset puts it
+        n = len(f.joint_models) // 3
+        pos = clip.world_positions([0.375])[0][~np.asarray(clip.skeleton.end_sites)] + ch.offset
+        assert np.allclose(f.joint_models[k * n : (k + 1) * n, :3, 3], pos, atol=1e-5)

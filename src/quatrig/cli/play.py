@@ -43,7 +43,8 @@ def open_window(scene, args, title: str) -> int:
     size = parse_size(args.window_size)
     cam = camera_from_spec(args.camera, scene, size[0] / size[1]) if args.camera else None
     v = Viewer(scene, size=size, title=title, screenshot_after=args.screenshot_after,
-               screenshot_path=args.screenshot, quit_after=args.quit_after, camera=cam)  # fmt: skip
+               screenshot_path=args.screenshot, quit_after=args.quit_after, camera=cam,
+               samples=args.samples)  # fmt: skip
     if args.paused:
         v.player.playing = False
     assert cam is None or isinstance(cam, Camera)

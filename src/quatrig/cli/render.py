@@ -21,7 +21,8 @@ def add_output_options(p, default_size: str = "1280x720") -> None:
     g.add_argument("--size", default=default_size, metavar="WxH", help=f"image size in pixels (default {default_size})")
     g.add_argument("--fps", type=float, help="frames per second of the output (default: the clip's; GIF at most 25)")
     g.add_argument("--frames", metavar="A:B", help="only frames A to B-1 (indices at the output fps)")
-    g.add_argument("--samples", type=int, default=4, help="multisampling for smooth edges (0 = off; default 4)")
+    g.add_argument("--samples", type=int, default=None,
+                   help="multisampling of the figures (0 = off; default 2, 0 above 4 figures)")  # fmt: skip
     g.add_argument("-f", "--force", action="store_true", help="overwrite an existing output file")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 

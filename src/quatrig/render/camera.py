@@ -149,6 +149,11 @@ class Camera:
         self.distance = float(max(need.max(), radius * 1.05, 1e-3))
         return self
 
+    def state(self) -> tuple:
+        """Everything that decides the picture, as a hashable tuple (for caches)."""
+        return (*(float(x) for x in self.target), float(self.distance), float(self.yaw), float(self.pitch),
+                float(self.fov), self.near, self.far)  # fmt: skip
+
     def orbit(self, d_yaw: float, d_pitch: float) -> None:
         """Turn around the target (radians); pitch stays within ±89°."""
         self.yaw += d_yaw

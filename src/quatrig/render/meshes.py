@@ -10,7 +10,25 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["octahedral_bone", "sphere", "cylinder", "bone_frames", "triangles_to_vertices"]
+__all__ = ["octahedral_bone", "sphere", "cylinder", "bone_frames", "triangles_to_vertices", "indexed"]
+
+
+def indexed(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 6) triangle-list vertices → unique vertices (U, 6) float32 and (N,) int32 indices.
+
+    Drawn indexed, a vertex shared by several triangles is shaded once (Mesa's llvmpipe runs vertex
+    shaders on one thread, so an icosphere's 240 vertices → 42 matters with thousands of instances).
+
+    Examples
+    --------
+    >>> u, idx = indexed(sphere(1))
+    >>> len(u), len(idx), bool(np.array_equal(u[idx], sphere(1)))
+    (42, 240, True)
+    """
+    v = np.asarray(vertices, dtype=np.float32)
+    key = np.round(v.astype(np.float64), 5)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return v[first], inverse.reshape(-1).astype(np.int32)
 
 
 def triangles_to_vertices(positions: np.ndarray, flat: bool = True, normals: np.ndarray | None = None) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Rendering with no window: a standalone context, a multisampled framebuffer, frames as numpy images."""
+"""Rendering with no window: a standalone context, a framebuffer, frames as numpy images."""
 
 from __future__ import annotations
 
@@ -40,27 +40,24 @@ class OffscreenRenderer:
     size : (int, int)
         Width and height in pixels.
     samples : int
-        Multisampling (0 = off); clamped to what the driver offers.
+        Multisampling of the figures (0 = off, the default: on llvmpipe 4x costs ~1.5x the frame time);
+        clamped to what the driver offers.
     ctx : moderngl.Context, optional
         Reuse a context (default: a new standalone EGL one).
     """
 
-    def __init__(self, size: tuple[int, int] = (1280, 720), samples: int = 4, ctx=None) -> None:
+    def __init__(self, size: tuple[int, int] = (1280, 720), samples: int = 0, ctx=None) -> None:
         self._owns_ctx = ctx is None
         self.ctx = ctx if ctx is not None else create_offscreen_context()
         self.size = (int(size[0]), int(size[1]))
         self.samples = int(min(max(samples, 0), self.ctx.max_samples))
         w, h = self.size
-        self.resolved = self.ctx.simple_framebuffer((w, h), components=4)
-        if self.samples > 1:
-            color = self.ctx.renderbuffer((w, h), components=4, samples=self.samples)
-            depth = self.ctx.depth_renderbuffer((w, h), samples=self.samples)
-            self.fbo = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-        else:
+        with self.ctx:  # a shared context may not be the current one
             color = self.ctx.renderbuffer((w, h), components=4)
             depth = self.ctx.depth_renderbuffer((w, h))
             self.fbo = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-        self.renderer = Renderer(self.ctx)
+            self.renderer = Renderer(self.ctx)
+        self.renderer.flip = True  # drawn upside down: the rows read back come top first, no flip copy
 
     @property
     def aspect(self) -> float:
@@ -70,36 +67,40 @@ class OffscreenRenderer:
         """Render into the internal framebuffer (no read-back)."""
         cam = camera if camera is not None else scene.default_camera(self.aspect)
         with self.ctx:  # several standalone contexts may live in one process: make ours current
-            self.renderer.render(scene, time, cam, self.fbo, self.size)
+            self.renderer.render(scene, time, cam, self.fbo, self.size, samples=self.samples)
 
-    def read(self) -> np.ndarray:
-        """(H, W, 3) uint8 image of the last :meth:`draw`, top row first."""
+    def read(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 image of the last :meth:`draw`, top row first (into ``out`` when given)."""
         w, h = self.size
+        if out is None:
+            out = np.empty((h, w, 3), dtype=np.uint8)
         with self.ctx:
-            src = self.fbo
-            if self.samples > 1:
-                self.ctx.copy_framebuffer(self.resolved, self.fbo)
-                src = self.resolved
-            raw = src.read(components=4, alignment=1)
-        return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 4)[::-1, :, :3].copy()
+            self.fbo.read_into(out, components=3, alignment=1)
+        return out
 
     def render(self, scene: Scene, time: float = 0.0, camera: Camera | None = None) -> np.ndarray:
         """(H, W, 3) uint8 image of ``scene`` at ``time``."""
         self.draw(scene, time, camera)
         return self.read()
 
-    def frames(self, scene: Scene, times, camera: Camera | None = None) -> Iterator[np.ndarray]:
-        """Images at each of ``times`` (FK evaluated once for all of them)."""
+    def frames(self, scene: Scene, times, camera=None) -> Iterator[np.ndarray]:
+        """Images at each of ``times`` (FK evaluated once for all of them).
+
+        ``camera`` is a :class:`Camera`, or anything with ``at(time) -> Camera`` (a moving camera).
+        Each image is a new array.
+        """
         times = np.asarray(times, dtype=np.float64).reshape(-1)
         cam = camera if camera is not None else scene.default_camera(self.aspect)
-        for ch in scene.characters:
-            ch.precompute(times)
+        scene.precompute(times)
         for t in times:
-            yield self.render(scene, float(t), cam)
+            yield self.render(scene, float(t), cam.at(float(t)) if hasattr(cam, "at") else cam)
 
     def release(self) -> None:
         """Free the GL objects (the context too when this renderer made it)."""
-        self.fbo.release()
-        self.resolved.release()
+        with self.ctx:
+            self.renderer.release_targets()
+            for a in (*self.fbo.color_attachments, self.fbo.depth_attachment):
+                a.release()
+            self.fbo.release()
         if self._owns_ctx:
             self.ctx.release()

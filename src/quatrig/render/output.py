@@ -13,7 +13,36 @@ from ..errors import QuatrigError
 from .camera import Camera
 from .scene import Scene
 
-__all__ = ["as_scene", "frame_times", "parse_frames", "camera_from_spec", "render_image", "render_file", "CAMERAS"]
+__all__ = [
+    "auto_samples",
+    "as_scene",
+    "frame_times",
+    "parse_frames",
+    "camera_from_spec",
+    "render_image",
+    "render_file",
+    "CAMERAS",
+]
+
+#: Multisampling of the figures when none is asked for, by number of characters: on Mesa's llvmpipe (no GPU)
+#: 2x keeps one character well above 60 fps, but 20 characters need it off to stay above 30 fps.
+DEFAULT_SAMPLES = 2
+#: Above this many characters the default is no multisampling.
+MSAA_MAX_CHARACTERS = 4
+
+
+def auto_samples(scene: Scene, samples: int | None = None) -> int:
+    """``samples`` if given, else :data:`DEFAULT_SAMPLES` for up to :data:`MSAA_MAX_CHARACTERS` characters, else 0.
+
+    Examples
+    --------
+    >>> auto_samples(Scene()), auto_samples(Scene(), 4)
+    (2, 4)
+    """
+    if samples is not None:
+        return int(samples)
+    return DEFAULT_SAMPLES if len(scene.characters) <= MSAA_MAX_CHARACTERS else 0
+
 
 #: Named camera directions: (yaw, pitch) in degrees; the figure faces +Z, its left is +X.
 CAMERAS = {"front": (0.0, 8.0), "back": (180.0, 8.0), "left": (90.0, 8.0), "right": (-90.0, 8.0),
@@ -109,7 +138,7 @@ def camera_from_spec(spec: str | None, scene: Scene, aspect: float) -> Camera:
 
 
 def render_image(content, time: float | None = None, size: tuple[int, int] = (1280, 720), camera=None,
-                 samples: int = 4, **scene_options) -> np.ndarray:  # fmt: skip
+                 samples: int | None = None, **scene_options) -> np.ndarray:  # fmt: skip
     """(H, W, 3) uint8 image of a clip (or clips, or a scene) at ``time`` (default: its start).
 
     ``camera`` is a :class:`Camera`, a spec for :func:`camera_from_spec`, or None (frame the motion).
@@ -117,7 +146,7 @@ def render_image(content, time: float | None = None, size: tuple[int, int] = (12
     from .offscreen import OffscreenRenderer
 
     scene = as_scene(content, **scene_options)
-    r = OffscreenRenderer(size, samples=samples)
+    r = OffscreenRenderer(size, samples=auto_samples(scene, samples))
     try:
         cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
         return r.render(scene, scene.start if time is None else float(time), cam)
@@ -126,7 +155,7 @@ def render_image(content, time: float | None = None, size: tuple[int, int] = (12
 
 
 def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: float | None = None,
-                frames: slice | None = None, camera=None, overwrite: bool = False, samples: int = 4,
+                frames: slice | None = None, camera=None, overwrite: bool = False, samples: int | None = None,
                 progress: bool | None = None, **scene_options) -> tuple[Path, int]:  # fmt: skip
     """Render a clip (or clips, or a scene) to a .png, .gif or .mp4 file.
 
@@ -156,7 +185,7 @@ def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: floa
     times = frame_times(scene, fps, frames)
     if kind == "png":
         times = times[:1]
-    r = OffscreenRenderer(size, samples=samples)
+    r = OffscreenRenderer(size, samples=auto_samples(scene, samples))
     cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
     rate = float(fps or scene.fps)
     name = os.fspath(path)

@@ -1,8 +1,12 @@
 """The one renderer behind the window and the offscreen output (OpenGL 3.3 core through moderngl).
 
-A frame is drawn in passes: soft contact shadows into a small top-down texture (MAX blending), the
-gradient background, the ground (procedural grid darkened by the shadow texture, fading at its edge),
-instanced lit meshes (octahedral bones, joint spheres, axis and path tubes), then text on top.
+A frame is drawn in passes: the gradient background and the ground (a procedural grid fading at its
+edge) — drawn once per camera and size into a cached framebuffer, then copied (a blit costs ~1 ms where
+the grid shader costs ~15 ms on llvmpipe); soft contact shadows into a small top-down texture (MAX
+blending), laid over the ground only around each figure's footprint; instanced lit meshes (octahedral
+bones, joint spheres, axis and path tubes) — straight into the target, or, with multisampling, into a
+multisampled texture averaged over the figures' screen box only (a full-screen MSAA resolve costs
+~25 ms on llvmpipe); then text on top, names that would overlap skipped (major joints first).
 """
 
 from __future__ import annotations
@@ -65,6 +69,20 @@ class Renderer:
         self.vbo_quad = ctx.buffer(quad.tobytes())
         self.vbo_unit = ctx.buffer(unit.tobytes())
         self.vao_ground = ctx.vertex_array(self.p_ground, [(self.vbo_quad, "2f", "in_corner")])
+        self.p_shadow_ground = prog(vertex_shader=shaders.SHADOW_GROUND_VS, fragment_shader=shaders.SHADOW_GROUND_FS)
+        self.shadow_rects = _InstanceBuffer(ctx, 16 * 32)
+        self.vao_shadow_ground = ctx.vertex_array(
+            self.p_shadow_ground, [(self.vbo_quad, "2f", "in_corner"), (self.shadow_rects.buffer, "4f/i", "in_rect")]
+        )
+        self.p_composite = prog(vertex_shader=shaders.RECT_VS, fragment_shader=shaders.COMPOSITE_FS)
+        self.composite_inst = _InstanceBuffer(ctx, 32 * 4)
+        self.vao_composite = ctx.vertex_array(
+            self.p_composite, [(self.vbo_unit, "2f", "in_corner"), (self.composite_inst.buffer, "4f 16x/i", "in_rect")]
+        )  # fmt: skip
+        self._bg: dict = {"key": None, "fbo": None, "size": None}
+        self._msaa: dict = {"key": None, "fbo": None}
+        #: Draw upside down (row 0 = top), so read-back needs no flip.
+        self.flip = False
 
         self.meshes = {}
         self.instances = {}
@@ -72,15 +90,19 @@ class Renderer:
         for key, verts in (
             ("bone", meshes.octahedral_bone()),
             ("joint", meshes.sphere(1)),
+            ("joint_small", meshes.sphere(0)),
             ("tube", meshes.cylinder(8)),
         ):
-            vbo = ctx.buffer(verts.tobytes())
+            unique, index = meshes.indexed(verts)
+            vbo = ctx.buffer(unique.tobytes())
+            ibo = ctx.buffer(index.tobytes())
             inst = _InstanceBuffer(ctx, 80 * 64)
-            self.meshes[key] = (vbo, len(verts))
+            self.meshes[key] = (vbo, len(index), ibo)
             self.instances[key] = inst
             self.vaos[key] = ctx.vertex_array(
-                self.p_lit, [(vbo, "3f 3f", "in_pos", "in_normal"), (inst.buffer, "16f 4f/i", "in_model", "in_color")]
-            )
+                self.p_lit, [(vbo, "3f 3f", "in_pos", "in_normal"), (inst.buffer, "16f 4f/i", "in_model", "in_color")],
+                index_buffer=ibo, index_element_size=4,
+            )  # fmt: skip
         self.shadow_inst = _InstanceBuffer(ctx, 28 * 64)
         self.vao_shadow = ctx.vertex_array(
             self.p_shadow,
@@ -123,43 +145,38 @@ class Renderer:
         self.vaos[key].render(self._mgl.TRIANGLES, vertices=self.meshes[key][1], instances=n)
 
     # -- public drawing ---------------------------------------------------------------------------
-    def render(self, scene: Scene, time: float, camera: Camera, framebuffer, size: tuple[int, int]) -> None:
-        """Draw ``scene`` at ``time`` seen through ``camera`` into ``framebuffer`` of ``size`` (w, h) pixels."""
+    @property
+    def y_sign(self) -> float:
+        return -1.0 if self.flip else 1.0
+
+    def _background(self, scene: Scene, camera: Camera, vp: np.ndarray, size: tuple[int, int]):
+        """The framebuffer holding background + ground for this camera and size (redrawn only when they change)."""
         ctx, mgl = self.ctx, self._mgl
-        w, h = size
-        frame = scene.frame(time)
-        vp = camera.view_projection(w / h)
         ground_y, centre, half = scene.ground()
-
-        # 1. contact shadows, top-down
-        draw_shadows = scene.show_shadows and len(frame.shadow_segments) > 0
-        if draw_shadows:
-            self.shadow_fbo.use()
-            self.shadow_fbo.clear(0.0, 0.0, 0.0, 0.0)
-            ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE)
-            ctx.enable(mgl.BLEND)
-            ctx.blend_func = mgl.ONE, mgl.ONE
-            ctx.blend_equation = mgl.MAX
-            self.shadow_inst.write(frame.shadow_segments)
-            self.p_shadow["center"].value = tuple(centre)
-            self.p_shadow["half_size"].value = half
-            self.p_shadow["ground_y"].value = ground_y
-            self.p_shadow["height_scale"].value = 0.35 * scene.size
-            self.vao_shadow.render(mgl.TRIANGLE_STRIP, vertices=4, instances=len(frame.shadow_segments))
-            ctx.blend_equation = mgl.FUNC_ADD
-
-        framebuffer.use()
-        ctx.viewport = (0, 0, w, h)
-        framebuffer.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-
-        # 2. background
+        draw_ground = scene.show_grid or scene.show_shadows
+        key = (size, self.flip, camera.state(), scene.show_grid, draw_ground, ground_y, tuple(centre), half,
+               scene.grid_spacing(), tuple(scene.background_top), tuple(scene.background_bottom))  # fmt: skip
+        bg = self._bg
+        if bg["key"] == key:
+            return bg["fbo"]
+        if bg["size"] != size:
+            if bg["fbo"] is not None:
+                for a in (*bg["fbo"].color_attachments, bg["fbo"].depth_attachment):
+                    a.release()
+                bg["fbo"].release()
+            bg["fbo"] = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)],
+                                        depth_attachment=ctx.depth_renderbuffer(size))  # fmt: skip
+            bg["size"] = size
+        fbo = bg["fbo"]
+        fbo.use()
+        ctx.viewport = (0, 0, *size)
+        fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         ctx.disable(mgl.DEPTH_TEST | mgl.BLEND | mgl.CULL_FACE)
         self.p_bg["top"].value = tuple(scene.background_top)
         self.p_bg["bottom"].value = tuple(scene.background_bottom)
+        self.p_bg["y_sign"].value = self.y_sign
         self.vao_bg.render(mgl.TRIANGLES, vertices=3)
-
-        # 3. ground
-        if scene.show_grid or draw_shadows:
+        if draw_ground:
             ctx.enable(mgl.BLEND | mgl.DEPTH_TEST)
             ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
             g = self.p_ground
@@ -169,38 +186,147 @@ class Renderer:
             g["ground_y"].value = ground_y
             g["spacing"].value = scene.grid_spacing()
             g["show_grid"].value = 1.0 if scene.show_grid else 0.0
-            g["show_shadow"].value = 1.0 if draw_shadows else 0.0
             g["floor_color"].value = tuple(scene.background_bottom * 0.35 + np.array([0.27, 0.29, 0.32]) * 0.65)
             g["line_color"].value = (0.62, 0.66, 0.72)
-            if draw_shadows:
-                self.shadow_tex.use(0)
-            else:
-                self.shadow_fbo.clear(0.0)
-                self.shadow_tex.use(0)
-            g["shadow"].value = 0
             self.vao_ground.render(mgl.TRIANGLE_STRIP, vertices=4)
+        bg["key"] = key
+        return fbo
 
-        # 4. figures, axes, paths
+    def _shadows(self, scene: Scene, frame, vp: np.ndarray, target) -> None:
+        """Splat the contact shadows top-down, then darken the ground around each footprint (already bound target)."""
+        ctx, mgl = self.ctx, self._mgl
+        ground_y, centre, half = scene.ground()
+        rects = _merge_rects(frame.shadow_boxes)
+        viewport = ctx.viewport
+        self.shadow_fbo.use()
+        self.shadow_fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE)
+        ctx.enable(mgl.BLEND)
+        ctx.blend_func = mgl.ONE, mgl.ONE
+        ctx.blend_equation = mgl.MAX
+        self.shadow_inst.write(frame.shadow_segments)
+        self.p_shadow["center"].value = tuple(centre)
+        self.p_shadow["half_size"].value = half
+        self.p_shadow["ground_y"].value = ground_y
+        self.p_shadow["height_scale"].value = 0.35 * scene.size
+        self.vao_shadow.render(mgl.TRIANGLE_STRIP, vertices=4, instances=len(frame.shadow_segments))
+        ctx.blend_equation = mgl.FUNC_ADD
+        target.use()
+        ctx.viewport = viewport
+        ctx.blend_func = mgl.ZERO, mgl.ONE_MINUS_SRC_ALPHA
+        g = self.p_shadow_ground
+        g["view_proj"].write(_mat(vp))
+        g["center"].value = tuple(centre)
+        g["half_size"].value = half
+        g["ground_y"].value = ground_y
+        self.shadow_tex.use(0)
+        g["shadow"].value = 0
+        self.shadow_rects.write(rects)
+        self.vao_shadow_ground.render(mgl.TRIANGLE_STRIP, vertices=4, instances=len(rects))
+        ctx.disable(mgl.BLEND)
+
+    def release_targets(self) -> None:
+        """Free the cached background and multisample framebuffers."""
+        for cache in (self._bg, self._msaa):
+            fbo = cache.get("fbo")
+            if fbo is not None:
+                for a in (*fbo.color_attachments, fbo.depth_attachment):
+                    a.release()
+                fbo.release()
+            cache.update(key=None, fbo=None, size=None)
+
+    def _msaa_target(self, size: tuple[int, int], samples: int):
+        m = self._msaa
+        key = (size, samples)
+        if m["key"] != key:
+            if m["fbo"] is not None:
+                for a in (*m["fbo"].color_attachments, m["fbo"].depth_attachment):
+                    a.release()
+                m["fbo"].release()
+            color = self.ctx.texture(size, 4, samples=samples)
+            depth = self.ctx.depth_renderbuffer(size, samples=samples)
+            m["fbo"] = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+            m["key"] = key
+        return m["fbo"]
+
+    def render(self, scene: Scene, time: float, camera: Camera, framebuffer, size: tuple[int, int],
+               samples: int = 0) -> None:  # fmt: skip
+        """Draw ``scene`` at ``time`` seen through ``camera`` into ``framebuffer`` of ``size`` (w, h) pixels.
+
+        ``framebuffer`` is single-sampled; ``samples`` > 1 antialiases the figures (drawn multisampled and
+        averaged over their screen box).
+        """
+        ctx, mgl = self.ctx, self._mgl
+        w, h = size
+        size = (int(w), int(h))
+        vp = camera.view_projection(w / h)
+        if self.flip:
+            vp = np.diag([1.0, -1.0, 1.0, 1.0]) @ vp
+        pixel = 2.0 * camera.distance * np.tan(camera.fov / 2.0) / max(h, 1)
+        frame = scene.frame(time, pixel_size=pixel)
+
+        # 1. background and ground: cached per camera, copied
+        bg = self._background(scene, camera, vp, size)
+        ctx.copy_framebuffer(framebuffer, bg)
+        framebuffer.use()
+        ctx.viewport = (0, 0, w, h)
+
+        # 2. contact shadows over the ground
+        if scene.show_shadows and len(frame.shadow_segments) > 0:
+            self._shadows(scene, frame, vp, framebuffer)
+
+        # 3. figures, axes, paths
+        box = None
+        if samples > 1:
+            box = _screen_box(frame, camera, size, 0.08 * scene.size)
+        if box is not None:
+            msaa = self._msaa_target(size, samples)
+            msaa.use()
+            ctx.viewport = (0, 0, w, h)
+            msaa.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self._draw_meshes(frame, camera, vp, pixel)
+        if box is not None:
+            framebuffer.use()
+            ctx.viewport = (0, 0, w, h)
+            ctx.disable(mgl.DEPTH_TEST)
+            ctx.enable(mgl.BLEND)
+            ctx.blend_func = mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA
+            c = self.p_composite
+            c["viewport"].value = (float(w), float(h))
+            c["y_sign"].value = self.y_sign
+            c["samples"].value = int(samples)
+            self._msaa["fbo"].color_attachments[0].use(0)
+            c["figure"].value = 0
+            self.composite_inst.write(np.array([[*box, 0.0, 0.0, 0.0, 0.0]]))
+            self.vao_composite.render(mgl.TRIANGLE_STRIP, vertices=4, instances=1)
+            ctx.disable(mgl.BLEND)
+
+        # 4. names and labels on top
+        items = _visible_names(frame.names, camera, size, self.atlas(13)[0])
+        items += [(lb.position, lb.text, parse_color(lb.color), lb.size, "center", (0.0, 0.0)) for lb in frame.labels]
+        if items:
+            self.draw_text(items, vp, (w, h), screen_space=False)
+
+    def _draw_meshes(self, frame, camera: Camera, vp: np.ndarray, pixel: float) -> None:
+        ctx, mgl = self.ctx, self._mgl
         ctx.enable(mgl.DEPTH_TEST)
         ctx.disable(mgl.BLEND)
+        ctx.front_face = "cw" if self.flip else "ccw"
         p = self.p_lit
         p["view_proj"].write(_mat(vp))
-        eye = camera.eye
-        p["eye"].value = tuple(eye)
+        p["eye"].value = tuple(camera.eye)
         v = camera.view()
         light = v[2, :3] * 0.45 + np.array([0.0, 1.0, 0.0]) * 0.8 - v[0, :3] * 0.6
         p["light_dir"].value = tuple(light / np.linalg.norm(light))
         p["emissive"].value = 0.0
         self._draw_lit("bone", frame.bone_models, frame.bone_colors)
-        self._draw_lit("joint", frame.joint_models, frame.joint_colors)
+        # small spheres (a few pixels) as icosahedra: llvmpipe pays per triangle, and 80 faces show no better
+        jm = frame.joint_models
+        small = len(jm) and float(np.median(jm[:, 0, 0])) < 9.0 * pixel
+        self._draw_lit("joint_small" if small else "joint", jm, frame.joint_colors)
         p["emissive"].value = 0.25
         self._draw_lit("tube", frame.tube_models, frame.tube_colors)
-
-        # 5. names and labels on top
-        items = [(pos, text, col, 13, "left", (8.0, -8.0)) for pos, text, col in frame.names]
-        items += [(lb.position, lb.text, parse_color(lb.color), lb.size, "center", (0.0, 0.0)) for lb in frame.labels]
-        if items:
-            self.draw_text(items, vp, (w, h), screen_space=False)
+        ctx.front_face = "ccw"
 
     def draw_text(self, items, view_proj, viewport: tuple[int, int], screen_space: bool) -> None:
         """Draw strings: ``items`` of (anchor (3,), text, colour (4,), size px, align, pixel offset (2,))."""
@@ -215,6 +341,7 @@ class Renderer:
         t["view_proj"].write(_mat(view_proj if view_proj is not None else np.eye(4)))
         t["viewport"].value = tuple(float(x) for x in viewport)
         t["screen_space"].value = 1.0 if screen_space else 0.0
+        t["y_sign"].value = self.y_sign
         for size, group in by_size.items():
             atlas, tex = self.atlas(size)
             rows = []
@@ -252,6 +379,70 @@ class Renderer:
         ctx.enable(mgl.BLEND)
         ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
         self.p_rect["viewport"].value = tuple(float(x) for x in viewport)
+        self.p_rect["y_sign"].value = self.y_sign
         self.rect_inst.write(np.concatenate([rects, np.asarray(colors, dtype=np.float64).reshape(-1, 4)], axis=1))
         self.vao_rect.render(mgl.TRIANGLE_STRIP, vertices=4, instances=len(rects))
         ctx.disable(mgl.BLEND)
+
+
+def _merge_rects(rects: np.ndarray) -> np.ndarray:
+    """Merge overlapping (N, 4) x0, z0, x1, z1 rectangles until none overlap (so no ground spot is darkened twice)."""
+    out = [np.asarray(r, dtype=np.float64) for r in np.asarray(rects).reshape(-1, 4)]
+    merged = True
+    while merged and len(out) > 1:
+        merged = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                a, b = out[i], out[j]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    out[i] = np.concatenate([np.minimum(a[:2], b[:2]), np.maximum(a[2:], b[2:])])
+                    del out[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return np.array(out).reshape(-1, 4)
+
+
+def _screen_box(frame, camera: Camera, size: tuple[int, int], pad: float):
+    """(x, y, w, h) pixel box (y down) holding every mesh of ``frame``, or None when nothing is drawn."""
+    pts = [m[:, :3, 3] for m in (frame.bone_models, frame.joint_models, frame.tube_models) if len(m)]
+    pts += [m[:, :3, 3] + m[:, :3, 1] for m in (frame.bone_models, frame.tube_models) if len(m)]
+    if not pts:
+        return None
+    p = np.concatenate(pts).astype(np.float64)
+    lo, hi = p.min(axis=0) - pad, p.max(axis=0) + pad
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    w, h = size
+    v = camera.view()
+    if np.any((corners - camera.eye) @ -v[2, :3] <= camera.distance * 0.01):  # a corner behind the eye
+        return (0.0, 0.0, float(w), float(h))
+    px = camera.project(corners, w, h)
+    x0, y0 = np.clip(np.floor(px.min(axis=0)) - 2, 0, [w, h])
+    x1, y1 = np.clip(np.ceil(px.max(axis=0)) + 2, 0, [w, h])
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return (float(x0), float(y0), float(x1 - x0), float(y1 - y0))
+
+
+def _visible_names(names, camera: Camera, size: tuple[int, int], atlas) -> list:
+    """Text items for the joint names whose boxes do not overlap a higher-priority name's box."""
+    if not names:
+        return []
+    w, h = size
+    pos = np.array([n[0] for n in names], dtype=np.float64)
+    px = camera.project(pos, w, h)
+    order = np.argsort([-n[3] for n in names], kind="stable")
+    taken: list[tuple[float, float, float, float]] = []
+    items = []
+    for k in order:
+        anchor, text, col, _ = names[k]
+        x0, y0 = px[k, 0] + 8.0, px[k, 1] - 8.0
+        box = (x0 - 2, y0 - 1, x0 + atlas.text_width(text) + 2, y0 + atlas.line_height + 1)
+        if not (np.isfinite(box[0]) and np.isfinite(box[1])):
+            continue
+        if any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in taken):
+            continue
+        taken.append(box)
+        items.append((anchor, text, col, 13, "left", (8.0, -8.0)))
+    return items

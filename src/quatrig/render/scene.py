@@ -85,57 +85,103 @@ class Character:
         self.parents = np.asarray(sk.parents)
         self.end_sites = np.asarray(getattr(sk, "end_sites", np.zeros(len(sk), bool)), dtype=bool)
         self.name = self.name or self.clip.name
-        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # raw FK: times, rotations, positions
         first = self.world_at(np.array([self.clip.start]))[1][0]
         #: Figure size (largest extent of the first pose), used for joint and bone thickness.
         self.size = float(max(np.ptp(first, axis=0).max(), 1e-3))
-        # A root far from all its children is a reference point (e.g. on the floor under the hips), not a
-        # body joint: its bones and sphere are not drawn.
-        self.hidden = np.zeros(len(sk), dtype=bool)
-        bones = np.linalg.norm(first[self.parents >= 0] - first[self.parents[self.parents >= 0]], axis=1)
-        typical = float(np.median(bones)) if len(bones) else 0.0
-        for r in np.nonzero(self.parents < 0)[0]:
-            kids = np.nonzero(self.parents == r)[0]
-            d = np.linalg.norm(first[kids] - first[r], axis=1)
-            if len(kids) and np.all(d > 0.25 * self.size) and np.all(d > 3.0 * typical):
-                self.hidden[r] = True
+        #: Joints not drawn: reference points (e.g. on the floor under the hips), not body joints.
+        self.hidden = reference_joints(self.parents, first, self.size)
         if self.hidden.any():
             self.size = float(max(np.ptp(first[~self.hidden], axis=0).max(), 1e-3))
 
-    def world_at(self, times) -> tuple[np.ndarray, np.ndarray]:
-        """World rotations (T, J, 4) and positions (T, J, 3) at ``times`` (offset applied)."""
+    def wrap(self, times) -> np.ndarray:
+        """Clip times of scene ``times``: wrapped past the end when looping (the end itself shows the last frame)."""
         t = np.atleast_1d(np.asarray(times, dtype=np.float64))
         c = self.clip
-        if self.loop and c.duration > 0:  # wrap only past the end: the end time itself shows the last frame
+        if self.loop and c.duration > 0:
             t = np.where(t > c.end, c.start + np.mod(t - c.start, c.duration), t)
-        wp = c.fk(t)
-        return wp.rotations, wp.positions * self.scale + self.offset
+        return t
 
-    def precompute(self, times) -> None:
-        """Evaluate FK at ``times`` once (rendering a whole clip); :meth:`world_at` then looks up."""
-        t = np.asarray(times, dtype=np.float64)
-        r, p = self.world_at(t)
-        self._cache = (t, r, p)
+    def raw_at(self, times) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (T, J, 4) and positions (T, J, 3) of the clip alone (no offset, no scale)."""
+        t = self.wrap(times)
+        if self._cache is not None:
+            ct, r, p = self._cache
+            k = np.clip(np.searchsorted(ct, t), 0, len(ct) - 1)
+            k = np.where((k > 0) & (np.abs(ct[k - 1] - t) < np.abs(ct[k] - t)), k - 1, k)
+            if np.all(np.abs(ct[k] - t) < 1e-9):
+                return r[k], p[k]
+        wp = self.clip.fk(t)
+        return wp.rotations, wp.positions
+
+    def world_at(self, times) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (T, J, 4) and positions (T, J, 3) at ``times`` (offset and scale applied)."""
+        r, p = self.raw_at(times)
+        return r, p * self.scale + self.offset
+
+    def precompute(self, times, shared: dict | None = None) -> None:
+        """Evaluate FK at ``times`` once (rendering a whole clip); later look-ups at those times are free.
+
+        ``shared`` maps (clip id, loop) to a cache already computed for another character with the same clip.
+        """
+        key = (id(self.clip), self.loop)
+        if shared is not None and key in shared:
+            self._cache = shared[key]
+            return
+        t = np.unique(self.wrap(times))
+        wp = self.clip.fk(t)
+        self._cache = (t, wp.rotations, wp.positions)
+        if shared is not None:
+            shared[key] = self._cache
 
     def pose(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (J, 4) and positions (J, 3) at one time."""
-        if self._cache is not None:
-            t, r, p = self._cache
-            k = int(np.searchsorted(t, time))
-            for i in (k, k - 1):
-                if 0 <= i < len(t) and abs(t[i] - time) < 1e-9:
-                    return r[i], p[i]
         r, p = self.world_at([time])
         return r[0], p[0]
 
-    def all_positions(self, max_samples: int = 600) -> np.ndarray:
-        """(T, J', 3) world positions of the drawn joints over the clip (at most ``max_samples`` times)."""
-        ft = np.asarray(self.clip.frame_times, dtype=np.float64)
+    def all_positions(self, max_samples: int = 600, times=None) -> np.ndarray:
+        """(T, J', 3) world positions of the drawn joints over the clip, or at ``times`` (at most ``max_samples``)."""
+        ft = np.asarray(self.clip.frame_times if times is None else times, dtype=np.float64).reshape(-1)
         if len(ft) == 0:
             ft = np.array([self.clip.start])
         if len(ft) > max_samples:
             ft = ft[np.linspace(0, len(ft) - 1, max_samples).astype(int)]
         return self.world_at(ft)[1][:, ~self.hidden]
+
+
+def reference_joints(parents: np.ndarray, positions: np.ndarray, size: float) -> np.ndarray:
+    """(J,) bool: roots that are reference points rather than body joints (not drawn).
+
+    From each root, a chain of joints with one child at zero distance is walked down (glTF rigs often
+    stack an empty root node on an armature root); the joint reached is a reference point when it is
+    far from all its children (e.g. on the floor under the hips): it, and the chain above it, are hidden.
+
+    Examples
+    --------
+    >>> par = np.array([-1, 0, 1, 2, 2])           # root, a zero-length child, far hips, two legs
+    >>> pos = np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0], [0.1, 0.9, 0], [-0.1, 0.9, 0]], float)
+    >>> reference_joints(par, pos, 1.0)
+    array([ True,  True, False, False, False])
+    """
+    parents = np.asarray(parents)
+    hidden = np.zeros(len(parents), dtype=bool)
+    child_bones = parents >= 0
+    bones = np.linalg.norm(positions[child_bones] - positions[parents[child_bones]], axis=1)
+    typical = float(np.median(bones[bones > 1e-9 * size])) if np.any(bones > 1e-9 * size) else 0.0
+    for r in np.nonzero(parents < 0)[0]:
+        chain = [int(r)]
+        while True:
+            kids = np.nonzero(parents == chain[-1])[0]
+            if len(kids) == 1 and np.linalg.norm(positions[kids[0]] - positions[chain[-1]]) <= 1e-6 * size:
+                chain.append(int(kids[0]))
+                continue
+            break
+        j = chain[-1]
+        kids = np.nonzero(parents == j)[0]
+        d = np.linalg.norm(positions[kids] - positions[j], axis=1)
+        if len(kids) and np.all(d > 0.25 * size) and np.all(d > 3.0 * typical):
+            hidden[chain] = True
+    return hidden
 
 
 @dataclass
@@ -151,6 +197,7 @@ class Path:
     times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        self._color: np.ndarray | None = None
         self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
         if self.times is not None:
             self.times = np.asarray(self.times, dtype=np.float64).reshape(-1)
@@ -188,8 +235,9 @@ class Frame:
     tube_models: np.ndarray  # (M, 4, 4) axes and paths
     tube_colors: np.ndarray  # (M, 4)
     shadow_segments: np.ndarray  # (S, 7) a.xyz, b.xyz, radius
-    names: list  # [(position (3,), text, colour (4,))]
+    names: list  # [(position (3,), text, colour (4,), priority)] (higher priority wins where names overlap)
     labels: list  # [Label]
+    shadow_boxes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # (C, 4) x0, z0, x1, z1 per figure
 
 
 def _translate_scale(pos: np.ndarray, radius: np.ndarray) -> np.ndarray:
@@ -204,6 +252,86 @@ def _shade(color: np.ndarray, k: float) -> np.ndarray:
     c = color.copy()
     c[:3] = np.clip(c[:3] * k if k < 1 else c[:3] + (1 - c[:3]) * (k - 1), 0, 1)
     return c
+
+
+_MINOR_JOINT = ("finger", "thumb", "index", "middle", "ring", "pinky", "little", "toe", "_end", "end site", "eye",
+                "jaw", "tongue", "ear")  # fmt: skip
+
+
+class _Layout:
+    """What stays the same from frame to frame for a list of characters (index arrays, colours, radii)."""
+
+    def __init__(self, characters) -> None:
+        counts = np.array([len(ch.parents) for ch in characters], dtype=int)
+        base = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        bp, bc_, bchar, bmin, bmax, beps, bshadow, bcol = [], [], [], [], [], [], [], []
+        jidx, jrad, jcol, jchar, jnames, jprio, axl, scale = [], [], [], [], [], [], [], []
+        for c, (ch, b0) in enumerate(zip(characters, base, strict=True)):
+            par = ch.parents
+            col = parse_color(ch.color)
+            k, s = ch.thickness, ch.size
+            kids = np.nonzero((par >= 0) & ~ch.hidden[np.maximum(par, 0)])[0]
+            n = len(kids)
+            bp.append(b0 + par[kids])
+            bc_.append(b0 + kids)
+            bchar.append(np.full(n, c))
+            bmin.append(np.full(n, 0.016 * k * s))
+            bmax.append(np.full(n, 0.028 * k * s))
+            beps.append(np.full(n, 1e-6 * s))
+            bshadow.append(np.full(n, 0.02 * s))
+            bcol.append(np.broadcast_to(col, (n, 4)))
+            joints = np.nonzero(~ch.end_sites & ~ch.hidden)[0]
+            r = np.full(len(joints), 0.016 * k * s)
+            r[par[joints] < 0] *= 1.4
+            jidx.append(b0 + joints)
+            jrad.append(r)
+            jcol.append(np.broadcast_to(_shade(col, 1.35), (len(joints), 4)))
+            jchar.append(np.full(len(joints), c))
+            axl.append(np.full(len(joints), 0.07 * s))
+            scale.append(np.full(len(par), ch.scale))
+            names = ch.clip.skeleton.names
+            jnames += [names[j] for j in joints]
+            jprio.append(_name_priority(ch, joints))
+        cat = np.concatenate
+        self.counts = counts
+        self.bone_parent, self.bone_child, self.bone_char = cat(bp), cat(bc_), cat(bchar)
+        self.bone_min, self.bone_max, self.bone_eps, self.bone_shadow = cat(bmin), cat(bmax), cat(beps), cat(bshadow)
+        self.bone_color = cat(bcol).reshape(-1, 4)
+        self.joint, self.joint_radius, self.joint_char = cat(jidx), cat(jrad), cat(jchar)
+        self.joint_color = cat(jcol).reshape(-1, 4)
+        self.axis_length = cat(axl)
+        self.joint_names = jnames
+        self.joint_priority = cat(jprio)
+        self.scale = cat(scale)[:, None]
+
+
+def _name_priority(ch, joints: np.ndarray) -> np.ndarray:
+    """Priority of each joint's name: roots first, then joints with long bones; fingers, toes and ends last."""
+    first = ch.world_at(np.array([ch.clip.start]))[1][0]
+    par = ch.parents
+    reach = np.zeros(len(par))
+    has = par >= 0
+    seg = np.linalg.norm(first[has] - first[par[has]], axis=1)
+    np.maximum.at(reach, np.nonzero(has)[0], seg)  # bone to the parent
+    np.maximum.at(reach, par[has], seg)  # bones to the children
+    prio = reach[joints] / max(ch.size, 1e-12)
+    prio[par[joints] < 0] = 10.0
+    names = [ch.clip.skeleton.names[j].lower() for j in joints]
+    minor = np.array([any(m in n for m in _MINOR_JOINT) for n in names], dtype=bool)
+    return np.where(minor, prio - 5.0, prio)
+
+
+def _shadow_boxes(seg: np.ndarray, owner: np.ndarray, n: int, ground_y: float) -> np.ndarray:
+    """(n, 4) x0, z0, x1, z1 of each character's contact-shadow footprint (as the shadow shader spreads it)."""
+    h = np.maximum(np.minimum(seg[:, 1], seg[:, 4]) - ground_y, 0.0)
+    soft = seg[:, 6] * 2.0 + 0.6 * h
+    lo = np.minimum(seg[:, [0, 2]], seg[:, [3, 5]]) - soft[:, None]
+    hi = np.maximum(seg[:, [0, 2]], seg[:, [3, 5]]) + soft[:, None]
+    out = np.empty((n, 4))
+    out[:, :2], out[:, 2:] = np.inf, -np.inf
+    np.minimum.at(out[:, :2], owner, lo)
+    np.maximum.at(out[:, 2:], owner, hi)
+    return out[np.all(np.isfinite(out), axis=1)]
 
 
 class Scene:
@@ -237,6 +365,7 @@ class Scene:
         self.background_top = np.array([0.30, 0.34, 0.40])
         self.background_bottom = np.array([0.10, 0.11, 0.13])
         self._bounds: tuple[np.ndarray, np.ndarray] | None = None
+        self._layout_cache: tuple | None = None
 
     def add(self, character, **kw) -> Character:
         """Add a Character (or wrap a Clip in one with ``**kw``); returns it."""
@@ -287,21 +416,26 @@ class Scene:
         return max(rates + [0.0]) or 30.0
 
     # -- space ----------------------------------------------------------------------------------
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lo (3,), hi (3,)) of every world position over every clip, paths and labels included."""
+    def bounds(self, times=None) -> tuple[np.ndarray, np.ndarray]:
+        """(lo (3,), hi (3,)) of every drawn joint over every clip (or at scene ``times``), paths and labels too."""
+        if times is not None:
+            return self._bounds_of(times)
         if self._bounds is None:
-            pts = [c.all_positions().reshape(-1, 3) for c in self.characters]
-            pts += [p.points for p in self.paths if len(p.points)]
-            pts += [np.asarray(lb.position, dtype=np.float64).reshape(1, 3) for lb in self.labels]
-            if not pts:
-                allp = np.array([[-1.0, 0.0, -1.0], [1.0, 2.0, 1.0]])
-            else:
-                allp = np.concatenate(pts)
-                allp = allp[np.all(np.isfinite(allp), axis=1)]
-                if len(allp) == 0:
-                    raise RenderError("the clip has no finite joint positions to draw")
-            self._bounds = (allp.min(axis=0), allp.max(axis=0))
+            self._bounds = self._bounds_of(None)
         return self._bounds
+
+    def _bounds_of(self, times) -> tuple[np.ndarray, np.ndarray]:
+        pts = [c.all_positions(times=times).reshape(-1, 3) for c in self.characters]
+        pts += [p.points for p in self.paths if len(p.points)]
+        pts += [np.asarray(lb.position, dtype=np.float64).reshape(1, 3) for lb in self.labels]
+        if not pts:
+            allp = np.array([[-1.0, 0.0, -1.0], [1.0, 2.0, 1.0]])
+        else:
+            allp = np.concatenate(pts)
+            allp = allp[np.all(np.isfinite(allp), axis=1)]
+            if len(allp) == 0:
+                raise RenderError("the clip has no finite joint positions to draw")
+        return allp.min(axis=0), allp.max(axis=0)
 
     @property
     def size(self) -> float:
@@ -329,47 +463,90 @@ class Scene:
         return float(10 * e)  # pragma: no cover
 
     # -- geometry -------------------------------------------------------------------------------
-    def frame(self, time: float) -> Frame:
-        """World-space instances of everything at ``time`` (seconds)."""
-        bm, bc, jm, jc, tm, tc, sh, names = [], [], [], [], [], [], [], []
+    def precompute(self, times) -> None:
+        """Evaluate every clip's FK at scene ``times`` once (characters sharing a clip share it too)."""
+        shared: dict = {}
+        for ch in self.characters:
+            ch.precompute(times, shared)
+
+    def _layout(self) -> _Layout:
+        key = tuple((id(ch), id(ch.clip), str(ch.color), ch.thickness, ch.size, ch.hidden.tobytes())
+                    for ch in self.characters)  # fmt: skip
+        if self._layout_cache is None or self._layout_cache[0] != key:
+            self._layout_cache = (key, _Layout(self.characters))
+        return self._layout_cache[1]
+
+    def _world(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """Concatenated world rotations (ΣJ, 4) and positions (ΣJ, 3) of all characters at ``time``."""
+        seen: dict = {}
+        rots, poss = [], []
+        for ch in self.characters:
+            t = float(ch.wrap(time)[0])
+            key = (id(ch.clip), t)
+            if key not in seen:
+                r, p = ch.raw_at([t])
+                seen[key] = (r[0], p[0])
+            r, p = seen[key]
+            rots.append(r)
+            poss.append(p)
+        if not rots:
+            return np.zeros((0, 4)), np.zeros((0, 3))
+        lay = self._layout()
+        offsets = np.repeat(np.array([ch.offset for ch in self.characters]), lay.counts, axis=0)
+        return np.concatenate(rots), np.concatenate(poss) * lay.scale + offsets
+
+    def frame(self, time: float, pixel_size: float | None = None) -> Frame:
+        """World-space instances of everything at ``time`` (seconds).
+
+        ``pixel_size`` (world units per pixel near the figures) gives the local axes a minimum on-screen length.
+        """
         from .meshes import bone_frames
 
-        for ch in self.characters:
-            rot, pos = ch.pose(time)
-            col = parse_color(ch.color)
-            par = ch.parents
-            kids = np.nonzero((par >= 0) & ~ch.hidden[np.maximum(par, 0)])[0]
-            head, tail = pos[par[kids]], pos[kids]
+        f32 = np.float32
+        tm, tc = [], []
+        names: list = []
+        boxes = np.zeros((0, 4))
+        if self.characters:
+            lay = self._layout()
+            rot, pos = self._world(time)
+            head, tail = pos[lay.bone_parent], pos[lay.bone_child]
             length = np.linalg.norm(tail - head, axis=1)
-            keep = length > 1e-6 * ch.size
-            kids, head, tail, length = kids[keep], head[keep], tail[keep], length[keep]
+            keep = length > lay.bone_eps
+            bp, head, tail, length = lay.bone_parent[keep], head[keep], tail[keep], length[keep]
             # half-width of the waist: Blender's 0.1·length, kept between 1.6 % and 2.8 % of the figure size
-            k = ch.thickness
-            half = np.clip(0.1 * length, np.minimum(0.016 * k * ch.size, 0.3 * length), 0.028 * k * ch.size)
+            half = np.clip(0.1 * length, np.minimum(lay.bone_min[keep], 0.3 * length), lay.bone_max[keep])
             width = half / (0.1 * np.maximum(length, 1e-12))
-            bm.append(bone_frames(head, tail, rot[par[kids]], width))
-            bc.append(np.repeat(col[None], len(kids), axis=0))
-            joints = np.nonzero(~ch.end_sites & ~ch.hidden)[0]
-            r = np.full(len(joints), 0.016 * k * ch.size)
-            r[par[joints] < 0] *= 1.4
-            jm.append(_translate_scale(pos[joints], r))
-            jc.append(np.repeat(_shade(col, 1.35)[None], len(joints), axis=0))
-            rad = 0.02 * ch.size
-            sh.append(np.concatenate([head, tail, np.full((len(kids), 1), rad)], axis=1))
-            sh.append(np.concatenate([pos[joints], pos[joints], r[:, None]], axis=1))
+            bm = bone_frames(head, tail, rot[bp], width)
+            bc = lay.bone_color[keep]
+            jpos = pos[lay.joint]
+            jm = _translate_scale(jpos, lay.joint_radius)
+            jc = lay.joint_color
+            sh = np.concatenate([
+                np.concatenate([head, tail, lay.bone_shadow[keep, None]], axis=1),
+                np.concatenate([jpos, jpos, lay.joint_radius[:, None]], axis=1),
+            ])  # fmt: skip
+            owner = np.concatenate([lay.bone_char[keep], lay.joint_char])
+            # parts high above the ground cast next to nothing (the shader weighs by exp(-h / 0.35 size)): skip them
+            ground_y = self.ground()[0]
+            low = np.minimum(sh[:, 1], sh[:, 4]) - ground_y < 0.35 * self.size * 1.2
+            sh, owner = sh[low], owner[low]
+            boxes = _shadow_boxes(sh, owner, len(self.characters), ground_y)
             if self.show_axes:
                 from ..quat import rotate
 
-                L = 0.07 * ch.size
+                L = lay.axis_length
+                if pixel_size is not None:
+                    L = np.maximum(L, 28.0 * pixel_size)
+                tips = jpos[:, None, :] + L[:, None, None] * rotate(rot[lay.joint][:, None, :], np.eye(3))
                 for k, axc in enumerate(([0.9, 0.2, 0.2, 1.0], [0.3, 0.85, 0.3, 1.0], [0.25, 0.45, 1.0, 1.0])):
-                    e = np.zeros(3)
-                    e[k] = 1.0
-                    tip = pos[joints] + L * rotate(rot[joints], e)
-                    tm.append(bone_frames(pos[joints], tip, None, 0.045))
-                    tc.append(np.repeat(np.array([axc]), len(joints), axis=0))
+                    tm.append(bone_frames(jpos, tips[:, k], None, 0.045))
+                    tc.append(np.broadcast_to(np.array(axc), (len(jpos), 4)))
             if self.show_names:
-                for j in joints:
-                    names.append((pos[j], ch.clip.skeleton.names[j], np.array([1.0, 1.0, 1.0, 1.0])))
+                white = np.ones(4)
+                names = [(jpos[k], lay.joint_names[k], white, lay.joint_priority[k]) for k in range(len(jpos))]
+        else:
+            bm, bc, jm, jc, sh = (np.zeros((0, 4, 4)), np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 4)),
+                                  np.zeros((0, 7)))  # fmt: skip
         for p in self.paths:
             pts = p.visible(time)
             if len(pts) < 2:
@@ -380,19 +557,24 @@ class Scene:
             radius = p.radius if p.radius is not None else 0.006 * self.size
             lengths = np.linalg.norm(b - a, axis=1)
             tm.append(bone_frames(a, b, None, radius / np.maximum(lengths, 1e-12)))
-            tc.append(np.repeat(parse_color(p.color)[None], len(a), axis=0))
+            if p._color is None:
+                p._color = parse_color(p.color)
+            tc.append(np.broadcast_to(p._color, (len(a), 4)))
+        tmodels = np.concatenate(tm).astype(f32) if tm else np.zeros((0, 4, 4), f32)
+        tcolors = np.concatenate(tc).astype(f32) if tc else np.zeros((0, 4), f32)
+        return Frame(bm.astype(f32), bc.astype(f32), jm.astype(f32), jc.astype(f32), tmodels, tcolors,
+                     sh.astype(f32), names, list(self.labels), boxes)  # fmt: skip
 
-        def cat(xs, shape):
-            xs = [x for x in xs if len(x)]
-            return np.concatenate(xs).astype(np.float32) if xs else np.zeros((0,) + shape, np.float32)
+    def camera_for(self, aspect: float = 16 / 9, times=None, yaw: float | None = None, pitch: float | None = None):
+        """A camera at the scene's view angles (or ``yaw``/``pitch``) framing the motion at ``times`` (default all)."""
+        from .camera import Camera
 
-        return Frame(cat(bm, (4, 4)), cat(bc, (4,)), cat(jm, (4, 4)), cat(jc, (4,)), cat(tm, (4, 4)),
-                     cat(tc, (4,)), cat(sh, (7,)), names, list(self.labels))  # fmt: skip
+        lo, hi = self.bounds(times)
+        cam = Camera(
+            yaw=self.view_angles[0] if yaw is None else yaw, pitch=self.view_angles[1] if pitch is None else pitch
+        )
+        return cam.frame(np.stack([lo, hi]), aspect, margin=self.margin)
 
     def default_camera(self, aspect: float = 16 / 9):
         """A camera a little to the figure's right and above, framing the whole motion."""
-        from .camera import Camera
-
-        lo, hi = self.bounds()
-        cam = Camera(yaw=self.view_angles[0], pitch=self.view_angles[1])
-        return cam.frame(np.stack([lo, hi]), aspect, margin=self.margin)
+        return self.camera_for(aspect)

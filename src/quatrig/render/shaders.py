@@ -9,10 +9,11 @@ BACKGROUND_VS = (
     HEADER
     + """
 out vec2 v_uv;
+uniform float y_sign;        // -1 draws upside down (top row first in memory, for read-back)
 void main() {
     vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
     v_uv = p;
-    gl_Position = vec4(p * 2.0 - 1.0, 0.9999, 1.0);
+    gl_Position = vec4(p.x * 2.0 - 1.0, (p.y * 2.0 - 1.0) * y_sign, 0.9999, 1.0);
 }
 """
 )
@@ -159,10 +160,8 @@ uniform vec2 center;
 uniform float half_size;
 uniform float spacing;
 uniform float show_grid;
-uniform float show_shadow;
 uniform vec3 floor_color;
 uniform vec3 line_color;
-uniform sampler2D shadow;
 out vec4 color;
 float grid(vec2 p, float s, float w) {
     vec2 g = abs(fract(p / s - 0.5) - 0.5) / fwidth(p / s);
@@ -172,13 +171,63 @@ void main() {
     float r = length(v_xz - center) / half_size;
     float fade = 1.0 - smoothstep(0.45, 1.0, r);
     vec3 c = floor_color;
-    float minor = grid(v_xz, spacing, 1.0) * 0.3;
-    float major = grid(v_xz, spacing * 5.0, 1.2) * 0.7;
-    c = mix(c, line_color, show_grid * max(minor, major) * (0.35 + 0.65 * fade));
-    vec2 uv = (v_xz - center) / half_size * 0.5 + 0.5;
-    float s = texture(shadow, uv).r * show_shadow;
-    c *= 1.0 - 0.75 * s;
+    if (show_grid > 0.5) {
+        float minor = grid(v_xz, spacing, 1.0) * 0.3;
+        float major = grid(v_xz, spacing * 5.0, 1.2) * 0.7;
+        c = mix(c, line_color, max(minor, major) * (0.35 + 0.65 * fade));
+    }
     color = vec4(c, fade);
+}
+"""
+)
+
+# Contact shadows over the (cached) ground: ground rectangles (x0, z0, x1, z1) around each figure's footprint
+# sample the top-down shadow texture and darken what is below (blend ZERO, ONE_MINUS_SRC_ALPHA).
+SHADOW_GROUND_VS = (
+    HEADER
+    + """
+in vec2 in_corner;          // (-1..1, -1..1)
+in vec4 in_rect;
+uniform float ground_y;
+uniform mat4 view_proj;
+out vec2 v_xz;
+void main() {
+    v_xz = mix(in_rect.xy, in_rect.zw, in_corner * 0.5 + 0.5);
+    gl_Position = view_proj * vec4(v_xz.x, ground_y, v_xz.y, 1.0);
+}
+"""
+)
+SHADOW_GROUND_FS = (
+    HEADER
+    + """
+in vec2 v_xz;
+uniform vec2 center;
+uniform float half_size;
+uniform sampler2D shadow;
+out vec4 color;
+void main() {
+    float r = length(v_xz - center) / half_size;
+    float fade = 1.0 - smoothstep(0.45, 1.0, r);
+    vec2 uv = (v_xz - center) / half_size * 0.5 + 0.5;
+    float s = texture(shadow, uv).r;
+    color = vec4(0.0, 0.0, 0.0, 0.75 * s * fade);
+}
+"""
+)
+
+# Multisampled figures composited over the single-sampled picture: the average of the samples
+# (premultiplied: empty samples are transparent black), blended ONE, ONE_MINUS_SRC_ALPHA.
+COMPOSITE_FS = (
+    HEADER
+    + """
+uniform sampler2DMS figure;
+uniform int samples;
+out vec4 color;
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    vec4 s = vec4(0.0);
+    for (int i = 0; i < samples; ++i) s += texelFetch(figure, p, i);
+    color = s / float(samples);
 }
 """
 )
@@ -195,6 +244,7 @@ in vec4 in_color;
 uniform mat4 view_proj;
 uniform vec2 viewport;
 uniform float screen_space;
+uniform float y_sign;
 out vec2 v_uv;
 out vec4 v_color;
 void main() {
@@ -211,7 +261,7 @@ void main() {
     ndc += vec2(px.x, -px.y) * 2.0 / viewport;
     v_uv = mix(in_uv.xy, in_uv.zw, in_corner);
     v_color = in_color;
-    gl_Position = vec4(ndc, depth, 1.0);
+    gl_Position = vec4(ndc.x, ndc.y * y_sign, depth, 1.0);
 }
 """
 )
@@ -240,11 +290,12 @@ in vec2 in_corner;
 in vec4 in_rect;            // x, y, w, h in pixels, y down
 in vec4 in_color;
 uniform vec2 viewport;
+uniform float y_sign;
 out vec4 v_color;
 void main() {
     vec2 p = in_rect.xy + in_corner * in_rect.zw;
     v_color = in_color;
-    gl_Position = vec4(p.x / viewport.x * 2.0 - 1.0, 1.0 - p.y / viewport.y * 2.0, 0.0, 1.0);
+    gl_Position = vec4(p.x / viewport.x * 2.0 - 1.0, (1.0 - p.y / viewport.y * 2.0) * y_sign, 0.0, 1.0);
 }
 """
 )

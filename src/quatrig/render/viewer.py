@@ -44,15 +44,16 @@ class Viewer:
     size : (int, int)
         Window size in screen pixels.
     title : str
-    samples : int
-        Multisampling of the window's framebuffer.
+    samples : int, optional
+        Multisampling of the figures (drawn multisampled, averaged over their screen box); default 2 up to
+        4 figures, else 0 (see :func:`~quatrig.render.output.auto_samples`).
     screenshot_after : float, optional
         Save a screenshot (to ``screenshot_path``) this many seconds after the window opened.
     quit_after : float, optional
         Close the window after this many seconds.
     """
 
-    def __init__(self, scene: Scene, size=(1280, 720), title: str = "quatrig", samples: int = 0,
+    def __init__(self, scene: Scene, size=(1280, 720), title: str = "quatrig", samples: int | None = None,
                  screenshot_after: float | None = None, screenshot_path=None, quit_after: float | None = None,
                  camera=None) -> None:  # fmt: skip
         if not has_display():
@@ -64,13 +65,17 @@ class Viewer:
         import moderngl
 
         self.glfw = glfw
+        glfw.ERROR_REPORTING = "ignore"  # failures are reported below in one line, not as GLFWError warnings
         if not glfw.init():
-            raise RenderError(f"glfw could not initialise the display {os.environ.get('DISPLAY', '')!r}")
+            raise RenderError(
+                f"cannot open a window: the display {os.environ.get('DISPLAY', '')!r} is not reachable; "
+                "render to a file instead with --out FILE (.mp4, .gif or .png)"
+            )
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
-        glfw.window_hint(glfw.SAMPLES, int(samples))
+        glfw.window_hint(glfw.SAMPLES, 0)  # the renderer multisamples the figures itself
         self.window = glfw.create_window(int(size[0]), int(size[1]), title, None, None)
         if not self.window:
             glfw.terminate()
@@ -78,9 +83,11 @@ class Viewer:
         glfw.make_context_current(self.window)
         glfw.swap_interval(1)
         self.ctx = moderngl.create_context(require=330)
+        from .output import auto_samples
         from .renderer import Renderer
 
         self.renderer = Renderer(self.ctx)
+        self.samples = int(min(auto_samples(scene, samples), self.ctx.max_samples))
         self.scene = scene
         self.title = title
         fps = scene.fps
@@ -145,9 +152,10 @@ class Viewer:
             self.scene.show_names = not self.scene.show_names
         elif key == glfw.KEY_G:
             self.scene.show_grid = not self.scene.show_grid
-        elif key == glfw.KEY_F:
+        elif key == glfw.KEY_F:  # frame the pose shown, from the current direction
             w, h = self.framebuffer_size
-            self.camera = self.scene.default_camera(w / max(h, 1))
+            self.camera = self.scene.camera_for(w / max(h, 1), times=[p.time], yaw=self.camera.yaw,
+                                                pitch=self.camera.pitch)  # fmt: skip
         elif key == glfw.KEY_S:
             self._want_shot = True
         elif key in (glfw.KEY_KP_ADD, glfw.KEY_KP_SUBTRACT):
@@ -224,7 +232,7 @@ class Viewer:
         w, h = self.framebuffer_size
         if w == 0 or h == 0:
             return
-        self.renderer.render(self.scene, self.player.time, self.camera, self.ctx.screen, (w, h))
+        self.renderer.render(self.scene, self.player.time, self.camera, self.ctx.screen, (w, h), samples=self.samples)
         self._draw_overlay(w, h)
 
     def screenshot(self, path=None) -> Path:
