@@ -211,3 +211,26 @@ def test_interpolants_take_the_short_path_for_raw_keys_of_negative_dot():
     keys3 = np.stack([c, d, e])
     got = Linear().evaluate(np.array([0.0, 1.0, 2.0]), keys3, np.array([0.5, 1.5]), True)
     assert same_rot(got, quat.from_axis_angle([0, 0, 1], np.radians([20, 40])), 1e-12)
+
+
+@pytest.mark.parametrize("tangents", [False, True])
+def test_packed_path_equals_per_track_for_cubic(rng, tangents):
+    from quatrig.anim import KeyframeClip
+    from quatrig.figures import humanoid
+
+    sk = humanoid()
+    rot, tr = {}, {}
+    for j in range(31):
+        k = int(rng.integers(1, 9))
+        times = np.sort(rng.uniform(0, 3, k)) + np.arange(k) * 1e-3
+        q = quat.unroll(quat.random(k, rng))
+        rot[j] = Track(times, q, "cubic", tangents=rng.normal(scale=0.5, size=(k, 2, 4)) if tangents else None)
+        vt = rng.normal(size=(k, 2, 3)) if tangents else None
+        tr[j] = Track(times, rng.normal(size=(k, 3)), "cubic", tangents=vt)
+    clip = KeyframeClip(sk, rot, tr)
+    t = np.concatenate([[-1.0, 5.0], clip.frame_times, rng.uniform(0, 3, 20)])
+    many = clip.sample(np.repeat(t, 250))  # many times (> 2^16 / 310 padded keys): the per-track path
+    for n, x in enumerate(t):
+        p = clip.sample(x)  # one time: the packed path
+        assert same_rot(p.rotations, many.rotations[250 * n], 1e-13), x
+        assert np.allclose(p.translations, many.translations[250 * n], atol=1e-13), x

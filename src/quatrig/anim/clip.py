@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import QuatrigError
 from ..skeleton import Pose, Skeleton, WorldPose
-from .interpolants import Linear, Step, StepLeft, _slerp_unit
+from .interpolants import Cubic, Linear, Step, StepLeft, _slerp_unit, hermite_basis
 from .tracks import Track
 
 __all__ = ["Clip", "FrameClip", "KeyframeClip"]
@@ -335,7 +335,7 @@ _PACKED_WORK = 1 << 16
 
 
 class _Pack:
-    """Tracks of one interpolant (step, step-left or linear) and kind, padded to one (n, K+1) array of times.
+    """Tracks of one interpolant (step, step-left, linear or cubic) and kind, padded to (n, K+1) arrays.
 
     Sampling a few times costs a handful of numpy calls for all n tracks instead of ~10 per track.
     """
@@ -355,6 +355,27 @@ class _Pack:
             self.values[n, : len(tr)] = tr.values
             self.values[n, len(tr) :] = tr.values[-1]
         self.rows = np.arange(len(members))
+        self.mode = None
+        if kind is Cubic:  # per-key data of the cubic form, padded like the values
+            first = members[0][1]
+            self.mode = "hermite" if first.tangents is not None else ("bezier" if rotation else "catmull")
+            shape = (len(members), k, c)
+            extra = (
+                [np.zeros(shape), np.zeros(shape)]
+                if self.mode != "bezier"
+                else [self.values.copy(), self.values.copy()]
+            )
+            for n, (_, tr) in enumerate(members):
+                m = len(tr)
+                if self.mode == "hermite":
+                    extra[0][n, :m], extra[1][n, :m] = tr.tangents[:, 0], tr.tangents[:, 1]
+                elif m >= 2:
+                    prep = tr.prepared()
+                    if self.mode == "catmull":
+                        extra[0][n, :m] = extra[1][n, :m] = prep
+                    else:
+                        extra[0][n, : m - 1], extra[1][n, : m - 1] = prep
+            self.extra = extra
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """(T, n, C) values of the n tracks at times t (T,); identical to each Track.sample."""
@@ -369,9 +390,22 @@ class _Pack:
         t0 = self.times[self.rows, i]
         u = np.clip((t[:, None] - t0) / (self.times[self.rows, i + 1] - t0), 0.0, 1.0)
         a, b = self.values[self.rows, i], self.values[self.rows, i + 1]
+        if self.mode is None:
+            if self.rotation:
+                return _slerp_unit(a, b, u)
+            return a + (b - a) * u[..., None]
+        if self.mode == "bezier":  # De Casteljau with slerp, as Cubic.evaluate
+            p1, p2 = self.extra[0][self.rows, i], self.extra[1][self.rows, i]
+            x, y, z = _slerp_unit(a, p1, u), _slerp_unit(p1, p2, u), _slerp_unit(p2, b, u)
+            return _slerp_unit(_slerp_unit(x, y, u), _slerp_unit(y, z, u), u)
+        t1 = self.times[self.rows, i + 1]
+        dt = np.where(np.isfinite(t1), t1 - t0, 1.0)[..., None]
+        h00, h10, h01, h11 = (h[..., None] for h in hermite_basis(u))
+        m0, m1 = self.extra[1][self.rows, i], self.extra[0][self.rows, i + 1]  # out-tangent of i, in of i + 1
+        out = h00 * a + h10 * dt * m0 + h01 * b + h11 * dt * m1
         if self.rotation:
-            return _slerp_unit(a, b, u)
-        return a + (b - a) * u[..., None]
+            out /= np.linalg.norm(out, axis=-1, keepdims=True)
+        return out
 
 
 def _joint_key(skeleton: Skeleton, joint) -> int:
@@ -494,7 +528,7 @@ class KeyframeClip(Clip):
         return Pose(rot, trans)
 
     def _packed(self) -> tuple[list[_Pack], list[tuple[int, Track]]]:
-        """Step and linear tracks grouped into padded arrays (cached; rebuilt if the track dicts change)."""
+        """Step, linear and cubic tracks grouped into padded arrays (cached; rebuilt if the track dicts change)."""
         key = tuple((j, id(tr)) for j, tr in self.rotation_tracks.items()) + tuple(
             (-1 - j, id(tr)) for j, tr in self.translation_tracks.items()
         )
@@ -506,11 +540,11 @@ class KeyframeClip(Clip):
         for src in (self.rotation_tracks, self.translation_tracks):
             for j, tr in src.items():
                 kind = type(tr.interpolation)
-                if kind in (Linear, Step, StepLeft):
-                    groups.setdefault((kind, tr.is_rotation), []).append((j, tr))
+                if kind in (Linear, Step, StepLeft, Cubic):
+                    groups.setdefault((kind, tr.is_rotation, tr.tangents is not None), []).append((j, tr))
                 else:
                     rest.append((j, tr))
-        packs = [_Pack(kind, rotation, members) for (kind, rotation), members in groups.items()]
+        packs = [_Pack(kind, rotation, members) for (kind, rotation, _), members in groups.items()]
         self._pack_cache = (key, packs, rest)
         return packs, rest
 

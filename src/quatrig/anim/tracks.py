@@ -117,9 +117,13 @@ class Track:
         interp = self.interpolation
         if type(interp).prepare is Interpolant.prepare:
             return interp.evaluate(self.times, self.values, t, self.is_rotation, self.tangents)
+        return interp.evaluate(self.times, self.values, t, self.is_rotation, self.tangents, prepared=self.prepared())
+
+    def prepared(self):
+        """The interpolant's per-track data (:meth:`Interpolant.prepare`), computed once and cached."""
         if self._prepared is None:
-            self._prepared = (interp.prepare(self.times, self.values, self.is_rotation, self.tangents),)
-        return interp.evaluate(self.times, self.values, t, self.is_rotation, self.tangents, prepared=self._prepared[0])
+            self._prepared = (self.interpolation.prepare(self.times, self.values, self.is_rotation, self.tangents),)
+        return self._prepared[0]
 
     def __repr__(self) -> str:
         kind = "rotation" if self.is_rotation else "translation"
