@@ -6,6 +6,7 @@ whose weights sum to 1.  numpy only.
 """
 
 from .body import body_mesh, capsule
+from .figure import body_extent, body_joints, locator_joints
 from .skinned import SkinnedMesh
 
-__all__ = ["SkinnedMesh", "body_mesh", "capsule"]
+__all__ = ["SkinnedMesh", "body_mesh", "capsule", "locator_joints", "body_joints", "body_extent"]

@@ -1,7 +1,9 @@
 """A simple skinned body around a skeleton: one tapered capsule per bone.
 
 Each bone (parent joint → child joint) gets a capsule driven by the parent
-joint.  Near the parent end its vertices blend with the grandparent, near the
+joint; bones leaving a locator root (a root that only carries the figure, see
+:mod:`quatrig.mesh.figure`) get none, and the body's size is measured without
+it.  Near the parent end its vertices blend with the grandparent, near the
 child end with the child (when the child drives a bone of its own), so elbows
 and knees bend smoothly: at most 3 of the 4 influence slots are used and the
 weights sum to 1.
@@ -12,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import QuatrigError
+from .figure import locator_joints
 from .skinned import SkinnedMesh
 
 __all__ = ["body_mesh", "capsule"]
@@ -124,7 +127,8 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
     thickness : float
         Multiplies every radius.  A bone of length L has radius
         r = clip(0.12 L, 0.012 H, 0.045 H) · thickness at its parent end and
-        0.8 r at its child end, H the largest extent of the rest pose.
+        0.8 r at its child end, H the largest rest extent of the body joints
+        (locator roots left out: no capsule on a bone leaving one, no blending with one).
     blend : float
         Fraction of a bone (0 < blend ≤ 0.5) over which it blends with the
         neighbouring joints; at the joint itself the two are weighted 1/2 each.
@@ -150,7 +154,9 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
     world = skeleton.fk().positions
     parents = skeleton.parents
     nj = len(skeleton)
-    extent = float(np.max(np.ptp(world, axis=0))) if nj > 1 else 0.0
+    locators = set(locator_joints(skeleton))
+    body = [j for j in range(nj) if j not in locators]
+    extent = float(np.max(np.ptp(world[body], axis=0))) if len(body) > 1 else 0.0
     height = extent if extent > 0 else 1.0
     has_child = np.zeros(nj, dtype=bool)
     has_child[parents[parents >= 0]] = True
@@ -169,7 +175,7 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
 
     for j in range(nj):
         p = int(parents[j])
-        if p < 0:
+        if p < 0 or p in locators:
             continue
         a, b = world[p], world[j]
         length = float(np.linalg.norm(b - a))
@@ -178,6 +184,7 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
         r0 = float(np.clip(0.12 * length, 0.012 * height, 0.045 * height)) * thickness
         pos, nrm, idx, along = capsule(a, b, r0, 0.8 * r0, sides=sides)
         gp = int(parents[p])
+        gp = -1 if gp in locators else gp
         w_start = 0.5 * np.clip(1.0 - along / blend, 0.0, 1.0) if gp >= 0 else np.zeros(len(pos))
         w_end = 0.5 * np.clip(1.0 - (1.0 - along) / blend, 0.0, 1.0) if has_child[j] else np.zeros(len(pos))
         joints = np.array([p, max(gp, 0), j])[None, :].repeat(len(pos), 0)
@@ -185,7 +192,7 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
         add(pos, nrm, idx, joints, weights)
 
     if not parts_pos:  # no bones: a small sphere on every joint
-        for j in range(nj):
+        for j in body:
             pos, nrm, idx, _ = capsule(world[j], world[j], 0.03 * height * thickness, sides=sides)
             add(pos, nrm, idx, np.full((len(pos), 3), j), np.tile([1.0, 0.0, 0.0], (len(pos), 1)))
 
