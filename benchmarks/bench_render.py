@@ -30,10 +30,9 @@ def _scene(n_chars: int):
 def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720)) -> dict:
     """Per-frame times (seconds) of drawing, and of drawing plus reading back, at ``samples``."""
     from quatrig.render.offscreen import OffscreenRenderer
-    from quatrig.render.output import auto_samples
 
     scene, clip = _scene(n_chars)
-    r = OffscreenRenderer(size, samples=auto_samples(scene, samples))
+    r = OffscreenRenderer(size, samples=samples)
     cam = scene.default_camera(size[0] / size[1])
     times = clip.start + np.arange(frames) / 60.0
     scene.precompute(times)
@@ -60,15 +59,15 @@ def main() -> None:
 
     ctx = create_offscreen_context()
     renderer = ctx.info.get("GL_RENDERER", "?")
+    default = auto_samples(ctx)
     ctx.release()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"offscreen rendering, 1280x720, {renderer}; load average {load:.1f} on {os.cpu_count()} cores")
-    print("default --samples: 2 up to 4 characters, else 0; fps = 1 / median frame time (best = 1 / fastest frame)")
+    print(f"default --samples here: {default}; fps = 1 / median frame time (best = 1 / fastest frame)")
     head = f"{'characters':>10} {'MSAA':>5} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} {'(best)':>7} {'target':>7}"
     print(head + f" {'ratio':>6} {'ms/frame':>9}")
     for n_chars, target in ((1, 60.0), (20, 30.0)):
-        default = auto_samples(_scene(n_chars)[0])
-        for samples in (default, 4):
+        for samples in sorted({default, 4}):
             m = measure(n_chars, samples)
             d, r = m["draw"], m["read"]
             fd, fr = 1 / np.median(d), 1 / np.median(r)

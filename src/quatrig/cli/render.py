@@ -22,7 +22,7 @@ def add_output_options(p, default_size: str = "1280x720") -> None:
     g.add_argument("--fps", type=float, help="frames per second of the output (default: the clip's; GIF at most 25)")
     g.add_argument("--frames", metavar="A:B", help="only frames A to B-1 (indices at the output fps)")
     g.add_argument("--samples", type=int, default=None,
-                   help="multisampling of the figures (0 = off; default 2, 0 above 4 figures)")  # fmt: skip
+                   help="multisampling of the figures (0 = off; default 4 on a GPU, 0 on llvmpipe)")  # fmt: skip
     g.add_argument("-f", "--force", action="store_true", help="overwrite an existing output file")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 

@@ -39,18 +39,20 @@ class OffscreenRenderer:
     ----------
     size : (int, int)
         Width and height in pixels.
-    samples : int
-        Multisampling of the figures (0 = off, the default: on llvmpipe 4x costs ~1.5x the frame time);
-        clamped to what the driver offers.
+    samples : int, optional
+        Multisampling of the figures (0 = off); default 4 on a GPU, 0 on a software renderer such as
+        llvmpipe (see :func:`~quatrig.render.output.auto_samples`); clamped to what the driver offers.
     ctx : moderngl.Context, optional
         Reuse a context (default: a new standalone EGL one).
     """
 
-    def __init__(self, size: tuple[int, int] = (1280, 720), samples: int = 0, ctx=None) -> None:
+    def __init__(self, size: tuple[int, int] = (1280, 720), samples: int | None = None, ctx=None) -> None:
         self._owns_ctx = ctx is None
         self.ctx = ctx if ctx is not None else create_offscreen_context()
         self.size = (int(size[0]), int(size[1]))
-        self.samples = int(min(max(samples, 0), self.ctx.max_samples))
+        from .output import auto_samples
+
+        self.samples = int(min(auto_samples(self.ctx, samples), self.ctx.max_samples))
         w, h = self.size
         with self.ctx:  # a shared context may not be the current one
             color = self.ctx.renderbuffer((w, h), components=4)

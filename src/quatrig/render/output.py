@@ -24,24 +24,25 @@ __all__ = [
     "CAMERAS",
 ]
 
-#: Multisampling of the figures when none is asked for, by number of characters: on Mesa's llvmpipe (no GPU)
-#: 2x keeps one character well above 60 fps, but 20 characters need it off to stay above 30 fps.
-DEFAULT_SAMPLES = 2
-#: Above this many characters the default is no multisampling.
-MSAA_MAX_CHARACTERS = 4
+#: Multisampling of the figures when none is asked for, on a GPU.  On a software renderer (Mesa's llvmpipe,
+#: no GPU) the default is 0: there 2x or 4x costs ~10 ms a frame for one figure (≈ 3.5 ms → 14 ms at 1280x720),
+#: which would take one character below 60 fps; ask for ``--samples 4`` for smooth edges.
+DEFAULT_SAMPLES = 4
+_SOFTWARE = ("llvmpipe", "softpipe", "swrast", "software")
 
 
-def auto_samples(scene: Scene, samples: int | None = None) -> int:
-    """``samples`` if given, else :data:`DEFAULT_SAMPLES` for up to :data:`MSAA_MAX_CHARACTERS` characters, else 0.
+def auto_samples(ctx, samples: int | None = None) -> int:
+    """``samples`` if given, else :data:`DEFAULT_SAMPLES` on a GPU and 0 on a software renderer (``ctx``'s).
 
     Examples
     --------
-    >>> auto_samples(Scene()), auto_samples(Scene(), 4)
-    (2, 4)
+    >>> auto_samples(None), auto_samples(None, 2)
+    (4, 2)
     """
     if samples is not None:
-        return int(samples)
-    return DEFAULT_SAMPLES if len(scene.characters) <= MSAA_MAX_CHARACTERS else 0
+        return max(int(samples), 0)
+    name = str(ctx.info.get("GL_RENDERER", "")).lower() if ctx is not None else ""
+    return 0 if any(k in name for k in _SOFTWARE) else DEFAULT_SAMPLES
 
 
 #: Named camera directions: (yaw, pitch) in degrees; the figure faces +Z, its left is +X.
@@ -146,7 +147,7 @@ def render_image(content, time: float | None = None, size: tuple[int, int] = (12
     from .offscreen import OffscreenRenderer
 
     scene = as_scene(content, **scene_options)
-    r = OffscreenRenderer(size, samples=auto_samples(scene, samples))
+    r = OffscreenRenderer(size, samples=samples)
     try:
         cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
         return r.render(scene, scene.start if time is None else float(time), cam)
@@ -185,7 +186,7 @@ def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: floa
     times = frame_times(scene, fps, frames)
     if kind == "png":
         times = times[:1]
-    r = OffscreenRenderer(size, samples=auto_samples(scene, samples))
+    r = OffscreenRenderer(size, samples=samples)
     cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
     rate = float(fps or scene.fps)
     name = os.fspath(path)

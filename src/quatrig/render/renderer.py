@@ -164,7 +164,8 @@ class Renderer:
                 for a in (*bg["fbo"].color_attachments, bg["fbo"].depth_attachment):
                     a.release()
                 bg["fbo"].release()
-            bg["fbo"] = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)],
+            # a texture, not a renderbuffer: llvmpipe blits a texture into a window ~2x faster
+            bg["fbo"] = ctx.framebuffer(color_attachments=[ctx.texture(size, 4)],
                                         depth_attachment=ctx.depth_renderbuffer(size))  # fmt: skip
             bg["size"] = size
         fbo = bg["fbo"]

@@ -45,8 +45,8 @@ class Viewer:
         Window size in screen pixels.
     title : str
     samples : int, optional
-        Multisampling of the figures (drawn multisampled, averaged over their screen box); default 2 up to
-        4 figures, else 0 (see :func:`~quatrig.render.output.auto_samples`).
+        Multisampling of the figures (drawn multisampled, averaged over their screen box); default 4 on a
+        GPU, 0 on a software renderer (see :func:`~quatrig.render.output.auto_samples`).
     screenshot_after : float, optional
         Save a screenshot (to ``screenshot_path``) this many seconds after the window opened.
     quit_after : float, optional
@@ -87,7 +87,7 @@ class Viewer:
         from .renderer import Renderer
 
         self.renderer = Renderer(self.ctx)
-        self.samples = int(min(auto_samples(scene, samples), self.ctx.max_samples))
+        self.samples = int(min(auto_samples(self.ctx, samples), self.ctx.max_samples))
         self.scene = scene
         self.title = title
         fps = scene.fps
