@@ -238,11 +238,13 @@ class FrameClip(Clip):
             raise QuatrigError(f"expected rotations of shape (F, {nj}, 4), got {rot.shape}")
         if rot.shape[0] == 0:
             raise QuatrigError("a clip needs at least one frame")
-        n = np.sqrt(np.einsum("...i,...i->...", rot, rot))
-        if not np.all(np.isfinite(n)) or np.any(n == 0):
+        # one pass over the squared norms: NaN/inf propagate into them, zeros show as 0
+        n2 = np.einsum("...i,...i->...", rot, rot)
+        lo, hi = float(n2.min()), float(n2.max())
+        if not (np.isfinite(lo) and np.isfinite(hi)) or lo == 0.0:
             raise QuatrigError("rotations must be finite and non-zero")
-        if not np.allclose(n, 1.0, atol=1e-12, rtol=0):
-            rot = rot / n[..., None]
+        if lo < 1.0 - 2e-12 or hi > 1.0 + 2e-12:
+            rot = rot / np.sqrt(n2)[..., None]
         if translations is None:
             trans = np.broadcast_to(skeleton.offsets, rot.shape[:2] + (3,)).copy()
         else:
