@@ -111,7 +111,7 @@ def run(args) -> int:
             if scale == "auto":
                 from ..io.gltf import infer_scale
 
-                choice = infer_scale(clip.skeleton)
+                choice = infer_scale(clip)
                 s, reason = choice.scale, choice.reason
             else:
                 s = 1.0 if scale is None else scale

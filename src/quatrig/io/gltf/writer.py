@@ -216,7 +216,7 @@ def _resolve_scale(scale, sk, clips) -> ScaleChoice:
     if scale is None and all("gltf" in c.metadata for c in clips):
         return ScaleChoice(1.0, "m", "read from glTF, which is in metres already")
     if scale is None or (isinstance(scale, str) and scale == "auto"):
-        return infer_scale(sk)
+        return infer_scale(clips[0])
     try:
         s = float(scale)
     except (TypeError, ValueError):
@@ -276,7 +276,7 @@ def write(
         that exists while the ``.gltf`` does not is never replaced.
     scale : float or 'auto' or None
         Metres per unit of the clip; positions are multiplied by it.  'auto':
-        :func:`~quatrig.io.gltf.infer_scale` from the rest figure's size.  None (default):
+        :func:`~quatrig.io.gltf.infer_scale` from the figure's height (first clip).  None (default):
         1 for clips read from glTF (already metres), else 'auto'.
     mesh : bool or SkinnedMesh
         True: generate a capsule body (:func:`quatrig.mesh.body_mesh`); False: the
