@@ -419,3 +419,21 @@ def make_glb_raw(text: bytes, bin_chunk: bytes) -> bytes:
     from quatrig.io.gltf._container import pack_glb
 
     return pack_glb(text, bin_chunk)
+
+
+# ----------------------------------------------------------------------------- many objects
+def test_long_node_chain_loads_in_linear_work():
+    """20,000 nodes in one chain: each top-level array is checked once (it was once per lookup: quadratic)."""
+    from quatrig.io.gltf._document import Document
+    from quatrig.io.gltf.reader import _Reader
+
+    n = 20_000
+    nodes = [{"name": f"j{i}", "translation": [0, 0.01, 0], **({"children": [i + 1]} if i + 1 < n else {})}
+             for i in range(n)]  # fmt: skip
+    js = {"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": nodes}
+    doc = Document(js, None, None, "chain.gltf")
+    clip = _Reader(doc, {}).run()
+    assert len(clip.skeleton) == n
+    assert doc.array_checks <= 8  # nodes, scenes, skins, animations, meshes, … once each
+    assert np.allclose(clip.skeleton.fk().positions[-1], [0, 0.01 * n, 0])
+    assert read_bytes(json.dumps(js).encode()).skeleton.names[-1] == f"j{n - 1}"

@@ -61,6 +61,9 @@ class Document:
         self.path = path
         self._buffers: dict[int, bytes] = {}
         self._accessors: dict[int, np.ndarray] = {}
+        self._arrays: dict[str, list] = {}
+        #: how many times a top-level array was checked (once each; the tests count this)
+        self.array_checks = 0
         if not isinstance(js, dict):
             raise self.error(f"expected a JSON object at the top level, found {type(js).__name__}", "")
         asset = self.obj(js, "asset", "", required=True)
@@ -76,13 +79,21 @@ class Document:
         return FormatError(message, path=self.path, pointer=pointer or "/")
 
     def array(self, key: str) -> list:
-        """A top-level array such as ``nodes`` ([] when absent); every item must be an object."""
+        """A top-level array such as ``nodes`` ([] when absent); every item must be an object.
+
+        Checked on the first call and cached, so lookups stay O(1) on files with many objects.
+        """
+        cached = self._arrays.get(key)
+        if cached is not None:
+            return cached
+        self.array_checks += 1
         v = self.js.get(key, [])
         if not isinstance(v, list):
             raise self.error(f"expected an array, found {type(v).__name__}", f"/{key}")
         for i, item in enumerate(v):
             if not isinstance(item, dict):
                 raise self.error(f"expected an object, found {type(item).__name__}", f"/{key}/{i}")
+        self._arrays[key] = v
         return v
 
     def item(self, key: str, index: int, pointer: str) -> dict:
