@@ -8,6 +8,8 @@ joint's OFFSET, a position component without a channel is 0.
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import NamedTuple
 
 import numpy as np
@@ -78,6 +80,23 @@ POLY_MAX_DEGREES = 1e6
 _HALF = np.pi / 360.0  # degrees → half-angle radians
 _POLY_MAX = POLY_MAX_DEGREES * _HALF
 _BLOCK = 64  # frames per work item
+
+
+def _after_fork_in_child() -> None:
+    """GNU OpenMP is not fork-safe: a child of a parent that ran the parallel kernel on it goes serial."""
+    numba = sys.modules.get("numba")
+    if numba is None:
+        return
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel code has run yet: the child may choose freely
+        return
+    if layer == "omp":
+        _state["serial"] = True
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def _kernel():
@@ -211,7 +230,7 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
     out_rot = np.empty((nf, nj, 4))
     out_trans = np.empty((nf, nj, 3))
     offsets = np.ascontiguousarray(offsets, dtype=np.float64)
-    if nf * nj >= NUMBA_MIN_JOINT_FRAMES and numba_enabled():
+    if nf * nj >= NUMBA_MIN_JOINT_FRAMES and numba_enabled() and not _state.get("serial"):
         _kernel()(values, *lay[:5], offsets, out_rot, out_trans)
     else:
         _pose_numpy(values, lay, offsets, out_rot, out_trans)

@@ -242,7 +242,18 @@ def _threads() -> int:
     return _state["threads"]
 
 
+def _forget_threads() -> None:
+    """In a forked child: the parent's worker threads do not exist there, so start afresh."""
+    _state.pop("pool", None)
+    _state.pop("threads", None)
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_threads)
+
+
 def _pool():
+    """The worker threads of :func:`_scan_chunked` (made on first use; made again in a forked child)."""
     if "pool" not in _state:
         from concurrent.futures import ThreadPoolExecutor
 
