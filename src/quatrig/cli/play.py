@@ -47,7 +47,7 @@ def open_window(scene, args, title: str) -> int:
                samples=args.samples)  # fmt: skip
     if args.paused:
         v.player.playing = False
-    assert cam is None or isinstance(cam, Camera)
+    assert cam is None or isinstance(cam, Camera) or hasattr(cam, "at")
     v.run()
     return 0
 

@@ -9,7 +9,9 @@ def add_view_options(p) -> None:
     """Options shared by render, play and demo (what to show and how)."""
     g = p.add_argument_group("view")
     views = "front, back, left, right, side, top, three-quarter (default)"
-    g.add_argument("--camera", metavar="VIEW", help=f"{views}, or YAW,PITCH[,DIST] in degrees")
+    g.add_argument("--camera", metavar="VIEW",
+                   help=f"{views}, or YAW,PITCH[,DIST] in degrees; 'follow' (or follow,VIEW) tracks travelling "
+                   "figures. The camera frames what is rendered (one frame for a PNG)")  # fmt: skip
     g.add_argument("--axes", action="store_true", help="draw each joint's local axes (X red, Y green, Z blue)")
     g.add_argument("--names", action="store_true", help="draw joint names")
     g.add_argument("--no-grid", dest="grid", action="store_false", help="hide the ground grid")
@@ -96,6 +98,13 @@ def run(args) -> int:
             raise QuatrigError(f"--frame must be >= 0, got {args.frame}")
         frames = slice(args.frame, args.frame + 1)
     scene = build_scene(load_clips(args.files), args)
+    if args.frame is not None:
+        from ..render.output import frame_times
+
+        n = len(frame_times(scene, args.fps))
+        if args.frame >= n:
+            raise QuatrigError(f"--frame must be 0..{n - 1} ({n} frames at {args.fps or scene.fps:g} fps); "
+                               f"frame {args.frame} is past the end, the selection is empty")  # fmt: skip
     path, n = render_file(
         scene, args.out, size=size, fps=args.fps, frames=frames, camera=args.camera,
         overwrite=args.force, samples=args.samples, progress=False if args.quiet else None,

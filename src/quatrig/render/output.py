@@ -15,6 +15,7 @@ from .scene import Scene
 
 __all__ = [
     "auto_samples",
+    "FollowCamera",
     "as_scene",
     "frame_times",
     "parse_frames",
@@ -99,8 +100,65 @@ def frame_times(scene: Scene, fps: float | None = None, frames: slice | None = N
     return scene.start + idx / fps
 
 
-def camera_from_spec(spec: str | None, scene: Scene, aspect: float) -> Camera:
-    """A camera framing the whole motion: a named view (:data:`CAMERAS`) or 'yaw,pitch[,distance]' in degrees.
+class FollowCamera:
+    """A camera that tracks the figures: its target follows their centre, smoothed over time.
+
+    The direction (yaw, pitch) and distance stay fixed; the distance frames the largest pose seen around
+    its own centre, so the figure keeps its size on screen while it travels.  Smoothing is a Gaussian of
+    ``smoothing`` seconds over the centres at ``times`` (zero phase: the camera neither lags nor leads).
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> from quatrig.anim import FrameClip
+    >>> sk = humanoid()
+    >>> tr = np.broadcast_to(sk.offsets, (31, len(sk), 3)).copy()
+    >>> tr[:, 0, 0] = np.linspace(0.0, 6.0, 31)                       # walks 6 m along X in 1 s
+    >>> scene = Scene([FrameClip(sk, sk.rest_pose((31,)).rotations, tr, fps=30)])
+    >>> cam = FollowCamera(scene, 16 / 9, np.linspace(0, 1, 31), 0.0, 0.1)
+    >>> bool(cam.at(1.0).target[0] - cam.at(0.0).target[0] > 3.0), bool(cam.at(0.5).distance < 6.0)
+    (True, True)
+    """
+
+    def __init__(self, scene: Scene, aspect: float, times, yaw: float, pitch: float, smoothing: float = 0.5) -> None:
+        self.times = np.asarray(times, dtype=np.float64).reshape(-1)
+        pts = [ch.all_positions(max_samples=len(self.times), times=self.times) for ch in scene.characters]
+        if not pts:
+            pts = [np.zeros((len(self.times), 1, 3))]
+        allp = np.concatenate(pts, axis=1)  # (T, J, 3)
+        centre = (np.nanmin(allp, axis=1) + np.nanmax(allp, axis=1)) / 2.0  # (T, 3)
+        if len(self.times) > 1 and smoothing > 0:
+            dt = max(float(np.median(np.diff(self.times))), 1e-6)
+            sigma = smoothing / dt
+            k = np.arange(-int(3 * sigma) - 1, int(3 * sigma) + 2)
+            w = np.exp(-0.5 * (k / max(sigma, 1e-9)) ** 2)
+            w /= w.sum()
+            # odd reflection at the ends keeps a steady walk steady up to the first and last frame
+            pad = np.pad(centre, ((len(k) // 2, len(k) // 2), (0, 0)), mode="reflect", reflect_type="odd")
+            centre = np.stack([np.convolve(pad[:, c], w, mode="valid") for c in range(3)], axis=1)
+        self.centres = centre
+        rel = allp - centre[:, None, :]
+        lo, hi = np.nanmin(rel.reshape(-1, 3), axis=0), np.nanmax(rel.reshape(-1, 3), axis=0)
+        self.base = Camera(yaw=yaw, pitch=pitch).frame(np.stack([lo, hi]), aspect, margin=scene.margin)
+        self.offset = self.base.target.copy()  # the framed box's centre relative to the tracked centre
+
+    def target_at(self, time: float) -> np.ndarray:
+        """(3,) point looked at, at ``time``."""
+        return np.array([np.interp(time, self.times, self.centres[:, c]) for c in range(3)]) + self.offset
+
+    def at(self, time: float) -> Camera:
+        """The camera at ``time``."""
+        cam = self.base.copy()
+        cam.target = self.target_at(time)
+        return cam
+
+
+def camera_from_spec(spec: str | None, scene: Scene, aspect: float, times=None):
+    """A camera framing the motion at ``times`` (default: the whole clip).
+
+    ``spec``: a named view (:data:`CAMERAS`), 'yaw,pitch[,distance]' in degrees (aimed at the framed
+    content, the distance replacing the framed one), or 'follow' (a :class:`FollowCamera` from the default
+    direction, tracking the figures; 'follow,yaw,pitch' sets its direction).
 
     Examples
     --------
@@ -112,28 +170,34 @@ def camera_from_spec(spec: str | None, scene: Scene, aspect: float) -> Camera:
     >>> round(float(np.degrees(cam.yaw)), 1), bool(cam.eye[2] > 1)
     (0.0, True)
     """
-    cam = scene.default_camera(aspect)
+    yaw, pitch = scene.view_angles
     if spec is None or spec == "":
-        return cam
+        return scene.camera_for(aspect, times=times)
     distance = None
-    key = str(spec).lower()
+    key = str(spec).lower().replace(" ", "")
+    follow = key == "follow" or key.startswith("follow,")
+    if follow:
+        key = key[len("follow,") :] if key.startswith("follow,") else ""
     if key in CAMERAS:
-        yaw, pitch = CAMERAS[key]
-    else:
+        yaw, pitch = np.radians(CAMERAS[key])
+    elif key:
         try:
             vals = [float(x) for x in key.split(",")]
         except ValueError:
             vals = []
-        if len(vals) not in (2, 3):
-            raise QuatrigError(f"--camera must be one of {', '.join(CAMERAS)} or yaw,pitch[,distance]; got {spec!r}")
-        yaw, pitch = vals[:2]
+        if len(vals) not in (2, 3) or (follow and len(vals) != 2):
+            views = ", ".join(CAMERAS)
+            raise QuatrigError(f"--camera must be one of {views}, yaw,pitch[,distance] or follow[,VIEW]; got {spec!r}")
+        yaw, pitch = np.radians(vals[:2])
         distance = vals[2] if len(vals) == 3 else None
-    cam.yaw, cam.pitch = np.radians(yaw), np.radians(np.clip(pitch, -89.0, 89.0))
-    lo, hi = scene.bounds()
-    cam.frame(np.stack([lo, hi]), aspect, margin=scene.margin)
+    pitch = float(np.clip(pitch, -np.radians(89.0), np.radians(89.0)))
+    if follow:
+        t = frame_times(scene) if times is None else np.asarray(times, dtype=np.float64).reshape(-1)
+        return FollowCamera(scene, aspect, t, float(yaw), pitch)
+    if distance is not None and distance <= 0:
+        raise QuatrigError(f"camera distance must be positive, got {distance}")
+    cam = scene.camera_for(aspect, times=times, yaw=float(yaw), pitch=pitch)
     if distance is not None:
-        if distance <= 0:
-            raise QuatrigError(f"camera distance must be positive, got {distance}")
         cam.distance = distance
     return cam
 
@@ -142,15 +206,16 @@ def render_image(content, time: float | None = None, size: tuple[int, int] = (12
                  samples: int | None = None, **scene_options) -> np.ndarray:  # fmt: skip
     """(H, W, 3) uint8 image of a clip (or clips, or a scene) at ``time`` (default: its start).
 
-    ``camera`` is a :class:`Camera`, a spec for :func:`camera_from_spec`, or None (frame the motion).
+    ``camera`` is a :class:`Camera`, a spec for :func:`camera_from_spec`, or None (frame this pose).
     """
     from .offscreen import OffscreenRenderer
 
     scene = as_scene(content, **scene_options)
     r = OffscreenRenderer(size, samples=samples)
+    t = scene.start if time is None else float(time)
     try:
-        cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
-        return r.render(scene, scene.start if time is None else float(time), cam)
+        cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect, times=[t])
+        return r.render(scene, t, cam.at(t) if hasattr(cam, "at") else cam)
     finally:
         r.release()
 
@@ -167,7 +232,7 @@ def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: floa
     size : (width, height) in pixels.
     fps : output frame rate (default: the clips' rate; GIFs are capped at 50).
     frames : slice of frame indices at ``fps``.
-    camera : Camera, spec string or None.
+    camera : Camera, spec string or None (frame the rendered frames from the scene's default direction).
     overwrite : replace an existing file.
 
     Returns
@@ -187,7 +252,8 @@ def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: floa
     if kind == "png":
         times = times[:1]
     r = OffscreenRenderer(size, samples=samples)
-    cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect)
+    # frame what is rendered: one frame for a PNG, the selected frames of a video
+    cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect, times=times)
     rate = float(fps or scene.fps)
     name = os.fspath(path)
     try:

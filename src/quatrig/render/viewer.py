@@ -93,6 +93,10 @@ class Viewer:
         fps = scene.fps
         self.player = Player(scene.start, scene.end, fps=fps, loop=True)
         w, h = self.framebuffer_size
+        #: A moving camera (``at(time)``, e.g. --camera follow): its target is applied every frame.
+        self.follow = camera if camera is not None and hasattr(camera, "at") else None
+        if self.follow is not None:
+            camera = self.follow.at(self.player.time)
         self.camera = camera if camera is not None else scene.default_camera(w / max(h, 1))
         self._home = self.camera.copy()
         self.screenshot_after = screenshot_after
@@ -232,6 +236,8 @@ class Viewer:
         w, h = self.framebuffer_size
         if w == 0 or h == 0:
             return
+        if self.follow is not None:
+            self.camera.target = self.follow.target_at(self.player.time)
         self.renderer.render(self.scene, self.player.time, self.camera, self.ctx.screen, (w, h), samples=self.samples)
         self._draw_overlay(w, h)
 
