@@ -70,6 +70,8 @@ CASES = {
     "truncated": (bad("Frames: 2", "Frames: 3"), 21, None, ["truncated", "27 values", "found 18", "2 complete frames",
                                                            "strict=False"]),
     "more values": (bad("0 90 0\n", "0 90 0 7\n"), 20, 24, ["more values than declared", "18 values", "'7'"]),
+    "Frames: 0 with data": (bad("Frames: 2", "Frames: 0"), 19, 1, ["more values than declared", "'Frames: 0'",
+                                                                   "found '0'"]),
     "negative frames": (bad("Frames: 2", "Frames: -2"), 17, 9, ["0 or more", "-2"]),
     "frames not integer": (bad("Frames: 2", "Frames: 2.5"), 17, 9, ["whole number", "'2.5'"]),
     "absurd frames": (bad("Frames: 2", "Frames: 99999999999999999999"), 17, 9, ["absurd frame count"]),
@@ -137,6 +139,24 @@ def test_more_values_ignored_when_not_strict():
     with pytest.warns(UserWarning, match="more values"):
         clip = bvh.read(text, strict=False)
     assert len(clip) == 2
+
+
+def test_frames_zero_with_data_warns_when_not_strict():
+    text = bad("Frames: 2", "Frames: 0")
+    with pytest.warns(UserWarning, match="more values than declared"):
+        clip = bvh.read(text, strict=False)
+    assert len(clip) == 1 and clip.metadata["bvh"]["frames_read"] == 0  # the rest pose
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert (
+            bvh.read(
+                bad(
+                    "Frames: 2\nFrame Time: 0.5\n0 100 0 0 0 0 0 0 0\n10 100 0 90 0 0 0 90 0\n",
+                    "Frames: 0\nFrame Time: 0.5\n  \r\n",
+                )
+            ).metadata["bvh"]["frames_read"]
+            == 0
+        )
 
 
 def test_huge_frame_count_does_not_allocate():

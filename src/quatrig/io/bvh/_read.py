@@ -143,6 +143,12 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
     f_decl = h.frames
     if not h.has_motion or f_decl == 0:
         values = np.zeros((0, c))
+        extra = scan_numbers(data, h.motion_start, len(data), 0).extra if h.has_motion else -1
+        if extra >= 0:
+            msg = f"more values than declared: 'Frames: 0', then found {loc.token_at(extra)}"
+            if strict:
+                raise loc.error(msg, extra)
+            warnings.warn(str(loc.error(msg + " (ignored)", extra)), stacklevel=2)
     else:
         if c == 0:
             if f_decl > MAX_EMPTY_FRAMES:
