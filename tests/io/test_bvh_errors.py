@@ -67,7 +67,7 @@ CASES = {
     "motion nan": (bad("10 100 0 90", "10 100 NaN 90"), 20, 8, ["finite number", "'NaN'"]),
     "motion inf": (bad("10 100 0 90", "10 100 -inf 90"), 20, 8, ["finite number", "'-inf'"]),
     "motion overflow": (bad("10 100 0 90", "10 100 1e999 90"), 20, 8, ["finite number", "'1e999'", "overflows"]),
-    "truncated": (bad("Frames: 2", "Frames: 3"), 21, None, ["truncated", "27 values", "found 18", "2 complete frames",
+    "truncated": (bad("Frames: 2", "Frames: 3"), 20, 23, ["truncated", "27 values", "found 18", "2 complete frames",
                                                            "strict=False"]),
     "more values": (bad("0 90 0\n", "0 90 0 7\n"), 20, 24, ["more values than declared", "18 values", "'7'"]),
     "Frames: 0 with data": (bad("Frames: 2", "Frames: 0"), 19, 1, ["more values than declared", "'Frames: 0'",
@@ -139,6 +139,19 @@ def test_more_values_ignored_when_not_strict():
     with pytest.warns(UserWarning, match="more values"):
         clip = bvh.read(text, strict=False)
     assert len(clip) == 2
+
+
+def test_truncated_points_after_the_last_value(monkeypatch):
+    # a frame cut mid-line, trailing blank lines: the error is where the values stop, not past the end
+    text = GOOD.replace("Frames: 2", "Frames: 3")[: GOOD.index("90 0 0 0 90 0") + 2] + "\n\n\n"
+    for min_bytes in (1 << 30, 0):  # Python and numba token paths
+        monkeypatch.setattr(bvh._numbers, "NUMBA_MIN_BYTES", min_bytes)
+        with pytest.raises(FormatError, match="1 complete frame;") as info:
+            bvh.read(text)
+        assert (info.value.line, info.value.column) == (20, 12)
+    with pytest.raises(FormatError) as info:
+        bvh.read(GOOD[: GOOD.index("0 100 0")])  # no values at all: just after the frame time
+    assert (info.value.line, info.value.column) == (18, 16)
 
 
 def test_frames_zero_with_data_warns_when_not_strict():

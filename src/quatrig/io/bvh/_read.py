@@ -204,11 +204,13 @@ def _motion_values(data: bytes, loc: Locator, h: Header, c: int, strict: bool) -
         complete = n // c
         msg = (f"truncated motion: 'Frames: {h.frames}' × {c} channels needs {want} values, found {n} "
                f"({complete} complete frame{'s' if complete != 1 else ''}")  # fmt: skip
+        # point just after the last value read (or after the frame time when there is none)
+        at = int(token_spans(data, h.motion_start, len(data), np.array([n - 1]))[1][0]) if n else h.motion_start
         if strict:
-            raise loc.error(msg + "; strict=False loads them)", len(data), column=False)
+            raise loc.error(msg + "; strict=False loads them)", at)
         if complete == 0:
-            raise loc.error(msg + "; nothing to load)", len(data), column=False)
-        warnings.warn(str(loc.error(msg + " loaded)", len(data), column=False)), stacklevel=3)
+            raise loc.error(msg + "; nothing to load)", at)
+        warnings.warn(str(loc.error(msg + " loaded)", at)), stacklevel=3)
         return scan.values[: complete * c].reshape(complete, c)
     if scan.extra >= 0:
         msg = (f"more values than declared: 'Frames: {h.frames}' × {c} channels = {want} values, then found "
