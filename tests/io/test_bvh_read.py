@@ -43,6 +43,20 @@ def test_text_and_bytes_input(fixtures_dir):
     assert a.name == "simple" and b.name == ""
 
 
+def test_str_path_starting_with_hierarchy_is_a_path(fixtures_dir, tmp_path, monkeypatch):
+    src = fixtures_dir / "bvh" / "simple.bvh"
+    (tmp_path / "HIERARCHY_walk.bvh").write_bytes(src.read_bytes())
+    monkeypatch.chdir(tmp_path)
+    clip = bvh.read("HIERARCHY_walk.bvh")
+    assert clip.name == "HIERARCHY_walk" and clip.metadata["bvh"]["path"] == "HIERARCHY_walk.bvh"
+    assert bvh.read_header("HIERARCHY_walk.bvh").names[:2] == ["hip", "knee"]
+    # one-line text is still text; a missing file that does not look like BVH is "no such file"
+    one_line = " ".join(src.read_text().split())
+    assert bvh.read(one_line).skeleton == clip.skeleton
+    with pytest.raises(quatrig.QuatrigError, match="HIERARCHY_run.bvh: no such file"):
+        bvh.read("HIERARCHY_run.bvh")
+
+
 def test_odd_channels_against_scipy(fixtures_dir):
     """Any channel order, 0/1/2 rotation channels, position channels on a child, missing components = 0."""
     path = fixtures_dir / "bvh" / "odd_channels.bvh"

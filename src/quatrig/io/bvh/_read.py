@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import warnings
 from pathlib import Path
 
@@ -21,10 +22,22 @@ __all__ = ["read", "read_header"]
 MAX_EMPTY_FRAMES = 1_000_000
 
 
+def _is_text(s: str) -> bool:
+    """A str is BVH text if it has a line break, or starts with 'HIERARCHY' + whitespace and names no file."""
+    if "\n" in s or "\r" in s:
+        return True
+    if re.match(r"\s*HIERARCHY\s", s) is None:
+        return False
+    try:
+        return not os.path.exists(s)
+    except (OSError, ValueError):  # too long a name, NUL in it
+        return True
+
+
 def _source(path_or_text) -> tuple[bytes, str, Path | None]:
     if isinstance(path_or_text, (bytes, bytearray, memoryview)):
         return bytes(path_or_text), "<bytes>", None
-    if isinstance(path_or_text, str) and ("\n" in path_or_text or path_or_text.lstrip().startswith("HIERARCHY")):
+    if isinstance(path_or_text, str) and _is_text(path_or_text):
         return path_or_text.encode("utf-8"), "<string>", None
     if isinstance(path_or_text, (str, os.PathLike)):
         p = Path(path_or_text)
@@ -74,8 +87,9 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
     Parameters
     ----------
     path_or_text : str, os.PathLike or bytes
-        A path, or the BVH text itself (a str with a line break or starting with
-        ``HIERARCHY``), or its bytes.
+        A path, or the BVH text itself (a str with a line break, or one that
+        starts with ``HIERARCHY`` and a space and is not the name of a file),
+        or its bytes.
     strict : bool
         If False, a truncated motion block loads its complete frames (with a
         warning), values past the declared count are ignored, and a file that
