@@ -179,3 +179,14 @@ def test_gltf_clip_to_bvh_keeps_world_positions(corpus_dir, name):
     assert len(keep) >= len(frames.names) - int(frames.skeleton.end_sites.sum())
     size = max(1.0, float(np.abs(frames.world_positions()).max()))
     np.testing.assert_allclose(back.world_positions()[:, keep], frames.world_positions()[:, ours], atol=1e-6 * size)
+
+
+def test_write_into_missing_folder_names_the_target(tmp_path, fixtures_dir):
+    clip = bvh.read(fixtures_dir / "bvh" / "simple.bvh")
+    target = tmp_path / "no" / "such" / "walk.bvh"
+    with pytest.raises(quatrig.QuatrigError, match=r"walk\.bvh: cannot write .*folder .*such does not exist") as info:
+        bvh.write(clip, target)
+    assert ".tmp" not in str(info.value) and not isinstance(info.value, FileNotFoundError)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(quatrig.QuatrigError, match="is not a folder"):
+        bvh.write(clip, tmp_path / "file" / "walk.bvh")

@@ -280,6 +280,10 @@ def write(
     """
     text = to_text(clip, rotation_order, precision, scale=scale)
     path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise QuatrigError(f"{path}: cannot write the BVH file, the folder {folder} {what}")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent if str(path.parent) else ".")
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
