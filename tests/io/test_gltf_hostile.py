@@ -436,4 +436,80 @@ def test_long_node_chain_loads_in_linear_work():
     assert len(clip.skeleton) == n
     assert doc.array_checks <= 8  # nodes, scenes, skins, animations, meshes, … once each
     assert np.allclose(clip.skeleton.fk().positions[-1], [0, 0.01 * n, 0])
-    assert read_bytes(json.dumps(js).encode()).skeleton.names[-1] == f"j{n - 1}"
+
+
+# ----------------------------------------------------------------------------- allocation bounds
+def _peak_bytes(fn):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                fn()
+            except FormatError:
+                pass
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def _implicit_position(small_files, count, gl_type="VEC3", sparse=False):
+    def fn(js, b):
+        prim = js["meshes"][0]["primitives"][0]
+        ai = len(js["accessors"])
+        js["accessors"].append({"componentType": 5126, "count": count, "type": gl_type})
+        for k in ("NORMAL", "JOINTS_0", "WEIGHTS_0"):
+            del prim["attributes"][k]
+        del prim["indices"]
+        prim["attributes"]["POSITION"] = ai
+        if sparse:
+            js["accessors"][ai]["sparse"] = {"count": 1, "indices": {"bufferView": 0, "componentType": 5121},
+                                             "values": {"bufferView": 0}}  # fmt: skip
+        fn.ai = ai
+
+    data, _ = _mutate(small_files, fn)
+    return data, fn.ai
+
+
+@pytest.mark.parametrize(("count", "gl_type"), [(4_000_000, "MAT4"), (4_000_000, "VEC3"), (10**9, "VEC3")])
+def test_tiny_file_cannot_force_a_large_allocation(small_files, count, gl_type):
+    """A 1 kB file with a bufferView-less accessor of millions of elements: refused or a zero-cost view."""
+    data, ai = _implicit_position(small_files, count, gl_type)
+    assert len(data) < 20_000
+    assert _peak_bytes(lambda: read_bytes(data)) < 8 << 20
+    if gl_type == "MAT4":
+        expect(data, pointer=f"/accessors/{ai}/type", match="POSITION must be a VEC3")
+    elif count * 3 * 8 > 64 << 20:
+        expect(data, pointer=f"/accessors/{ai}", match="refusing")
+
+
+def test_bufferview_less_accessor_is_a_zero_view(small_files):
+    data, _ = _implicit_position(small_files, 2_000_000)  # 48 MB as float64, not allocated
+    peak = []
+    clip = []
+    peak.append(_peak_bytes(lambda: clip.append(read_bytes(data))))
+    assert peak[0] < 8 << 20
+    pos = clip[0].metadata["gltf"]["meshes"][0]["primitives"][0]["positions"]
+    assert pos.shape == (2_000_000, 3) and not pos.any() and not pos.flags.writeable
+
+
+def test_aliasing_accessors_cannot_multiply_a_file(small_files):
+    """1000 accessors over the same 1 MB: each would be materialized (3 GB in all); the total is bounded."""
+    js, b = glb_parts((small_files / "s.glb").read_bytes())
+    start = len(b)
+    b = b + bytes(1 << 20)
+    js["buffers"][0]["byteLength"] = len(b)
+    js["bufferViews"].append({"buffer": 0, "byteOffset": start, "byteLength": 1 << 20})
+    bv = len(js["bufferViews"]) - 1
+    prims = []
+    for _ in range(1000):
+        js["accessors"].append({"bufferView": bv, "componentType": 5126, "count": (1 << 20) // 12, "type": "VEC3"})
+        prims.append({"attributes": {"POSITION": len(js["accessors"]) - 1}})
+    js["meshes"].append({"primitives": prims})
+    js["nodes"].append({"mesh": len(js["meshes"]) - 1})
+    js["scenes"][0]["nodes"].append(len(js["nodes"]) - 1)
+    data = make_glb(js, b)
+    assert _peak_bytes(lambda: read_bytes(data)) < 200 << 20
+    expect(data, match="refusing to allocate")

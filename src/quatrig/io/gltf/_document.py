@@ -39,8 +39,12 @@ COMPONENT_TYPES = {
 }
 TYPE_SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*:")
-#: accessors without a bufferView are zeros; refuse to allocate more elements than this for them
-MAX_IMPLICIT_COUNT = 1 << 22
+#: accessors without a bufferView are zeros (a broadcast view, no memory); refuse ones whose values as
+#: float64/int64 would take more than this many bytes (they are read by whatever uses them)
+MAX_IMPLICIT_BYTES = 64 << 20
+#: all accessors materialized from one file may take at most this many bytes (as float64/int64) plus
+#: 16 × their buffers' size: aliasing accessors cannot multiply a small file into a huge allocation
+MAX_ACCESSOR_BYTES = 64 << 20
 
 
 def _is_int(v) -> bool:
@@ -62,6 +66,7 @@ class Document:
         self._buffers: dict[int, bytes] = {}
         self._accessors: dict[int, np.ndarray] = {}
         self._arrays: dict[str, list] = {}
+        self._accessor_bytes = 0
         #: how many times a top-level array was checked (once each; the tests count this)
         self.array_checks = 0
         if not isinstance(js, dict):
@@ -269,9 +274,20 @@ class Document:
         elem = ncomp * csize
         bvi = self.index(a, "bufferView", ptr, "bufferViews")
         off = self.get(a, "byteOffset", ptr, "int", default=0)
+        if info["normalized"] and dtype.kind == "f":
+            raise self.error("normalized is only for integer components", f"{ptr}/normalized")
+        out_dtype = np.dtype(np.float64) if info["normalized"] or dtype.kind == "f" else np.dtype(np.int64)
+        sparse = self.obj(a, "sparse", ptr)
+        out_bytes = count * ncomp * 8
         if bvi is None:
-            if count > MAX_IMPLICIT_COUNT:
-                raise self.error(f"accessor without a bufferView claims {count} elements; refusing to allocate", ptr)
+            if out_bytes > MAX_IMPLICIT_BYTES:
+                raise self.error(f"accessor without a bufferView claims {count} × {info['type']} "
+                                 f"({out_bytes >> 20} MB as float64); refusing to allocate", ptr)  # fmt: skip
+            if sparse is None:  # all zeros: a read-only broadcast view costs no memory
+                out = np.broadcast_to(np.zeros((1, ncomp), dtype=out_dtype), (count, ncomp))
+                self._accessors[i] = out
+                return out
+            self._spend(out_bytes + count * elem, ptr)
             arr = np.zeros((count, ncomp), dtype=dtype)
         else:
             data, start, stride = self.buffer_view(bvi, f"{ptr}/bufferView")
@@ -282,14 +298,12 @@ class Document:
             if need > len(data):
                 raise self.error(f"accessor needs {need} bytes ({count} × {info['type']} from byte {off}) but "
                                  f"bufferView {bvi} has {len(data)}", ptr)  # fmt: skip
+            self._spend(out_bytes + count * elem, ptr)
             arr = np.ndarray((count, ncomp), dtype=dtype, buffer=data, offset=start + off,
                              strides=(stride, csize)).copy()  # fmt: skip
-        sparse = self.obj(a, "sparse", ptr)
         if sparse is not None:
             arr = self._apply_sparse(arr, sparse, f"{ptr}/sparse", dtype, ncomp)
         if info["normalized"]:
-            if dtype.kind == "f":
-                raise self.error("normalized is only for integer components", f"{ptr}/normalized")
             bits = dtype.itemsize * 8
             out = arr.astype(np.float64) / (2 ** (bits - 1) - 1 if dtype.kind == "i" else 2**bits - 1)
             out = np.maximum(out, -1.0)
@@ -302,6 +316,15 @@ class Document:
         out.flags.writeable = False
         self._accessors[i] = out
         return out
+
+    def _spend(self, nbytes: int, ptr: str) -> None:
+        """Count bytes about to be allocated for accessors against the file's budget."""
+        budget = MAX_ACCESSOR_BYTES + 16 * sum(len(b) for b in self._buffers.values())
+        if self._accessor_bytes + nbytes > budget:
+            raise self.error(f"the accessors read so far would take {(self._accessor_bytes + nbytes) >> 20} MB, "
+                             f"more than the file's size justifies ({budget >> 20} MB); refusing to allocate",
+                             ptr)  # fmt: skip
+        self._accessor_bytes += nbytes
 
     def _apply_sparse(self, arr, sparse: dict, ptr: str, dtype, ncomp: int) -> np.ndarray:
         n = self.get(sparse, "count", ptr, "int+", required=True)

@@ -444,16 +444,17 @@ class _Reader:
                 mode = doc.get(prim, "mode", pptr, "int", default=4)
                 item = {"mode": mode}
                 vcount = None
-                for key, width in (("POSITION", 3), ("NORMAL", 3), ("JOINTS_0", 4), ("WEIGHTS_0", 4)):
+                for key, gl_type in (("POSITION", "VEC3"), ("NORMAL", "VEC3"), ("JOINTS_0", "VEC4"),
+                                     ("WEIGHTS_0", "VEC4")):  # fmt: skip
                     ai = doc.index(attrs, key, f"{pptr}/attributes", "accessors")
                     if ai is None:
                         continue
-                    arr = doc.accessor(ai, f"{pptr}/attributes/{key}")
-                    if arr.shape[1] != width:
-                        raise doc.error(f"{key} must have {width} components, found {arr.shape[1]}", f"/accessors/{ai}")
-                    if vcount is not None and len(arr) != vcount:
-                        raise doc.error(f"{key} has {len(arr)} elements but POSITION has {vcount}",
+                    info = doc.accessor_info(ai, f"{pptr}/attributes/{key}")
+                    _check_attribute(doc, key, gl_type, info, ai)
+                    if vcount is not None and info["count"] != vcount:
+                        raise doc.error(f"{key} has {info['count']} elements but POSITION has {vcount}",
                                         f"{pptr}/attributes/{key}")  # fmt: skip
+                    arr = doc.accessor(ai, f"{pptr}/attributes/{key}")
                     vcount = len(arr) if vcount is None else vcount
                     item[{"POSITION": "positions", "NORMAL": "normals", "JOINTS_0": "joints",
                           "WEIGHTS_0": "weights"}[key]] = arr  # fmt: skip
@@ -469,9 +470,16 @@ class _Reader:
                     item["joints"] = lut[jt]
                 ii = doc.index(prim, "indices", pptr, "accessors")
                 if ii is not None:
+                    info = doc.accessor_info(ii, f"{pptr}/indices")
+                    if (
+                        info["type"] != "SCALAR"
+                        or info["componentType"] not in (5121, 5123, 5125)
+                        or info["normalized"]
+                    ):
+                        raise doc.error(f"indices must be a SCALAR accessor of unsigned integers (componentType 5121, "
+                                        f"5123 or 5125, not normalized), found {info['type']} of componentType "
+                                        f"{info['componentType']}", f"/accessors/{ii}")  # fmt: skip
                     idx = doc.accessor(ii, f"{pptr}/indices")
-                    if idx.shape[1] != 1 or np.issubdtype(idx.dtype, np.floating):
-                        raise doc.error("indices must be a SCALAR integer accessor", f"/accessors/{ii}")
                     if vcount is not None and (idx.min() < 0 or idx.max() >= vcount):
                         raise doc.error(f"index {int(idx.max())} is out of range for {vcount} vertices",
                                         f"/accessors/{ii}")  # fmt: skip
@@ -519,6 +527,27 @@ class _Reader:
         if isinstance(self.animation, str) and self.animation == "all":
             return clips
         return clips[0]
+
+
+#: componentType (and normalized) each vertex attribute may have (None: any), glTF 2.0 § 3.7.2.1
+_ATTRIBUTE_TYPES = {
+    "POSITION": None,  # float; KHR_mesh_quantization allows (normalized) integers too
+    "NORMAL": None,
+    "JOINTS_0": None,
+    "WEIGHTS_0": None,
+}
+
+
+def _check_attribute(doc: Document, key: str, gl_type: str, info: dict, ai: int) -> None:
+    """Type and componentType of a vertex attribute accessor, before any of it is read."""
+    if info["type"] != gl_type:
+        raise doc.error(f"{key} must be a {gl_type} accessor, found {info['type']}", f"/accessors/{ai}/type")
+    allowed = _ATTRIBUTE_TYPES[key]
+    if allowed is not None and (info["componentType"], info["normalized"]) not in allowed:
+        want = {"JOINTS_0": "unsigned byte (5121) or unsigned short (5123), not normalized",
+                "WEIGHTS_0": "float (5126), or normalized unsigned byte (5121) / short (5123)"}[key]  # fmt: skip
+        found = f"{info['componentType']}{' normalized' if info['normalized'] else ''}"
+        raise doc.error(f"{key} must be {want}; found componentType {found}", f"/accessors/{ai}/componentType")
 
 
 def read_bytes(data: bytes, path: str | None = None, base_dir=None, **options):
