@@ -186,3 +186,42 @@ def test_characters_sharing_a_clip_share_one_fk():
         n = len(f.joint_models) // 3
         pos = clip.world_positions([0.375])[0][~np.asarray(clip.skeleton.end_sites)] + ch.offset
         assert np.allclose(f.joint_models[k * n : (k + 1) * n, :3, 3], pos, atol=1e-5)
+
+
+def test_names_are_drawn_beside_their_joints_without_overlapping(renderer):
+    from quatrig.render.renderer import _visible_names
+
+    clip = _moving_clip()
+    scene = Scene([clip], show_grid=False, show_shadows=False)
+    cam = scene.default_camera(W / H)
+    plain = renderer.render(scene, 0.5, cam).astype(int)
+    scene.show_names = True
+    named = renderer.render(scene, 0.5, cam).astype(int)
+    frame = scene.frame(0.5)
+    atlas = renderer.renderer.atlas(13)[0]
+    items = _visible_names(frame.names, cam, (W, H), atlas)
+    assert 0 < len(items) < len(frame.names)  # some names are skipped at this size...
+    drawn = {it[1] for it in items}
+    assert "Hips" in drawn  # ...the root's is kept
+    px = cam.project(np.array([it[0] for it in items]), W, H)
+    boxes = [(x + 8 - 3, y - 8 - 3, x + 8 + atlas.text_width(it[1]) + 3, y - 8 + atlas.line_height + 3)
+             for (x, y), it in zip(px, items, strict=True)]  # fmt: skip
+    for i, a in enumerate(boxes):  # no two drawn names overlap (boxes without the outline margin)
+        for b in boxes[i + 1 :]:
+            assert not (a[0] + 4 < b[2] - 4 and b[0] + 4 < a[2] - 4 and a[1] + 4 < b[3] - 4 and b[1] + 4 < a[3] - 4)
+    ys, xs = np.nonzero(np.any(np.abs(named - plain) > 30, axis=-1))
+    assert len(xs) > 50
+    inside = np.zeros(len(xs), bool)
+    for x0, y0, x1, y1 in boxes:
+        inside |= (xs >= x0) & (xs <= x1) & (ys >= y0) & (ys <= y1)
+    assert inside.mean() > 0.95  # the text is where the names belong (not mirrored, not elsewhere)
+
+
+def test_axes_keep_a_minimum_length_on_screen():
+    clip = _moving_clip()
+    scene = Scene([clip], show_axes=True)
+    near = scene.frame(0.5, pixel_size=1e-4)  # zoomed in: the axes keep their world length
+    far = scene.frame(0.5, pixel_size=0.05)  # far away: 28 px at least
+    ln = lambda f: np.linalg.norm(f.tube_models[:, :3, 1], axis=1)  # noqa: E731
+    assert np.allclose(ln(near), 0.07 * scene.characters[0].size, rtol=1e-5)
+    assert np.allclose(ln(far), 28 * 0.05, rtol=1e-5)

@@ -251,17 +251,17 @@ void main() {
     vec2 ndc;
     float depth = 0.0;
     if (screen_space > 0.5) {
-        ndc = vec2(in_anchor.x / viewport.x * 2.0 - 1.0, 1.0 - in_anchor.y / viewport.y * 2.0);
-    } else {
+        ndc = vec2(in_anchor.x / viewport.x * 2.0 - 1.0, (1.0 - in_anchor.y / viewport.y * 2.0) * y_sign);
+    } else {                                 // view_proj already draws upside down when y_sign < 0
         vec4 c = view_proj * vec4(in_anchor, 1.0);
         ndc = c.xy / c.w;
         if (c.w <= 0.0) ndc = vec2(10.0);   // behind the eye: off screen
     }
     vec2 px = in_rect.xy + in_corner * in_rect.zw;
-    ndc += vec2(px.x, -px.y) * 2.0 / viewport;
+    ndc += vec2(px.x, -px.y * y_sign) * 2.0 / viewport;
     v_uv = mix(in_uv.xy, in_uv.zw, in_corner);
     v_color = in_color;
-    gl_Position = vec4(ndc.x, ndc.y * y_sign, depth, 1.0);
+    gl_Position = vec4(ndc, depth, 1.0);
 }
 """
 )
