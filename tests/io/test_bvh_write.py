@@ -190,3 +190,18 @@ def test_write_into_missing_folder_names_the_target(tmp_path, fixtures_dir):
     (tmp_path / "file").write_text("x")
     with pytest.raises(quatrig.QuatrigError, match="is not a folder"):
         bvh.write(clip, tmp_path / "file" / "walk.bvh")
+
+
+def chain(n: int) -> FrameClip:
+    sk = quatrig.Skeleton([f"j{k}" for k in range(n)], list(range(-1, n - 1)), np.tile([0.0, 1.0, 0.0], (n, 1)))
+    return FrameClip(sk, from_euler(np.full((1, n, 3), 1.0), "ZXY", degrees=True))
+
+
+def test_deep_chain_text_is_linear_in_joints():
+    small, deep = bvh.to_text(chain(1000)), bvh.to_text(chain(10_000))
+    head = deep[: deep.index("MOTION")]
+    assert len(head) < 10_000 * 300  # 5 lines of at most MAX_INDENT + 1 tabs and a few words per joint
+    assert len(deep) < 10.5 * len(small)
+    assert max(len(line) - len(line.lstrip("\t")) for line in head.splitlines()) <= bvh._write.MAX_INDENT + 1
+    back = bvh.read(deep)
+    assert back.skeleton.parents.tolist() == list(range(-1, 9_999)) + [9_999]  # + the End Site

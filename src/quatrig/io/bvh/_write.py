@@ -178,6 +178,14 @@ def _dfs_order(parents: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
+#: Deepest indentation (tabs) written; deeper joints are not indented further, so the file stays linear in size.
+MAX_INDENT = 32
+
+
+def _indent(depth: int) -> str:
+    return "\t" * min(depth, MAX_INDENT)
+
+
 def _name(name: str, j: int) -> str:
     name = re.sub(r"\s+", " ", name).strip()
     if not name or name in ("{", "}"):
@@ -210,8 +218,8 @@ def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *
     file_order: list[int] = []
     for j, d in order:
         while open_depths and open_depths[-1] >= d:
-            lines.append("\t" * open_depths.pop() + "}")
-        ind = "\t" * d
+            lines.append(_indent(open_depths.pop()) + "}")
+        ind = _indent(d)
         off = " ".join(_fmt_exact(v * scale) for v in sk.offsets[j])
         if not layout[j] and sk.end_sites[j] and not children[j] and d > 0:
             lines += [f"{ind}End Site", f"{ind}{{", f"{ind}\tOFFSET {off}", f"{ind}}}"]
@@ -221,7 +229,7 @@ def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *
         open_depths.append(d)
         file_order.append(j)
     while open_depths:
-        lines.append("\t" * open_depths.pop() + "}")
+        lines.append(_indent(open_depths.pop()) + "}")
     ordered = [layout[j] for j in file_order]
     values = _channel_values(clip.rotations[:, file_order], clip.translations[:, file_order], ordered, scale)
     values = np.round(values, precision) + 0.0  # no "-0.000000"
