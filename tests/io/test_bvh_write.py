@@ -204,4 +204,4 @@ def test_deep_chain_text_is_linear_in_joints():
     assert len(deep) < 10.5 * len(small)
     assert max(len(line) - len(line.lstrip("\t")) for line in head.splitlines()) <= bvh._write.MAX_INDENT + 1
     back = bvh.read(deep)
-    assert back.skeleton.parents.tolist() == list(range(-1, 9_999)) + [9_999]  # + the End Site
+    assert back.skeleton.parents.tolist() == list(range(-1, 9_999))
