@@ -513,3 +513,35 @@ def test_aliasing_accessors_cannot_multiply_a_file(small_files):
     data = make_glb(js, b)
     assert _peak_bytes(lambda: read_bytes(data)) < 200 << 20
     expect(data, match="refusing to allocate")
+
+
+# ----------------------------------------------------------------------------- attribute component types
+@pytest.mark.parametrize(
+    ("key", "change", "ok"),
+    [
+        ("JOINTS_0", {"componentType": 5126}, False),  # float joints (glTF: unsigned byte/short only)
+        ("JOINTS_0", {"normalized": True}, False),
+        ("JOINTS_0", {"componentType": 5122}, False),  # signed short
+        ("WEIGHTS_0", {"componentType": 5121}, False),  # unsigned byte, not normalized
+        ("WEIGHTS_0", {"componentType": 5121, "normalized": True}, True),
+        ("WEIGHTS_0", {"componentType": 5123, "normalized": True}, True),
+    ],
+)
+def test_joints_and_weights_component_types(small_files, key, change, ok):
+    """Checked before reading, with the accessor's componentType pointer (float joints were an internal error)."""
+
+    def fn(js, b):
+        ai = js["meshes"][0]["primitives"][0]["attributes"][key]
+        js["accessors"][ai].update(change)  # smaller components: the same count still fits in its bufferView
+        fn.ai = ai
+
+    data, _ = _mutate(small_files, fn)
+    if ok:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            clip = read_bytes(data)
+        w = clip.metadata["gltf"]["meshes"][0]["primitives"][0]["weights"]
+        assert w.dtype == np.float64 and w.min() >= 0 and w.max() <= 1
+    else:
+        err = expect(data, pointer=f"/accessors/{fn.ai}/componentType", match=f"{key} must be")
+        assert "internal error" not in str(err)

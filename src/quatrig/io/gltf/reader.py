@@ -533,8 +533,8 @@ class _Reader:
 _ATTRIBUTE_TYPES = {
     "POSITION": None,  # float; KHR_mesh_quantization allows (normalized) integers too
     "NORMAL": None,
-    "JOINTS_0": None,
-    "WEIGHTS_0": None,
+    "JOINTS_0": {(5121, False), (5123, False)},
+    "WEIGHTS_0": {(5126, False), (5121, True), (5123, True)},
 }
 
 
