@@ -110,3 +110,36 @@ def test_player_real_time_and_controls():
     assert p.speed > 2.0
     p.seek(0.5)
     assert p.time == pytest.approx(2.0)
+
+
+def test_reference_root_hidden_through_zero_length_chains():
+    from quatrig.render.scene import reference_joints
+
+    # an empty root node, a zero-length armature root on the floor, then a body 1 m above it
+    par = np.array([-1, 0, 1, 2, 3, 2, 5, 2])
+    pos = np.array([[0, 0, 0], [0, 0, 0], [0, 1.0, 0], [0.15, 0.55, 0], [0.15, 0.1, 0], [-0.15, 0.55, 0],
+                    [-0.15, 0.1, 0], [0, 1.6, 0]], float)  # fmt: skip
+    assert reference_joints(par, pos, 1.6).tolist() == [True, True] + [False] * 6
+    # a rig of one bone standing on the floor is a body, not a reference point
+    assert not reference_joints(np.array([-1, 0]), np.array([[0, 0, 0], [0, 2.0, 0]]), 2.0).any()
+    # a human whose root is the hips is drawn whole
+    sk = humanoid()
+    assert not reference_joints(sk.parents, sk.fk().positions, 1.7).any()
+
+
+def test_fox_draws_no_bone_from_the_floor():
+    import quatrig
+    from support import corpus_files
+
+    files = list(corpus_files("gltf", "Fox.glb"))
+    if not files:
+        pytest.skip("corpus Fox.glb not present")
+    clip = quatrig.load(files[0])
+    clip = clip[0] if isinstance(clip, (list, tuple)) else clip
+    ch = Character(clip)
+    names = [clip.skeleton.names[j] for j in np.nonzero(ch.hidden)[0]]
+    assert names == ["_rootJoint", "b_Root_00"]
+    f = Scene([ch]).frame(clip.start)
+    heads = f.bone_models[:, :3, 3]
+    floor = clip.world_positions([clip.start])[0][~ch.hidden][:, 1].min()
+    assert np.all(heads[:, 1] > floor + 0.05 * ch.size)  # every drawn bone starts on the body, none on the floor

@@ -149,12 +149,22 @@ class Character:
         return self.world_at(ft)[1][:, ~self.hidden]
 
 
+def _descendants(parents: np.ndarray, j: int) -> int:
+    """How many joints lie below joint ``j`` (parents stored before children)."""
+    below = np.zeros(len(parents), dtype=bool)
+    for k in range(j + 1, len(parents)):
+        p = parents[k]
+        below[k] = p == j or (p >= 0 and below[p])
+    return int(below.sum())
+
+
 def reference_joints(parents: np.ndarray, positions: np.ndarray, size: float) -> np.ndarray:
     """(J,) bool: roots that are reference points rather than body joints (not drawn).
 
     From each root, a chain of joints with one child at zero distance is walked down (glTF rigs often
     stack an empty root node on an armature root); the joint reached is a reference point when it is
-    far from all its children (e.g. on the floor under the hips): it, and the chain above it, are hidden.
+    far from all its children (more than a quarter of the figure), and either much farther than a typical
+    bone or on the floor with them above it (e.g. under the hips): it, and the chain above it, are hidden.
 
     Examples
     --------
@@ -179,7 +189,12 @@ def reference_joints(parents: np.ndarray, positions: np.ndarray, size: float) ->
         j = chain[-1]
         kids = np.nonzero(parents == j)[0]
         d = np.linalg.norm(positions[kids] - positions[j], axis=1)
-        if len(kids) and np.all(d > 0.25 * size) and np.all(d > 3.0 * typical):
+        if not len(kids) or not np.all(d > 0.25 * size):
+            continue
+        # far from its children compared to the other bones, or on the floor with the body above it
+        on_floor = positions[j, 1] - positions[:, 1].min() < 0.05 * size
+        above = np.all(positions[kids, 1] - positions[j, 1] > 0.2 * size)
+        if np.all(d > 3.0 * typical) or (on_floor and above and _descendants(parents, j) >= 4):
             hidden[chain] = True
     return hidden
 
