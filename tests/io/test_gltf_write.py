@@ -285,3 +285,13 @@ def test_random_skeletons_round_trip(tmp_path, n, frames, seed, glb):
     assert np.abs(back.world_positions(t) - clip.world_positions(t)).max() <= 1e-5 * max(
         np.ptp(clip.world_positions(t).reshape(-1, 3), axis=0).max(), 1.0
     )
+
+
+@pytest.mark.parametrize("name", ["a.glb", "a.gltf"])
+def test_missing_folder_is_a_clear_error_naming_the_output(tmp_path, name):
+    out = tmp_path / "no" / "such" / name
+    with pytest.raises(QuatrigError) as info:
+        quatrig.save(walk_clip(frames=3), out)
+    assert str(out) in str(info.value) and "does not exist" in str(info.value)
+    assert ".part" not in str(info.value)
+    assert not (tmp_path / "no").exists()

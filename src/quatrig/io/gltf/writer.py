@@ -237,9 +237,12 @@ def _file_mode(path: Path) -> int:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary file beside ``path``, then rename it into place."""
+    """Write to a temporary file beside ``path``, then rename it into place (errors name ``path``)."""
     mode = _file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    except OSError as exc:
+        raise QuatrigError(f"{path}: cannot write ({exc.strerror})") from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -312,6 +315,9 @@ def write(
         raise QuatrigError(f"{path}: expected a .glb or .gltf file name")
     if fps is not None and not (np.isfinite(fps) and fps > 0):
         raise QuatrigError(f"fps must be a positive number, got {fps}")
+    if not path.parent.is_dir():
+        why = "does not exist" if not path.parent.exists() else "is not a folder"
+        raise QuatrigError(f"{path}: cannot write, folder {path.parent} {why}")
     clips = _as_clips(clip)
     sk = clips[0].skeleton
     nj = len(sk)
