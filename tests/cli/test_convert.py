@@ -44,11 +44,8 @@ def test_glb_written_by_us_converts_to_gltf_and_back(tmp_path, capsys):
 
 def test_bvh_to_gltf_round_trip_in_centimetres(tmp_path, capsys):
     clip = _clip(scale=100.0)
-    try:
-        quatrig.save(clip, tmp_path / "cm.bvh")
-        src = quatrig.load(tmp_path / "cm.bvh")
-    except (NotImplementedError, ImportError) as exc:
-        pytest.skip(f"BVH reader/writer not available yet: {exc}")
+    quatrig.save(clip, tmp_path / "cm.bvh")
+    src = quatrig.load(tmp_path / "cm.bvh")
     assert main(["convert", str(tmp_path / "cm.bvh"), str(tmp_path / "cm.glb")]) == 0
     out = capsys.readouterr().out
     assert "scale: 0.01" in out and "cm" in out
@@ -64,10 +61,7 @@ PICK = [p for p in BVH if p.name in ("bvh11_cmu_131_01.bvh", "bvhtoolbox_walk01.
 
 @pytest.mark.parametrize("path", PICK, ids=[p.name for p in PICK])
 def test_corpus_bvh_to_gltf_same_world_positions(tmp_path, path, capsys):
-    try:
-        src = quatrig.load(path)
-    except (NotImplementedError, ImportError) as exc:
-        pytest.skip(f"BVH reader not available yet: {exc}")
+    src = quatrig.load(path)
     assert main(["convert", str(path), str(tmp_path / "x.glb")]) == 0
     out = capsys.readouterr().out
     s = float(out.split("scale: ")[1].split()[0])
@@ -125,3 +119,38 @@ def test_user_errors_exit_1_with_one_line(tmp_path, corpus_dir, capsys):
     assert main(["convert", str(fox), str(tmp_path / "x.obj")]) == 1
     assert "supported" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_first_of_several_animations_is_said(tmp_path, corpus_dir, capsys):
+    fox = corpus_dir / "gltf" / "Fox.glb"
+    assert main(["convert", str(fox), str(tmp_path / "fox.bvh")]) == 0
+    out = capsys.readouterr().out
+    assert "(animation 'Survey', 1 of 3; --animation NAME|INDEX|all to choose)" in out
+    assert main(["convert", str(fox), str(tmp_path / "run.bvh"), "--animation", "2"]) == 0
+    assert "(animation 'Run', 3 of 3)" in capsys.readouterr().out
+
+
+def test_animation_argument_prefers_an_exact_name_to_an_index(tmp_path, capsys):
+    sk = humanoid()
+    rest = np.tile(sk.rest_rotations, (3, 1, 1))
+    clips = [FrameClip(sk, rest, fps=10 * (k + 1), name=n) for k, n in enumerate(["intro", "2", "outro"])]
+    quatrig.save(clips, tmp_path / "three.glb")
+    for arg, want in [("2", "2"), ("0", "intro"), ("-1", "outro"), ("outro", "outro")]:
+        out = tmp_path / f"pick{arg}.bvh"
+        assert main(["convert", str(tmp_path / "three.glb"), str(out), "--animation", arg]) == 0
+        assert f"clip(s) ('{want}')" in capsys.readouterr().out, arg
+    assert quatrig.load(tmp_path / "three.glb", animation="2").name == "2"  # the reader API agrees
+    assert quatrig.load(tmp_path / "three.glb", animation=2).name == "outro"
+    assert main(["convert", str(tmp_path / "three.glb"), str(tmp_path / "x.bvh"), "--animation", "7"]) == 1
+    assert "outside 0..2" in capsys.readouterr().err
+
+
+def test_loading_shows_progress_when_asked(tmp_path, monkeypatch, capsys):
+    quatrig.save(_clip(scale=100.0), tmp_path / "cm.bvh")
+    monkeypatch.setenv("QUATRIG_PROGRESS", "1")
+    assert main(["convert", str(tmp_path / "cm.bvh"), str(tmp_path / "cm.glb")]) == 0
+    err = capsys.readouterr().err
+    assert "loading cm.bvh" in err and "done in" in err
+    monkeypatch.setenv("QUATRIG_PROGRESS", "0")
+    assert main(["convert", str(tmp_path / "cm.bvh"), str(tmp_path / "cm2.glb")]) == 0
+    assert "loading" not in capsys.readouterr().err

@@ -85,11 +85,8 @@ def test_everything_we_write_is_validator_clean(tmp_path):
                 clips = quatrig.load(p, animation="all")
                 write(clips, tmp_path / f"re_{p.stem}.glb")
                 paths.append(tmp_path / f"re_{p.stem}.glb")
-    for p in corpus_files("bvh", "*.bvh")[:6]:  # BVH → glTF as `quatrig convert` does it
-        try:
-            clip = quatrig.load(p)
-        except (NotImplementedError, ImportError):
-            break
+    for p in corpus_files("bvh", "*.bvh"):  # every corpus BVH → glTF as `quatrig convert` does it
+        clip = quatrig.load(p)
         write(clip, tmp_path / f"bvh_{p.stem}.glb")
         paths.append(tmp_path / f"bvh_{p.stem}.glb")
     reports = validate(paths)

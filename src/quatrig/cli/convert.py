@@ -25,7 +25,9 @@ def register(sub) -> None:
     )
     p.add_argument("input", metavar="IN", help="file to read (.bvh, .glb, .gltf)")
     p.add_argument("output", metavar="OUT", help="file to write (.bvh, .glb, .gltf)")
-    p.add_argument("--animation", metavar="NAME", help="glTF input: animation name or index, or 'all' (glTF output)")
+    p.add_argument("--animation", metavar="NAME|INDEX|all",
+                   help="glTF input: the animation with this name (an exact name wins), else this index (0 is the "
+                        "first), or 'all' (glTF output); default: the first")  # fmt: skip
     p.add_argument("--scale", metavar="S", default=None,
                    help="multiply positions by S; 'auto' infers metres from the figure's size (default: auto "
                         "for BVH → glTF, else 1)")  # fmt: skip
@@ -36,12 +38,50 @@ def register(sub) -> None:
 
 
 def _parse_animation(value: str | None):
-    if value is None or value == "all":
-        return value
-    try:
-        return int(value)
-    except ValueError:
-        return value
+    """The --animation value as the reader takes it: the string itself (a name first, else an index)."""
+    return value
+
+
+class _Spinner:
+    """A one-line spinner with elapsed seconds on stderr while slow work runs (e.g. loading a long file)."""
+
+    def __init__(self, message: str, enabled: bool | None = None) -> None:
+        from .._progress import _enabled
+
+        self.message = message
+        self.enabled = _enabled(enabled)
+        self._stop = None
+        self._thread = None
+
+    def _run(self) -> None:
+        import sys
+        import time
+
+        t0 = time.perf_counter()
+        k = 0
+        marks = "|/-\\"
+        while True:
+            sys.stderr.write(f"\r{self.message} {marks[k % 4]} {time.perf_counter() - t0:.1f} s ")
+            sys.stderr.flush()
+            k += 1
+            if self._stop.wait(0.2):
+                break
+        sys.stderr.write(f"\r{self.message} done in {time.perf_counter() - t0:.1f} s\n")
+        sys.stderr.flush()
+
+    def __enter__(self) -> _Spinner:
+        if self.enabled:
+            import threading
+
+            self._stop = threading.Event()
+            self._thread = threading.Thread(target=self._run, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
 
 
 def _scale_arg(value: str | None):
@@ -62,7 +102,6 @@ def run(args) -> int:
     import numpy as np
 
     from .. import io
-    from .._progress import Progress
     from ..errors import QuatrigError
 
     src, dst = Path(args.input), Path(args.output)
@@ -88,40 +127,43 @@ def run(args) -> int:
         if src_ext not in GLTF_EXTS:
             raise QuatrigError(f"--animation applies to glTF input; {src.name} holds one clip")
         read_opts["animation"] = animation
-    with Progress(3, f"converting {src.name}", enabled=None, unit="steps") as bar:
+    with _Spinner(f"loading {src.name}"):
         loaded = io.load(src, **read_opts)
-        bar.update(1)
-        clips = loaded if isinstance(loaded, list) else [loaded]
-        if len(clips) > 1 and not to_gltf:
-            names = ", ".join(c.name or "?" for c in clips)
-            raise QuatrigError(f"{dst_ext} holds one clip but {src.name} gave {len(clips)} ({names}); "
-                               "choose one with --animation")  # fmt: skip
-        n_frames = sum(len(c.frame_times) for c in clips)
-        if to_gltf:
-            from ..io import gltf
+    clips = loaded if isinstance(loaded, list) else [loaded]
+    if len(clips) > 1 and not to_gltf:
+        names = ", ".join(c.name or "?" for c in clips)
+        raise QuatrigError(f"{dst_ext} holds one clip but {src.name} gave {len(clips)} ({names}); "
+                           "choose one with --animation")  # fmt: skip
+    n_frames = sum(len(c.frame_times) for c in clips)
+    if to_gltf:
+        from ..io import gltf
 
-            report = gltf.write(clips if len(clips) > 1 else clips[0], dst, scale=scale, mesh=not args.no_mesh,
-                                fps=args.fps, progress=None if n_frames > 2000 else False)  # fmt: skip
-            bar.update(2)
-            s, reason = report.scale, report.scale_reason
+        # the writer shows its own bar (keys written) on long clips
+        report = gltf.write(clips if len(clips) > 1 else clips[0], dst, scale=scale, mesh=not args.no_mesh,
+                            fps=args.fps, progress=None if n_frames > 2000 else False)  # fmt: skip
+        s, reason = report.scale, report.scale_reason
+    else:
+        clip = clips[0]
+        if args.fps is not None:
+            clip = clip.to_frames(args.fps)
+        if scale == "auto":
+            from ..io.gltf import infer_scale
+
+            choice = infer_scale(clip)
+            s, reason = choice.scale, choice.reason
         else:
-            clip = clips[0]
-            if args.fps is not None:
-                clip = clip.to_frames(args.fps)
-            if scale == "auto":
-                from ..io.gltf import infer_scale
-
-                choice = infer_scale(clip)
-                s, reason = choice.scale, choice.reason
-            else:
-                s = 1.0 if scale is None else scale
-                reason = "units unchanged" if scale is None else f"scale {s:g} given"
-            bar.update(1)
-            opts = {"scale": s} if s != 1.0 else {}
+            s = 1.0 if scale is None else scale
+            reason = "units unchanged" if scale is None else f"scale {s:g} given"
+        opts = {"scale": s} if s != 1.0 else {}
+        with _Spinner(f"writing {dst.name}"):
             io.save(clip, dst, overwrite=True, **opts)
-            bar.update(1)
     clip = clips[0]
     names = ", ".join(repr(c.name) for c in clips if c.name) or "unnamed"
     print(f"wrote {dst}: {len(clip.skeleton)} joints, {len(clips)} clip(s) ({names}), {clip.duration:.3f} s")
+    gmeta = clip.metadata.get("gltf") if isinstance(clip.metadata, dict) else None
+    if gmeta and len(clips) == 1 and len(gmeta.get("animations", [])) > 1:
+        k, all_names = gmeta["animation"], gmeta["animations"]
+        how = "" if animation is not None else "; --animation NAME|INDEX|all to choose"
+        print(f"(animation {all_names[k]!r}, {k + 1} of {len(all_names)}{how})")
     print(f"scale: {s:.6g} — {reason}")
     return 0

@@ -283,17 +283,24 @@ class _Reader:
         if isinstance(sel, str) and sel == "all":
             return list(enumerate(anims))
         if isinstance(sel, (int, np.integer)) and not isinstance(sel, bool):
-            if not -len(anims) <= sel < len(anims):
-                raise QuatrigError(f"{self.path}: animation index {sel} is outside 0..{len(anims) - 1}; "
-                                   f"available: {', '.join(names) or 'none'}")  # fmt: skip
-            k = int(sel) % len(anims)
-            return [(k, anims[k])]
+            return self.select_animations_by_index(int(sel), anims, names)
         if isinstance(sel, str):
             for k, n in enumerate(names):
                 if n == sel:
                     return [(k, anims[k])]
+            try:  # "1" from a command line: an index, when no animation has that name
+                return self.select_animations_by_index(int(sel), anims, names)
+            except ValueError:
+                pass
             raise QuatrigError(f"{self.path}: no animation named {sel!r}; available: {', '.join(names) or 'none'}")
         raise QuatrigError(f"animation must be a name, an index or 'all', got {sel!r}")
+
+    def select_animations_by_index(self, sel: int, anims: list, names: list[str]) -> list[tuple[int, dict]]:
+        if not -len(anims) <= sel < len(anims):
+            raise QuatrigError(f"{self.path}: animation index {sel} is outside 0..{len(anims) - 1}; "
+                               f"available: {', '.join(names) or 'none'}")  # fmt: skip
+        k = sel % len(anims)
+        return [(k, anims[k])]
 
     def clip(self, a: int, anim: dict) -> KeyframeClip:
         doc = self.doc
