@@ -15,7 +15,7 @@ from ..anim import Clip
 from ..errors import QuatrigError
 
 __all__ = [
-    "use_agg", "choose_joints", "euler_order", "rotation_curves", "angular_speed", "trajectories",
+    "use_agg", "choose_joints", "MINOR_JOINTS", "euler_order", "rotation_curves", "angular_speed", "trajectories",
     "pose_3d", "overview", "gimbal_curves",
 ]  # fmt: skip
 
@@ -37,10 +37,26 @@ def _frames(clip: Clip, max_samples: int = 2000) -> np.ndarray:
     return t
 
 
-def choose_joints(clip: Clip, n: int = 4) -> list[int]:
-    """Up to ``n`` joints that move most: largest total local rotation travel, ties broken by depth.
+#: Name parts of joints that are never chosen automatically (with everything below them): their small,
+#: noisy rotations would win on travel over the limbs that carry the motion.
+MINOR_JOINTS = ("finger", "thumb", "index", "middle", "ring", "pinky", "little", "toe", "eye", "jaw", "tongue")
 
-    End Sites and joints that never turn are left out.
+
+def _minor(names, parents) -> np.ndarray:
+    """(J,) bool: finger, thumb, toe, ... joints and everything below them."""
+    minor = np.array([any(m in n.lower() for m in MINOR_JOINTS) for n in names], dtype=bool)
+    for j, p in enumerate(parents):  # parents come before children
+        if p >= 0 and minor[p]:
+            minor[j] = True
+    return minor
+
+
+def choose_joints(clip: Clip, n: int = 4) -> list[int]:
+    """Up to ``n`` joints that move most: largest rotation travel of the median-filtered local rotations.
+
+    End Sites, fingers, thumbs and toes (and what hangs below them) are left out, unless nothing else
+    moves; the quaternions are median-filtered over ~0.1 s first, so jitter (mocap noise on small joints)
+    does not add up to travel.  Ties keep the skeleton order.
 
     Examples
     --------
@@ -49,15 +65,26 @@ def choose_joints(clip: Clip, n: int = 4) -> list[int]:
     >>> [clip.skeleton.names[j] for j in choose_joints(clip, 2)]
     ['LeftLowerArm', 'RightLowerArm']
     """
-    from ..quat import angle
+    from scipy.ndimage import median_filter
+
+    from ..quat import angle, normalize, unroll
 
     t = _frames(clip, 600)
     rot = clip.sample(t).rotations
-    travel = np.sum(angle(rot[:-1], rot[1:]), axis=0) if len(t) > 1 else np.zeros(rot.shape[1])
+    if len(t) > 2:
+        rate = (len(t) - 1) / max(float(t[-1] - t[0]), 1e-9)
+        k = int(max(3, min(2 * (int(0.05 * rate) // 1) + 1, 15)))
+        q = normalize(median_filter(unroll(rot, axis=0), size=(k, 1, 1), mode="nearest"))
+        travel = np.sum(angle(q[:-1], q[1:]), axis=0)
+    else:
+        travel = np.zeros(rot.shape[1])
     ends = np.asarray(clip.skeleton.end_sites, dtype=bool)
+    minor = _minor(clip.skeleton.names, clip.skeleton.parents)
     travel[ends] = -1.0
     order = np.argsort(-travel, kind="stable")
-    picked = [int(j) for j in order if travel[j] > 1e-6][:n]
+    picked = [int(j) for j in order if travel[j] > 1e-6 and not minor[j]][:n]
+    if len(picked) < n:
+        picked += [int(j) for j in order if travel[j] > 1e-6 and minor[j]][: n - len(picked)]
     if not picked:
         picked = [int(j) for j in order if not ends[j]][:n]
     return picked
@@ -157,12 +184,16 @@ def angular_speed(clip: Clip, joints=None, ax=None):
         fig, ax = plt.subplots(figsize=(8, 3.2))
     else:
         fig = ax.figure
+    top = 0.0
     if len(t) > 1:
         dt = np.diff(t)
         tm = (t[:-1] + t[1:]) / 2
         for j in idx:
             w = np.degrees(angle(rot[:-1, j], rot[1:, j])) / dt
             ax.plot(tm, w, lw=1.3, label=clip.skeleton.names[j])
+            top = max(top, float(np.percentile(w, 99)) if len(w) else 0.0)
+    if top > 0:  # a single-frame flip (e.g. a 180° jump in the data) would squash every other curve
+        ax.set_ylim(0.0, 1.15 * top)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("angular speed (deg/s)")
     ax.grid(alpha=0.3)
@@ -173,7 +204,11 @@ def angular_speed(clip: Clip, joints=None, ax=None):
 
 
 def trajectories(clip: Clip, joints=None, ax=None):
-    """World trajectories of joints seen from above (x, z), coloured by time."""
+    """World trajectories of joints seen from above: one line and colour per joint (o start, x end).
+
+    The view looks down the Y axis with X to the right, so Z points down the page (right-handed, as seen
+    from above: the plot is not mirrored).
+    """
     import matplotlib.pyplot as plt
 
     idx = _joint_indices(clip, joints)
@@ -183,18 +218,19 @@ def trajectories(clip: Clip, joints=None, ax=None):
         fig, ax = plt.subplots(figsize=(6, 5))
     else:
         fig = ax.figure
-    for j in idx:
-        line = ax.plot(pos[:, j, 0], pos[:, j, 2], lw=1.0, alpha=0.6, label=clip.skeleton.names[j])[0]
-        sc = ax.scatter(pos[:, j, 0], pos[:, j, 2], c=t, s=4, cmap="viridis")
-        ax.plot(pos[0, j, 0], pos[0, j, 2], "o", color=line.get_color(), ms=5)
-    if len(idx):
-        fig.colorbar(sc, ax=ax, label="time (s)")
+    colors = plt.get_cmap("tab10").colors
+    for k, j in enumerate(idx):
+        c = colors[k % len(colors)]
+        ax.plot(pos[:, j, 0], pos[:, j, 2], lw=1.4, color=c, label=clip.skeleton.names[j])
+        ax.plot(pos[0, j, 0], pos[0, j, 2], "o", color=c, ms=5)
+        ax.plot(pos[-1, j, 0], pos[-1, j, 2], "x", color=c, ms=6, mew=1.6)
     ax.set_aspect("equal", adjustable="datalim")
+    ax.invert_yaxis()  # seen from above (+Y), +Z points down the page
     ax.set_xlabel("x")
-    ax.set_ylabel("z")
+    ax.set_ylabel("z (down the page: seen from above)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("joint trajectories (top view, o = start)")
+    ax.set_title("joint trajectories, top view (o start, x end)")
     fig.tight_layout()
     return fig
 
@@ -224,6 +260,7 @@ def pose_3d(clip: Clip, time: float | None = None, ax=None, color: str = "#4c9be
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[2] - r, c[2] + r)
     ax.set_zlim(c[1] - r, c[1] + r)
+    ax.set_box_aspect((1, 1, 1))
     ax.set_xlabel("x")
     ax.set_ylabel("z")
     ax.set_zlabel("y (up)")
@@ -232,7 +269,7 @@ def pose_3d(clip: Clip, time: float | None = None, ax=None, color: str = "#4c9be
 
 
 def overview(clip: Clip, joints=None):
-    """One page: rotation curves of the chosen joints, their angular speed and trajectories, and a 3D pose."""
+    """One page: rotation curves of the chosen joints; below, their angular speed, trajectories and a 3D pose."""
     import matplotlib.pyplot as plt
 
     from ..quat import to_euler, unroll
@@ -240,8 +277,8 @@ def overview(clip: Clip, joints=None):
     idx = _joint_indices(clip, joints)
     t = _frames(clip)
     rot = clip.sample(t).rotations
-    fig = plt.figure(figsize=(4.0 * len(idx) + 1.0, 9.5))
-    gs = fig.add_gridspec(3, max(len(idx), 2))
+    fig = plt.figure(figsize=(4.0 * max(len(idx), 3) + 1.0, 10.5))
+    gs = fig.add_gridspec(3, max(len(idx), 3))
     for col, j in enumerate(idx):
         q = unroll(rot[:, j], axis=0)
         ax = fig.add_subplot(gs[0, col])
@@ -264,9 +301,12 @@ def overview(clip: Clip, joints=None):
         ax.legend(fontsize=7, ncol=3, loc="upper right", title=f"Euler {order}", title_fontsize=7)
         if col == 0:
             ax.set_ylabel("Euler angles (deg)")
-    half = max(len(idx), 2) // 2
-    angular_speed(clip, [clip.skeleton.names[j] for j in idx], ax=fig.add_subplot(gs[2, :half]))
-    pose_3d(clip, t[len(t) // 2], ax=fig.add_subplot(gs[2, half:], projection="3d"))
+    names = [clip.skeleton.names[j] for j in idx]
+    cols = max(len(idx), 3)
+    a, b = max(cols // 3, 1), max(2 * cols // 3, 2)
+    angular_speed(clip, names, ax=fig.add_subplot(gs[2, :a]))
+    trajectories(clip, names, ax=fig.add_subplot(gs[2, a:b]))
+    pose_3d(clip, t[len(t) // 2], ax=fig.add_subplot(gs[2, b:], projection="3d"))
     fig.suptitle(f"{clip.name or 'clip'}: {len(clip.skeleton)} joints, {clip.duration:.2f} s")
     fig.tight_layout()
     return fig
@@ -285,7 +325,17 @@ def gimbal_curves(demo=None):
         axis = d.order[k]
         c = cols["XYZ".index(axis)]
         a1.plot(d.times, d.euler_lerp[:, k], color=c, lw=2.0, label=f"{axis}: Euler lerp")
-        a1.plot(d.times, d.euler_of_slerp[:, k], color=c, lw=1.6, ls="--", label=f"{axis}: slerp")
+        e = d.euler_of_slerp[:, k].copy()
+        jumps = np.nonzero(np.abs(np.diff(e)) > 180.0)[0]
+        times = np.insert(d.times, jumps + 1, np.nan)  # break the line where the angle wraps (180° ≡ -180°)
+        e = np.insert(e, jumps + 1, np.nan)
+        a1.plot(times, e, color=c, lw=1.6, ls="--", label=f"{axis}: slerp")
+        for j in jumps:
+            a1.annotate(f"{axis} wraps: +180° ≡ −180°", (d.times[j], d.euler_of_slerp[j, k]), xytext=(8, -14),
+                        textcoords="offset points", fontsize=7, color=c)  # fmt: skip
+    end = ", ".join(f"{v:.0f}°" for v in d.euler_lerp[-1])
+    a1.annotate(f"same end ({end})", (d.times[-1], d.euler_lerp[-1, 0]), xytext=(-150, 28),
+                textcoords="offset points", fontsize=8, arrowprops={"arrowstyle": "->", "lw": 0.8})  # fmt: skip
     a1.set_xlabel("time (s)")
     a1.set_ylabel("angle (deg)")
     a1.set_title(f"Euler angles ({d.order}) of both paths")

@@ -34,7 +34,8 @@ class GimbalDemo:
     times : (T,) seconds
     u : (T,) eased interpolation parameter, 0 → 1
     euler_lerp : (T, 3) degrees — the Euler path (straight lines in angle space)
-    euler_of_slerp : (T, 3) degrees — the slerp path's Euler angles (unwrapped)
+    euler_of_slerp : (T, 3) degrees — the slerp path's Euler angles, on the branch of A and B (same start,
+        same end; an angle crossing ±180° wraps)
     q_euler, q_slerp : (T, 4) quaternions of the two paths
     tip_euler, tip_slerp : (T, 3) tip positions of the two limbs (world)
     clip_euler, clip_slerp : FrameClip
@@ -85,6 +86,8 @@ def gimbal_demo(duration: float = 4.0, hold: float = 0.6, fps: float = 60.0, spa
     >>> le, ls = d.path_lengths
     >>> bool(le > 3 * ls), bool(np.allclose(np.abs(np.sum(d.q_euler[-1] * d.q_slerp[-1])), 1))
     (True, True)
+    >>> bool(np.allclose(d.euler_of_slerp[[0, -1]], d.euler_lerp[[0, -1]]))   # same start, same end angles
+    True
     """
     n = int(round((duration + 2 * hold) * fps)) + 1
     times = np.arange(n) / fps
@@ -95,7 +98,10 @@ def gimbal_demo(duration: float = 4.0, hold: float = 0.6, fps: float = 60.0, spa
     q_euler = from_euler(e, ORDER, degrees=True)
     qa, qb = from_euler(ea, ORDER, degrees=True), from_euler(eb, ORDER, degrees=True)
     q_slerp = slerp(qa, qb, u)
-    e_slerp = np.degrees(np.unwrap(np.radians(to_euler(q_slerp, ORDER, degrees=True)), axis=0))
+    # on the branch of A and B, (-180°, 180°]: slerp ends at the very angles the Euler path ends at (an angle
+    # passing ±180° wraps, 180° ≡ -180°; the plot breaks the line there instead of unwrapping to 270°)
+    e_slerp = to_euler(q_slerp, ORDER, degrees=True)
+    e_slerp = e_slerp + 360.0 * np.round((e_slerp[-1:] - eb) / -360.0)
 
     sk = limb_skeleton()
     base = np.array([0.0, 1.15, 0.0])
