@@ -545,3 +545,8 @@ def test_joints_and_weights_component_types(small_files, key, change, ok):
     else:
         err = expect(data, pointer=f"/accessors/{fn.ai}/componentType", match=f"{key} must be")
         assert "internal error" not in str(err)
+
+
+def test_mesh_name_must_be_a_string(small_files):
+    data, _ = _mutate(small_files, lambda js, b: js["meshes"][0].update(name=7))
+    expect(data, pointer="/meshes/0/name", match="expected a str")

@@ -150,7 +150,29 @@ class Document:
         return v
 
     def numbers(self, parent: dict, key: str, ptr: str, n: int, default=None) -> np.ndarray | None:
-        """A fixed-length array of finite numbers (translation, rotation, matrix …)."""
+        """A fixed-length array of finite numbers (translation, rotation, matrix …).
+
+        Parameters
+        ----------
+        parent : dict
+            The JSON object holding ``key``; ``ptr`` is its JSON pointer.
+        n : int
+            Required length (3 for translation, 4 for rotation, 16 for matrix).
+        default : array_like, optional
+            Returned (as float64) when ``key`` is absent; None then gives None.
+
+        Returns
+        -------
+        (n,) float64 ndarray or None
+
+        Examples
+        --------
+        >>> doc = Document({"asset": {"version": "2.0"}}, None, None, "x.gltf")
+        >>> doc.numbers({"translation": [1, 2, 3]}, "translation", "/nodes/0", 3)
+        array([1., 2., 3.])
+        >>> doc.numbers({}, "rotation", "/nodes/0", 4, default=[0, 0, 0, 1]).shape
+        (4,)
+        """
         v = parent.get(key)
         if v is None:
             return None if default is None else np.asarray(default, dtype=np.float64)
@@ -159,7 +181,19 @@ class Document:
         return np.asarray(v, dtype=np.float64)
 
     def indices(self, parent: dict, key: str, ptr: str, collection: str) -> list[int]:
-        """An array of distinct indices into a top-level array ([] when absent)."""
+        """An array of distinct indices into a top-level array ([] when absent).
+
+        Returns
+        -------
+        list of int
+            Each in 0..len(js[collection]) − 1, none repeated.
+
+        Examples
+        --------
+        >>> doc = Document({"asset": {"version": "2.0"}, "nodes": [{}, {}, {}]}, None, None, "x.gltf")
+        >>> doc.indices({"children": [2, 0]}, "children", "/nodes/1", "nodes")
+        [2, 0]
+        """
         v = parent.get(key, [])
         n = len(self.array(collection))
         if not isinstance(v, list):
@@ -228,7 +262,17 @@ class Document:
             return f.read(length)
 
     def buffer_view(self, k: int, pointer: str) -> tuple[bytes, int, int | None]:
-        """(buffer bytes, start, byteStride) of bufferView k, its range checked."""
+        """The bytes of bufferView k, its range checked against its buffer.
+
+        Returns
+        -------
+        data : bytes
+            Exactly ``byteLength`` bytes.
+        start : int
+            Offset of the view in ``data`` (always 0).
+        stride : int or None
+            ``byteStride`` (a multiple of 4 in 4..252) or None when tightly packed.
+        """
         ptr = f"/bufferViews/{k}"
         bv = self.item("bufferViews", k, pointer)
         bi = self.index(bv, "buffer", ptr, "buffers", required=True)
@@ -259,7 +303,28 @@ class Document:
                 "normalized": bool(self.get(a, "normalized", ptr, bool, default=False))}  # fmt: skip
 
     def accessor(self, i: int, pointer: str) -> np.ndarray:
-        """Accessor i as a (count, components) array: float64 for float or normalized data, else int64."""
+        """Accessor i as a (count, components) array: float64 for float or normalized data, else int64.
+
+        Parameters
+        ----------
+        i : int
+            Accessor index (range-checked by the caller through :meth:`index`).
+        pointer : str
+            JSON pointer of the reference, for errors about the index itself.
+
+        Returns
+        -------
+        (count, components) ndarray, read-only
+            components = 1, 2, 3, 4, 4, 9, 16 for SCALAR … MAT4 (matrices column-major, flattened).
+            Normalized integers are mapped to [0, 1] (unsigned) or [−1, 1] (signed): x / (2^bits − 1)
+            or max(x / (2^(bits−1) − 1), −1).  An accessor without a bufferView is a zero broadcast view.
+            Cached: a second call returns the same array.
+
+        Raises
+        ------
+        FormatError
+            Range, stride, count, sparse, non-finite or allocation-budget problems, with the pointer.
+        """
         if i in self._accessors:
             return self._accessors[i]
         ptr = f"/accessors/{i}"

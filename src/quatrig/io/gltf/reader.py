@@ -439,7 +439,8 @@ class _Reader:
                 raise doc.error("a mesh needs a non-empty 'primitives' array", mptr)
             if mesh.get("weights") is not None:
                 self.warn("morph", "morph targets are ignored")
-            entry = {"node": i, "name": node.get("name") or mesh.get("name") or f"node{i}", "mesh": mi,
+            mesh_name = doc.get(mesh, "name", mptr, str)
+            entry = {"node": i, "name": node.get("name") or mesh_name or f"node{i}", "mesh": mi,
                      "skin": skin, "primitives": []}  # fmt: skip
             for p, prim in enumerate(prims):
                 pptr = f"{mptr}/primitives/{p}"
@@ -613,6 +614,22 @@ def read(path, **options):
         A malformed or hostile file (with the JSON pointer of the bad value).
     QuatrigError
         An unknown animation name or index (the message lists the available ones).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> from quatrig import FrameClip
+    >>> from quatrig.figures import humanoid
+    >>> from quatrig.io.gltf import write
+    >>> sk = humanoid()
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = write([FrameClip(sk, np.tile(sk.rest_rotations, (5, 1, 1)), name=n) for n in ("a", "b")], d / "x.glb")
+    >>> clip = read(d / "x.glb")  # the first animation
+    >>> clip.name, len(clip.skeleton), clip.world_positions([0.0, 0.1]).shape  # (times, joints, 3)
+    ('a', 31, (2, 31, 3))
+    >>> [c.name for c in read(d / "x.glb", animation="all")], read(d / "x.glb", animation=1).name
+    (['a', 'b'], 'b')
     """
     p = Path(path)
     try:

@@ -303,6 +303,24 @@ def write(
     Tracks with a 'cubic' interpolant and tangents become CUBICSPLINE (tangents × scale
     for translations); other interpolants glTF lacks are sampled at ``fps`` (30) and
     written LINEAR.  Clips starting before 0 s are shifted to start at 0 (glTF times are ≥ 0).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> from quatrig import FrameClip
+    >>> from quatrig.figures import humanoid
+    >>> sk = humanoid()
+    >>> sk = sk.replace(offsets=sk.offsets * 100)  # centimetres
+    >>> rot = np.tile(sk.rest_rotations, (10, 1, 1))  # (frames, joints, 4)
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> report = write(FrameClip(sk, rot, name="still"), d / "still.glb")
+    >>> report.scale, report.unit, report.animations, report.n_joints
+    (0.01, 'cm', ['still'], 31)
+    >>> report = write([FrameClip(sk, rot, name="a"), FrameClip(sk, rot[:4], name="b")], d / "two.gltf",
+    ...                scale=0.01, mesh=False)
+    >>> report.animations, report.bin_path.name, report.n_vertices
+    (['a', 'b'], 'two.bin', 0)
     """
     import pygltflib as pg
 
