@@ -122,6 +122,47 @@ def test_mocapbank_whitespace_variants_identical(corpus_dir):
         np.testing.assert_array_equal(c.translations, clips[0].translations)
 
 
+def motion_block(text: str, width: int) -> np.ndarray:
+    """Channel values (F, C), parsed independently of the reader (split on whitespace)."""
+    return np.array(text.split("Frame Time:")[1].split(None, 1)[1].split(), dtype=float).reshape(-1, width)
+
+
+#: |written - original| allowed for values printed with 6 decimals: half a unit of the last digit, plus the
+#: error of recomputing angles from quaternions (~1e-12 degrees).
+PRINTED = 0.5e-6 + 1e-9
+
+
+@needs_corpus
+@pytest.mark.parametrize("path", FILES, ids=[f.name for f in FILES])
+def test_corpus_rewrite_is_continuous_and_keeps_values(path):
+    """Rewritten angles jump no more than the file's own; a joint whose angles never jump 90° keeps its values."""
+    clip = bvh.read(path)
+    chans = clip.metadata["bvh"]["channels"]
+    width = sum(len(ch) for ch in chans)
+    original = motion_block(path.read_bytes().decode("latin-1"), width)
+    written = motion_block(bvh.to_text(clip), width)
+    assert written.shape == original.shape
+    col, checked = 0, 0
+    for j, ch in enumerate(chans):
+        cols = np.arange(col, col + len(ch))
+        col += len(ch)
+        if not len(cols):
+            continue
+        rot = cols[[c.endswith("rotation") for c in ch]]
+        pos = cols[[c.endswith("position") for c in ch]]
+        np.testing.assert_allclose(written[:, pos], original[:, pos], rtol=0, atol=PRINTED)
+        if len(rot) == 0 or len(original) < 2:
+            np.testing.assert_allclose(written[:, rot], original[:, rot], rtol=0, atol=PRINTED)
+            continue
+        jump_orig = np.abs(np.diff(original[:, rot], axis=0)).max()
+        jump_written = np.abs(np.diff(written[:, rot], axis=0)).max()
+        assert jump_written <= jump_orig + 2 * PRINTED, (clip.names[j], jump_written, jump_orig)
+        if jump_orig < 90:
+            np.testing.assert_allclose(written[:, rot], original[:, rot], rtol=0, atol=PRINTED, err_msg=clip.names[j])
+            checked += 1
+    assert checked >= 0.5 * sum(1 for ch in chans if ch) or len(original) < 2
+
+
 @needs_corpus
 @pytest.mark.parametrize("name", ["bvh11_cmu_131_01.bvh", "bandainamco_dataset-1_dash_normal_001.bvh",
                                   "fairmotion_sinusoidal.bvh", "dme_rest_1frame.bvh"])  # fmt: skip
@@ -131,5 +172,10 @@ def test_corpus_round_trip(corpus_dir, name):
     assert b.skeleton == a.skeleton
     assert b.metadata["bvh"]["channels"] == a.metadata["bvh"]["channels"]
     assert b.metadata["bvh"]["frame_time_text"] == a.metadata["bvh"]["frame_time_text"]
+    # values printed with 6 decimals move each angle ≤ 0.5e-6° and each position ≤ 0.5e-6: a joint at depth d
+    # moves at most d · (3 angles · 0.5e-6° · 2 · reach + √3 · 0.5e-6), reach = the farthest joint from the origin
     pa, pb = a.world_positions(), b.world_positions()
-    np.testing.assert_allclose(pb, pa, rtol=0, atol=1e-4 * max(1.0, np.abs(pa).max() / 100))
+    depth = int(a.skeleton.depth.max()) + 1
+    reach = float(np.linalg.norm(pa, axis=-1).max())
+    tol = depth * (3 * np.radians(0.5e-6) * 2 * reach + np.sqrt(3) * 0.5e-6)
+    np.testing.assert_allclose(pb, pa, rtol=0, atol=tol)

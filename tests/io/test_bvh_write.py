@@ -133,14 +133,54 @@ def test_partial_position_channels_completed_when_needed(fixtures_dir):
     assert_same_motion(b, bvh.read(bvh.to_text(b)))
 
 
+def motion_block(text: str) -> np.ndarray:
+    """Channel values (F, C) of BVH text, parsed independently of the reader."""
+    lines = text.split("Frame Time:")[1].splitlines()[1:]
+    return np.array([line.split() for line in lines if line.strip()], dtype=float)
+
+
+@pytest.mark.parametrize("order", ["ZXY", "XYZ", "YZX", "ZYX"])
+def test_angles_continuous_through_gimbal_lock(order):
+    # all three angles sweep; the middle one crosses +90 and -90 (where to_euler's canonical branch flips)
+    t = np.linspace(0, 2 * np.pi, 400)
+    truth = np.stack([170 * np.sin(t) + 30 * t, 130 * np.sin(2 * t + 0.3), 250 * np.cos(t) - 240], axis=1)
+    assert np.abs(np.diff(truth, axis=0)).max() < 20 and truth[:, 1].max() > 120 and truth[:, 1].min() < -120
+    sk = quatrig.Skeleton(["r"], [-1], [[0, 0, 0]])
+    clip = FrameClip(sk, from_euler(truth[:, None], order, degrees=True), fps=10)
+    text = bvh.to_text(clip, rotation_order=order)
+    written = motion_block(text)[:, 3:]
+    # the first frame is canonical, so the filter gives back exactly the angles the motion was made of
+    np.testing.assert_allclose(written, truth, rtol=0, atol=0.5e-6 + 1e-9)
+    assert same_rotation(bvh.read(text).rotations, clip.rotations, atol=1e-8)
+
+
+@pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ"])
+def test_euler_alternate_is_the_same_rotation(order, rng):
+    from scipy.spatial.transform import Rotation
+
+    from quatrig.io.bvh._channels import euler_alternate, euler_filter
+
+    e = rng.uniform(-180, 180, (100, 3))
+    alt = euler_alternate(e, order)
+    assert not np.allclose(alt, e)
+    a, b = Rotation.from_euler(order, e, degrees=True), Rotation.from_euler(order, alt, degrees=True)
+    assert np.allclose((a.inv() * b).magnitude(), 0, atol=1e-12)
+    # the filter keeps the rotations whatever it picks
+    f = euler_filter(np.where(rng.random((100, 1)) < 0.5, e, alt), order)
+    assert np.allclose((a.inv() * Rotation.from_euler(order, f, degrees=True)).magnitude(), 0, atol=1e-9)
+
+
 def test_angles_unwrapped_over_time():
     sk = quatrig.Skeleton(["r"], [-1], [[0, 0, 0]])
     ang = np.zeros((50, 1, 3))
     ang[:, 0, 0] = np.linspace(0, 720, 50)
+    ang[:, 0, 1] = np.linspace(0, 150, 50)  # through gimbal lock at 90
+    ang[:, 0, 2] = np.linspace(0, -500, 50)
     clip = FrameClip(sk, from_euler(ang, "ZXY", degrees=True), fps=10)
     back = bvh.read(bvh.to_text(clip))
-    z = np.loadtxt(bvh.to_text(clip).split("Frame Time: ")[1].splitlines()[1:])[:, 3]
-    assert np.all(np.abs(np.diff(z)) < 20)
+    written = motion_block(bvh.to_text(clip))[:, 3:]
+    assert np.all(np.abs(np.diff(written, axis=0)) < 20)
+    np.testing.assert_allclose(written, ang[:, 0], atol=1e-6)
     assert same_rotation(back.rotations, clip.rotations, atol=1e-10)
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..._kernels import numba_enabled
 
-__all__ = ["Layout", "layout_of", "values_to_pose"]
+__all__ = ["Layout", "layout_of", "values_to_pose", "pose_angles", "euler_alternate", "euler_filter"]
 
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _state: dict = {}
@@ -235,3 +235,153 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
     else:
         _pose_numpy(values, lay, offsets, out_rot, out_trans)
     return out_rot, out_trans
+
+
+_UNIT = np.eye(3)
+
+
+def pose_angles(q: np.ndarray, axes: str) -> tuple[np.ndarray, bool]:
+    """Channel angles (degrees) of rotations for the rotation channels ``axes`` (the inverse of the rotation part).
+
+    Three axes: Euler angles (``quat.to_euler``, canonical ranges).  Two axes
+    A, B: a turns e_B about A to q e_B, then b is what is left about B.  One
+    axis: the angle about it.  No axes: nothing (exact only for identities).
+
+    Parameters
+    ----------
+    q : (F, 4) ndarray, (w, x, y, z), unit
+    axes : str
+        0 to 3 of 'X', 'Y', 'Z' in channel order, e.g. 'ZXY' or 'ZX'.
+
+    Returns
+    -------
+    angles : (F, len(axes)) ndarray, degrees
+        q = Π q_axis(angle) in listed order, when ``exact``.
+    exact : bool
+        Whether every q is exactly such a product (to 1e-10).
+
+    Examples
+    --------
+    >>> from quatrig.quat import from_euler
+    >>> a, exact = pose_angles(from_euler([[30.0, 20.0, 0.0], [-10.0, 5.0, 0.0]], 'ZXY', degrees=True), 'ZX')
+    >>> a.round(9), exact
+    (array([[ 30.,  20.], [-10.,   5.]]), True)
+    >>> pose_angles(from_euler([[30.0, 20.0, 1.0]], 'ZXY', degrees=True), 'ZX')[1]
+    False
+    """
+    from ...quat import mul, rotate, to_euler
+
+    n = len(axes)
+    if n == 3:
+        return np.degrees(to_euler(q, axes)), True
+    if n == 0:
+        return np.zeros((len(q), 0)), bool(np.all(np.abs(np.abs(q[:, 0]) - 1.0) < 1e-10))
+    ia = "XYZ".index(axes[0])
+    if n == 1:
+        ang = 2.0 * np.arctan2(q[:, 1 + ia], q[:, 0])
+        rest = np.delete(q[:, 1:], ia, axis=1)
+        return np.degrees(ang)[:, None], bool(np.all(np.abs(rest) < 1e-10))
+    ib = "XYZ".index(axes[1])
+    v = rotate(q, _UNIT[ib])
+    a = np.arctan2(v @ np.cross(_UNIT[ia], _UNIT[ib]), v[:, ib])
+    qa = np.zeros((len(q), 4))
+    qa[:, 0] = np.cos(a / 2)
+    qa[:, 1 + ia] = -np.sin(a / 2)  # the inverse of the rotation about A
+    r = mul(qa, q)
+    b = 2.0 * np.arctan2(r[:, 1 + ib], r[:, 0])
+    rest = np.delete(r[:, 1:], ib, axis=1)
+    return np.degrees(np.stack([a, b], axis=1)), bool(np.all(np.abs(rest) < 1e-10))
+
+
+def euler_alternate(angles: np.ndarray, order: str) -> np.ndarray:
+    """The other Euler solution of the same rotations (degrees).
+
+    Tait–Bryan (three different axes A B C): R_A(a) R_B(b) R_C(c) =
+    R_A(a+180) R_B(180−b) R_C(c+180), because R_A(180) R_B(β) = R_B(−β) R_A(180)
+    and R_A(180) R_C(180) is a half turn about B.  Proper Euler (A B A):
+    R_A(a) R_B(b) R_A(c) = R_A(a+180) R_B(−b) R_A(c+180).
+
+    Parameters
+    ----------
+    angles : (..., 3) array_like, degrees
+    order : str
+        Three axes, e.g. 'ZXY' (intrinsic, as BVH channels) or 'ZXZ'.
+
+    Returns
+    -------
+    (..., 3) ndarray, degrees
+
+    Examples
+    --------
+    >>> euler_alternate([10.0, 20.0, 30.0], 'ZXY')
+    array([190., 160., 210.])
+    >>> euler_alternate([[10.0, 20.0, 30.0], [0.0, 90.0, -5.0]], 'XYX')
+    array([[190., -20., 210.],
+           [180., -90., 175.]])
+    """
+    a = np.array(angles, dtype=np.float64)
+    proper = order[0].upper() == order[2].upper()
+    out = a + 180.0
+    out[..., 1] = -a[..., 1] if proper else 180.0 - a[..., 1]
+    return out
+
+
+def _wrap(d: np.ndarray) -> np.ndarray:
+    return (d + 180.0) % 360.0 - 180.0
+
+
+def euler_filter(angles: np.ndarray, order: str, hint: np.ndarray | None = None) -> np.ndarray:
+    """Continuous Euler angles over time: per frame the solution nearest the previous frame, then 360° unwrapped.
+
+    Each frame may be replaced by its :func:`euler_alternate` (the same
+    rotation).  The distance Σ wrap(Δ)² between a frame and the one before is
+    the same for both when both are switched, so the choice is a running
+    parity: frame f switches relative to f−1 iff its alternate is nearer
+    f−1's original angles (vectorized, no loop over frames).  Then every
+    angle is unwrapped by multiples of 360° (steps ≤ 180°).
+
+    Parameters
+    ----------
+    angles : (F, 3) array_like, degrees
+        One Euler solution per frame (e.g. ``to_euler``'s canonical one).
+    order : str
+        Their order, e.g. 'ZXY'.
+    hint : (3,) array_like, optional
+        Angles wanted for the first frame (e.g. the file's own): the solution
+        and the 360° winding of frame 0 nearest them are taken.
+
+    Returns
+    -------
+    (F, 3) ndarray, degrees
+        The same rotations.
+
+    Examples
+    --------
+    >>> e = [[170.0, 80.0, 0.0], [-10.0, 100.0, 180.0], [-170.0, 80.0, 0.0]]  # frame 1 = frame 0, other branch
+    >>> euler_filter(e, 'ZXY')
+    array([[170.,  80.,   0.],
+           [170.,  80.,   0.],
+           [190.,  80.,   0.]])
+    >>> euler_filter([[10.0, 0.0, 0.0]], 'ZXY', hint=[370.0, 0.0, 0.0])
+    array([[370.,   0.,   0.]])
+    """
+    e = np.array(angles, dtype=np.float64).reshape(-1, 3)
+    alt = euler_alternate(e, order)
+    state = np.zeros(len(e), dtype=np.int64)
+    if hint is not None:
+        h = np.asarray(hint, dtype=np.float64)
+        state[0] = np.sum(_wrap(alt[0] - h) ** 2) < np.sum(_wrap(e[0] - h) ** 2)
+    if len(e) > 1:
+        same = np.sum(_wrap(e[1:] - e[:-1]) ** 2, axis=1)
+        switched = np.sum(_wrap(alt[1:] - e[:-1]) ** 2, axis=1)
+        state[1:] = switched < same
+    out = np.where((np.cumsum(state) % 2 == 1)[:, None], alt, e)
+    return unwrap_degrees(out, None if hint is None else np.asarray(hint, dtype=np.float64))
+
+
+def unwrap_degrees(angles: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
+    """Angles (F, K) shifted by multiples of 360° so that no step exceeds 180°; frame 0 nearest ``hint`` (K,)."""
+    a = np.array(angles, dtype=np.float64)
+    if hint is not None and len(a):
+        a[0] += 360.0 * np.round((hint - a[0]) / 360.0)
+    return np.unwrap(a, period=360.0, axis=0) if len(a) > 1 else a

@@ -105,7 +105,9 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
         ``metadata['bvh']`` holds ``channels`` (a tuple of channel names per
         joint, () for End Sites), ``rotation_orders`` (per joint, e.g. 'ZXY',
         'ZX' or ''), ``names``, ``frame_time`` and ``frame_time_text``,
-        ``frames_declared``, ``encoding``, ``path``, ``scale``.
+        ``frames_declared``, ``frames_read``, ``first_values`` (the first frame's
+        channel values, so that a rewrite keeps the file's Euler branch and 360°
+        winding), ``encoding``, ``path``, ``scale``.
 
     Raises
     ------
@@ -193,6 +195,7 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
         "frame_time_text": h.frame_time_text,
         "frames_declared": f_decl,
         "frames_read": n_frames,
+        "first_values": values[0].tolist() if n_frames else None,
         "encoding": h.encoding,
         "path": path,
         "scale": float(scale),

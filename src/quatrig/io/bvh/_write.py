@@ -11,7 +11,7 @@ import numpy as np
 
 from ...anim import Clip, FrameClip
 from ...errors import QuatrigError
-from ...quat import to_euler
+from ._channels import euler_filter, pose_angles, unwrap_degrees
 from ._hierarchy import CHANNEL_NAMES
 
 __all__ = ["write", "to_text", "channel_layout"]
@@ -101,45 +101,13 @@ def channel_layout(clip: FrameClip, rotation_order: str | None = None, precision
     return out
 
 
-_UNIT = np.eye(3)
-
-
-def _angles(q: np.ndarray, axes: str) -> tuple[np.ndarray, bool]:
-    """Degrees (F, len(axes)) with q = Π q_axis(angle) in listed order, and whether q is exactly that.
-
-    Three axes: Euler angles.  Two axes A, B: a turns e_B about A to q e_B,
-    then b is what is left about B.  One axis: the angle about it.
-    """
-    from ...quat import mul, rotate
-
-    n = len(axes)
-    if n == 3:
-        return np.degrees(to_euler(q, axes)), True
-    if n == 0:
-        return np.zeros((len(q), 0)), bool(np.all(np.abs(np.abs(q[:, 0]) - 1.0) < 1e-10))
-    ia = "XYZ".index(axes[0])
-    if n == 1:
-        ang = 2.0 * np.arctan2(q[:, 1 + ia], q[:, 0])
-        rest = np.delete(q[:, 1:], ia, axis=1)
-        return np.degrees(ang)[:, None], bool(np.all(np.abs(rest) < 1e-10))
-    ib = "XYZ".index(axes[1])
-    v = rotate(q, _UNIT[ib])
-    a = np.arctan2(v @ np.cross(_UNIT[ia], _UNIT[ib]), v[:, ib])
-    qa = np.zeros((len(q), 4))
-    qa[:, 0] = np.cos(a / 2)
-    qa[:, 1 + ia] = -np.sin(a / 2)  # the inverse of the rotation about A
-    r = mul(qa, q)
-    b = 2.0 * np.arctan2(r[:, 1 + ib], r[:, 0])
-    rest = np.delete(r[:, 1:], ib, axis=1)
-    return np.degrees(np.stack([a, b], axis=1)), bool(np.all(np.abs(rest) < 1e-10))
-
-
 def _fits(q: np.ndarray, axes: str) -> bool:
     """Whether rotations q are products of rotations about ``axes`` alone (in that order)."""
-    return _angles(q, axes)[1]
+    return pose_angles(q, axes)[1]
 
 
-def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scale: float) -> np.ndarray:
+def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scale: float, hints=None) -> np.ndarray:
+    """(F, C) channel values; angles continuous over time (:func:`euler_filter`), frame 0 nearest ``hints[j]``."""
     nf = rotations.shape[0]
     cols: list[np.ndarray] = []
     for j, ch in enumerate(layout):
@@ -148,8 +116,9 @@ def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scal
         axes = "".join(c[0] for c in ch if c.endswith("rotation"))
         ang = None
         if axes:
-            ang = _angles(rotations[:, j], axes)[0]
-            ang = np.unwrap(ang, period=360.0, axis=0) if nf > 1 else ang
+            ang = pose_angles(rotations[:, j], axes)[0]
+            hint = hints[j] if hints is not None else None
+            ang = euler_filter(ang, axes, hint) if len(axes) == 3 else unwrap_degrees(ang, hint)
         k = 0
         for c in ch:
             if c.endswith("rotation"):
@@ -160,6 +129,23 @@ def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scal
     if not cols:
         return np.zeros((nf, 0))
     return np.stack(cols, axis=1)
+
+
+def _angle_hints(clip: FrameClip, layout: list[tuple[str, ...]]) -> list[np.ndarray | None]:
+    """Per joint, the file's first-frame angles when its rotation channels are written as they were read."""
+    hints: list[np.ndarray | None] = [None] * len(layout)
+    stored = _stored_layout(clip)
+    first = clip.metadata["bvh"].get("first_values") if stored is not None else None
+    if stored is None or not isinstance(first, (list, tuple)) or len(first) != sum(len(ch) for ch in stored):
+        return hints
+    col = 0
+    for j, ch in enumerate(stored):
+        rot = [col + k for k, c in enumerate(ch) if c.endswith("rotation")]
+        if rot and [c for c in ch if c.endswith("rotation")] == [c for c in layout[j] if c.endswith("rotation")]:
+            h = np.array([first[k] for k in rot], dtype=np.float64)
+            hints[j] = h if np.all(np.isfinite(h)) else None
+        col += len(ch)
+    return hints
 
 
 def _dfs_order(parents: np.ndarray) -> list[tuple[int, int]]:
@@ -231,7 +217,9 @@ def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *
     while open_depths:
         lines.append(_indent(open_depths.pop()) + "}")
     ordered = [layout[j] for j in file_order]
-    values = _channel_values(clip.rotations[:, file_order], clip.translations[:, file_order], ordered, scale)
+    hints = _angle_hints(clip, layout)
+    values = _channel_values(clip.rotations[:, file_order], clip.translations[:, file_order], ordered, scale,
+                             [hints[j] for j in file_order])  # fmt: skip
     values = np.round(values, precision) + 0.0  # no "-0.000000"
     meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
     ft_text = None
