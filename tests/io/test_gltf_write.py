@@ -295,3 +295,22 @@ def test_missing_folder_is_a_clear_error_naming_the_output(tmp_path, name):
     assert str(out) in str(info.value) and "does not exist" in str(info.value)
     assert ".part" not in str(info.value)
     assert not (tmp_path / "no").exists()
+
+
+def test_sliced_keyframe_clip_writes_only_its_window(tmp_path):
+    """A sliced cubic clip keeps shaping keys outside its window; the file must play the window only."""
+    from quatrig import KeyframeClip, Track
+    from quatrig import quat as Q
+
+    sk = quatrig.figures.humanoid()
+    t = np.linspace(0, 4, 9)
+    track = Track(t, Q.from_axis_angle([0, 0, 1], np.sin(t)), "cubic")
+    clip = KeyframeClip(sk, {"LeftUpperArm": track}).slice(1.5, 3.0)
+    path = tmp_path / "sliced.glb"
+    quatrig.save(clip, path)
+    back = quatrig.load(path)
+    assert back.start == pytest.approx(1.5) and back.end == pytest.approx(3.0)
+    for _, _, tr in back.tracks:
+        assert tr.times.min() >= 1.5 - 1e-6 and tr.times.max() <= 3.0 + 1e-6
+    ts = np.linspace(1.5, 3.0, 11)
+    assert np.abs(back.world_positions(ts) - clip.world_positions(ts)).max() < 1e-3

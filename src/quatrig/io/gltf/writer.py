@@ -166,6 +166,9 @@ def _channels_of(clip: Clip, fps: float | None, joints_moving: set[tuple[int, st
     sk = clip.skeleton
     if fps is not None and not (isinstance(clip, FrameClip) and abs(clip.fps - fps) < 1e-9):
         clip = clip.to_frames(fps)
+    elif isinstance(clip, KeyframeClip) and getattr(clip, "window", None) is not None:
+        # a sliced clip keeps keys outside its window that glTF would play: bake the window to frames
+        clip = clip.to_frames(fps or 30.0)
     out = []
     if isinstance(clip, FrameClip):
         t = clip.frame_times
