@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from quatrig.quat import random
 from support import CORPUS
 
 BLENDER = shutil.which("blender")
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "bvh"
 pytestmark = pytest.mark.skipif(BLENDER is None, reason="blender is not installed")
 
 DUMP = r"""
@@ -60,10 +62,18 @@ def blender_positions(tmp_path, files):
 
 def clips_to_check():
     clips = {}
-    for name in ("bvh11_cmu_131_01.bvh", "bandainamco_dataset-1_dash_normal_001.bvh", "games105_lab1_walk60.bvh"):
+    for name, frames in [
+        ("bvh11_cmu_131_01.bvh", slice(0, 120)),
+        ("bandainamco_dataset-1_dash_normal_001.bvh", slice(0, 120)),
+        ("games105_lab1_walk60.bvh", slice(0, 120)),
+        ("fairmotion_cmu_01_01.bvh", slice(1980, 2060)),  # near gimbal lock: the Euler filter at work
+        ("bvhtoolbox_walk01.bvh", slice(0, 60)),
+    ]:
         p = CORPUS / "bvh" / name
         if p.exists():
-            clips[name] = bvh.read(p).frames(slice(0, 30))
+            clips[name] = bvh.read(p).frames(frames)
+    # 1- and 2-rotation-channel joints, position channels on a child: the default layout pads them for Blender
+    clips["odd_channels"] = bvh.read(FIXTURES / "odd_channels.bvh")
     rng = np.random.default_rng(7)
     sk = quatrig.Skeleton(["root", "spine", "head", "tip"], [-1, 0, 1, 2],
                           [[0, 1, 0], [0, 0.3, 0], [0, 0.25, 0.05], [0, 0.1, 0]],

@@ -32,13 +32,38 @@ def assert_same_motion(a: FrameClip, b: FrameClip, precision: int = 6) -> None:
 def test_round_trip_fixtures(fixtures_dir, tmp_path):
     for name in ("simple.bvh", "odd_channels.bvh", "two_roots_whitespace.bvh"):
         a = bvh.read(fixtures_dir / "bvh" / name)
-        out = bvh.write(a, tmp_path / name)
+        out = bvh.write(a, tmp_path / name, layout="keep")
         b = bvh.read(out)
         assert b.metadata["bvh"]["channels"] == a.metadata["bvh"]["channels"], name
         assert b.metadata["bvh"]["frame_time_text"] == a.metadata["bvh"]["frame_time_text"]
         assert_same_motion(a, b)
         # writing again gives the same text: the format is a fixed point
-        assert bvh.to_text(b) == out.read_text()
+        assert bvh.to_text(b, layout="keep") == out.read_text()
+        # the default (Blender-safe) layout: same motion, 0 or 3 rotation channels, positions only as 3 + 3
+        c = bvh.read(bvh.write(a, tmp_path / f"blender_{name}"))
+        assert_same_motion(a, c)
+        for ch_a, ch_c in zip(a.metadata["bvh"]["channels"], c.metadata["bvh"]["channels"], strict=True):
+            n_rot = sum(x.endswith("rotation") for x in ch_c)
+            n_pos = len(ch_c) - n_rot
+            assert n_rot in (0, 3) and n_pos in (0, 3) and (n_pos == 0 or n_rot == 3), ch_c
+            assert [x for x in ch_c if x in ch_a] == list(ch_a)  # the stored channels, in order, kept
+            ra = sum(x.endswith("rotation") for x in ch_a)
+            safe = ra in (0, 3) and (len(ch_a) == ra or (len(ch_a) == 6 and ra == 3))
+            assert (tuple(ch_c) == tuple(ch_a)) == safe, ch_a  # only what Blender cannot read is changed
+
+
+def test_blender_safe_padding_keeps_file_values(fixtures_dir):
+    a = bvh.read(fixtures_dir / "bvh" / "odd_channels.bvh")
+    keep, safe = bvh.to_text(a, layout="keep"), bvh.to_text(a)
+    ka, sa = bvh.read(keep).metadata["bvh"]["channels"], bvh.read(safe).metadata["bvh"]["channels"]
+    kv, sv = motion_block(keep), motion_block(safe)
+    kc = [(j, c) for j, ch in enumerate(ka) for c in ch]
+    sc = [(j, c) for j, ch in enumerate(sa) for c in ch]
+    for k, key in enumerate(sc):
+        expected = kv[:, kc.index(key)] if key in kc else 0.0  # an added channel holds 0
+        np.testing.assert_allclose(sv[:, k], expected, atol=1e-6, err_msg=str(key))
+    with pytest.raises(quatrig.QuatrigError, match="layout must be"):
+        bvh.to_text(a, layout="exact")
 
 
 def test_save_refuses_to_overwrite(fixtures_dir, tmp_path):
@@ -53,7 +78,7 @@ def test_save_refuses_to_overwrite(fixtures_dir, tmp_path):
 
 def test_rotation_order_override(fixtures_dir):
     a = bvh.read(fixtures_dir / "bvh" / "odd_channels.bvh")
-    b = bvh.read(bvh.to_text(a, rotation_order="XYZ"))
+    b = bvh.read(bvh.to_text(a, rotation_order="XYZ", layout="keep"))
     chans = b.metadata["bvh"]["channels"]
     for c, end in zip(chans, b.skeleton.end_sites, strict=True):
         assert [x for x in c if x.endswith("rotation")] == ([] if end else ["Xrotation", "Yrotation", "Zrotation"])
@@ -118,10 +143,10 @@ def test_two_channel_joint_that_no_longer_fits_gets_three(fixtures_dir):
     rot = a.rotations.copy()
     rot[:, 5] = from_axis_angle([0, 0, 1], [0.1, 0.2, 0.3])  # twoaxis had Xrotation Yrotation only
     b = FrameClip(a.skeleton, rot, a.translations, a.fps, metadata=a.metadata)
-    layout = bvh.channel_layout(b)
+    layout = bvh.channel_layout(b, layout="keep")
     assert layout[5] == ("Xrotation", "Yrotation", "Zrotation")
     assert layout[1] == ("Yposition", "Xrotation")  # unchanged where it fits
-    assert_same_motion(b, bvh.read(bvh.to_text(b)))
+    assert_same_motion(b, bvh.read(bvh.to_text(b, layout="keep")))
 
 
 def test_partial_position_channels_completed_when_needed(fixtures_dir):
@@ -129,8 +154,8 @@ def test_partial_position_channels_completed_when_needed(fixtures_dir):
     trans = a.translations.copy()
     trans[:, 1, 2] = 1.5  # slider had Yposition only
     b = FrameClip(a.skeleton, a.rotations, trans, a.fps, metadata=a.metadata)
-    assert bvh.channel_layout(b)[1] == ("Yposition", "Xrotation", "Xposition", "Zposition")
-    assert_same_motion(b, bvh.read(bvh.to_text(b)))
+    assert bvh.channel_layout(b, layout="keep")[1] == ("Yposition", "Xrotation", "Xposition", "Zposition")
+    assert_same_motion(b, bvh.read(bvh.to_text(b, layout="keep")))
 
 
 def motion_block(text: str) -> np.ndarray:

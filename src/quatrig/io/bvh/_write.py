@@ -53,7 +53,33 @@ def _stored_layout(clip: FrameClip) -> list[tuple[str, ...]] | None:
     return out
 
 
-def channel_layout(clip: FrameClip, rotation_order: str | None = None, precision: int = 6) -> list[tuple[str, ...]]:
+LAYOUTS = ("blender", "keep")
+
+
+def _check_layout(layout: str) -> str:
+    if layout not in LAYOUTS:
+        raise QuatrigError(f"layout must be 'blender' (pad to 3 rotation channels, 3 + 3 with positions) or 'keep' "
+                           f"(the stored channels exactly), got {layout!r}")  # fmt: skip
+    return layout
+
+
+def _pad(ch: list[str]) -> list[str]:
+    """Blender-safe channels: 1–2 rotation channels completed to 3, position channels (if any) to 3 + 3 rotations."""
+    pos = [c for c in ch if c.endswith("position")]
+    rot = [c for c in ch if c.endswith("rotation")]
+    if pos and len(pos) < 3:
+        last = max(k for k, c in enumerate(ch) if c.endswith("position"))
+        ch[last + 1 : last + 1] = [c for c in _POS if c not in pos]
+    if (pos or rot) and len(rot) < 3:
+        missing = [_ROT[a] for a in "XYZ" if _ROT[a] not in rot]
+        last = max((k for k, c in enumerate(ch) if c.endswith("rotation")), default=len(ch) - 1)
+        ch[last + 1 : last + 1] = missing
+    return ch
+
+
+def channel_layout(
+    clip: FrameClip, rotation_order: str | None = None, precision: int = 6, *, layout: str = "blender"
+) -> list[tuple[str, ...]]:
     """Per-joint channel names that :func:`write` uses for ``clip`` (frames).
 
     The clip's ``metadata['bvh']['channels']`` when it matches the skeleton,
@@ -64,8 +90,37 @@ def channel_layout(clip: FrameClip, rotation_order: str | None = None, precision
     components that are not 0, rotations a 1- or 2-channel joint cannot hold),
     so what is written always reproduces the clip.  End Sites (flagged leaves
     that do not move) get no channels.
+
+    With ``layout='blender'`` (the default) every joint is made readable by
+    Blender's importer, which fails on 1 or 2 rotation channels: those are
+    completed to 3 (missing axes appended, their angles 0), and a joint with
+    position channels gets all 3 of them and 3 rotations.  ``layout='keep'``
+    writes the stored layout exactly (what other readers, and quatrig, read).
+
+    Parameters
+    ----------
+    clip : FrameClip
+    rotation_order : str, optional
+        E.g. 'ZXY': every joint's rotation channels.
+    precision : int
+        Digits after the point; motion below half a unit of the last digit counts as none.
+    layout : {'blender', 'keep'}
+
+    Returns
+    -------
+    list of J tuples of str
+        Channel names per joint in skeleton order, () for End Sites.
+
+    Examples
+    --------
+    >>> from quatrig.io.bvh import read
+    >>> clip = read('HIERARCHY ROOT a { OFFSET 0 0 0 CHANNELS 2 Zrotation Xrotation } '
+    ...             'MOTION Frames: 1 Frame Time: 0.1 30 0')
+    >>> channel_layout(clip), channel_layout(clip, layout='keep')
+    ([('Zrotation', 'Xrotation', 'Yrotation')], [('Zrotation', 'Xrotation')])
     """
     order = _check_order(rotation_order)
+    _check_layout(layout)
     sk = clip.skeleton
     tol = 0.5 * 10.0 ** (-precision)
     stored = _stored_layout(clip)
@@ -97,6 +152,8 @@ def channel_layout(clip: FrameClip, rotation_order: str | None = None, precision
         rot_axes = "".join(c[0] for c in ch if c.endswith("rotation"))
         if len(rot_axes) < 3 and not _fits(clip.rotations[:, j], rot_axes):
             ch += [_ROT[a] for a in "XYZ" if a not in rot_axes]
+        if layout == "blender":
+            ch = _pad(ch)
         out.append(tuple(ch))
     return out
 
@@ -141,8 +198,9 @@ def _angle_hints(clip: FrameClip, layout: list[tuple[str, ...]]) -> list[np.ndar
     col = 0
     for j, ch in enumerate(stored):
         rot = [col + k for k, c in enumerate(ch) if c.endswith("rotation")]
-        if rot and [c for c in ch if c.endswith("rotation")] == [c for c in layout[j] if c.endswith("rotation")]:
-            h = np.array([first[k] for k in rot], dtype=np.float64)
+        now = [c for c in layout[j] if c.endswith("rotation")]
+        if rot and now[: len(rot)] == [ch[k - col] for k in rot]:  # as read, or padded (added angles 0)
+            h = np.array([first[k] for k in rot] + [0.0] * (len(now) - len(rot)), dtype=np.float64)
             hints[j] = h if np.all(np.isfinite(h)) else None
         col += len(ch)
     return hints
@@ -185,8 +243,37 @@ def _fmt_exact(v: float) -> str:
     return np.format_float_positional(v, unique=True, trim="0")
 
 
-def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *, scale: float = 1.0) -> str:
-    """The BVH text :func:`write` would write (see there)."""
+def to_text(
+    clip: Clip, rotation_order: str | None = None, precision: int = 6, *, scale: float = 1.0, layout: str = "blender"
+) -> str:
+    """The BVH text :func:`write` would write.
+
+    Parameters
+    ----------
+    clip : Clip
+        Frames (J joints, F frames), or any clip (sampled with ``to_frames()``).
+    rotation_order, precision, scale, layout
+        As for :func:`write`.
+
+    Returns
+    -------
+    str
+        HIERARCHY and MOTION, F lines of C values (C = the channels of :func:`channel_layout`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from quatrig import FrameClip, Skeleton
+    >>> from quatrig.quat import from_euler
+    >>> sk = Skeleton(['hip', 'knee'], [-1, 0], [[0, 1, 0], [0, -0.5, 0]])
+    >>> clip = FrameClip(sk, from_euler(np.array([[[0, 0, 0], [0, 45, 0]], [[90, 0, 0], [0, 90, 0]]]), 'ZXY',
+    ...                                 degrees=True), fps=30)
+    >>> print(to_text(clip, precision=1).split('MOTION')[1].strip())
+    Frames: 2
+    Frame Time: 0.03333333333333333
+    0.0 1.0 0.0 0.0 0.0 0.0 0.0 45.0 0.0
+    0.0 1.0 0.0 90.0 0.0 0.0 0.0 90.0 0.0
+    """
     if not isinstance(clip, Clip):
         raise QuatrigError(f"expected a clip to write as BVH, got {type(clip).__name__}")
     precision = int(precision)
@@ -195,7 +282,7 @@ def to_text(clip: Clip, rotation_order: str | None = None, precision: int = 6, *
     if not isinstance(clip, FrameClip):
         clip = clip.to_frames()
     sk = clip.skeleton
-    layout = channel_layout(clip, rotation_order, precision)
+    layout = channel_layout(clip, rotation_order, precision, layout=_check_layout(layout))
     order = _dfs_order(sk.parents)
     children = np.zeros(len(sk), dtype=bool)
     children[sk.parents[sk.parents >= 0]] = True
@@ -246,6 +333,7 @@ def write(
     precision: int = 6,
     *,
     scale: float = 1.0,
+    layout: str = "blender",
 ) -> Path:
     """Write a clip as a BVH file (replacing ``path``; ``quatrig.save`` checks first).
 
@@ -254,8 +342,12 @@ def write(
     root position + rotation, rotation elsewhere, and position channels where
     a joint's translation varies or differs from its offset.  Rest rotations
     (glTF) need no baking: BVH offsets are in the parent's frame and the local
-    rotations already include them.  Angles are unwrapped over time (no ±180°
-    jumps).  The file is written to a temporary name and moved into place.
+    rotations already include them.  Angles are continuous over time: per
+    frame the Euler solution nearest the previous frame (``(a, b, c)`` or
+    ``(a+180, 180−b, c+180)``), unwrapped by 360°, starting from the file's own
+    first frame when the clip was read from one, so a clip read and written
+    back keeps its values wherever the file's own angles are continuous.  The
+    file is written to a temporary name and moved into place.
 
     Parameters
     ----------
@@ -269,12 +361,17 @@ def write(
         written exactly (the shortest decimal that reads back the same double).
     scale : float
         Multiplies offsets and positions (100: metres → centimetres).
+    layout : {'blender', 'keep'}
+        'blender' (default): joints with 1 or 2 rotation channels get 3 (the
+        added angles are 0) and joints with position channels get 3 + 3, so
+        Blender's importer (which fails on fewer) reads the file.  'keep': the
+        stored channel layout exactly as it was read.
 
     Returns
     -------
     pathlib.Path
     """
-    text = to_text(clip, rotation_order, precision, scale=scale)
+    text = to_text(clip, rotation_order, precision, scale=scale, layout=layout)
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
