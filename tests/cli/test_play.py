@@ -111,3 +111,82 @@ def test_no_display_says_so_and_offers_out(tmp_path, monkeypatch, capsys):
         pytest.skip(f"no OpenGL context: {exc}")
     assert main(["play", str(FIXTURE), "--out", str(out), "--size", "160x120", "-q"]) == 0
     assert iio.imread(out, index=None).shape[0] == 12
+
+
+def _scene_part(path: Path) -> np.ndarray:
+    """The picture without the HUD (its fps counter changes) and the timeline bar."""
+    img = iio.imread(path)[..., :3].astype(int)
+    return img[70:-40]
+
+
+@pytest.mark.window
+def test_space_pauses_and_right_arrow_steps(xvfb, tmp_path):
+    if shutil.which("xdotool") is None:
+        pytest.skip("xdotool is not installed (apt-get install xdotool)")
+    env = _env(xvfb)
+    cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
+           "--quit-after", "30"]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def key(name: str) -> None:
+        subprocess.run(["xdotool", "search", "--name", "quatrig", "windowfocus", "key", name], env=env,
+                       capture_output=True, timeout=10)  # fmt: skip
+
+    def shot() -> Path:
+        before = set(tmp_path.glob("quatrig-*.png"))
+        deadline = time.time() + 10
+        while time.time() < deadline:
+            key("s")
+            time.sleep(0.4)
+            new = sorted(set(tmp_path.glob("quatrig-*.png")) - before)
+            if new:
+                time.sleep(0.2)  # let the PNG be written completely
+                return new[0]
+        raise AssertionError("pressing S did not save a screenshot")
+
+    try:
+        playing_a = shot()
+        time.sleep(0.3)
+        playing_b = shot()
+        assert not np.array_equal(_scene_part(playing_a), _scene_part(playing_b))  # it plays
+        key("space")
+        time.sleep(0.3)
+        paused_a = shot()
+        time.sleep(0.6)
+        paused_b = shot()
+        assert np.array_equal(_scene_part(paused_a), _scene_part(paused_b))  # space paused it
+        key("Right")
+        time.sleep(0.3)
+        stepped = shot()
+        assert not np.array_equal(_scene_part(paused_b), _scene_part(stepped))  # -> moved one frame on
+        time.sleep(0.5)
+        assert np.array_equal(_scene_part(stepped), _scene_part(shot()))  # and stays paused there
+        key("Escape")
+        proc.wait(15)
+        assert proc.returncode == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_unreachable_display_is_one_line_offering_out(tmp_path):
+    env = dict(os.environ, DISPLAY=":987")
+    env.pop("WAYLAND_DISPLAY", None)
+    res = subprocess.run([sys.executable, "-m", "quatrig", "play", str(FIXTURE)], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60)  # fmt: skip
+    err = res.stderr.strip()
+    assert res.returncode == 1
+    assert len(err.splitlines()) == 1 and "--out" in err and "GLFWError" not in err and "Traceback" not in err
+
+
+def test_no_gl_context_is_one_clear_line(tmp_path):
+    env = dict(os.environ, __EGL_VENDOR_LIBRARY_FILENAMES="/nonexistent.json")  # EGL finds no driver
+    env.pop("WAYLAND_DISPLAY", None)
+    env.pop("DISPLAY", None)  # and GLX no X server (an empty DISPLAY may still reach one on :0)
+    res = subprocess.run([sys.executable, "-m", "quatrig", "render", str(FIXTURE), "-o", str(tmp_path / "x.png")],
+                         env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)  # fmt: skip
+    err = res.stderr.strip()
+    assert res.returncode == 1 and not (tmp_path / "x.png").exists()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "no OpenGL 3.3 context" in err and "apt-get install" in err and "libegl1" in err

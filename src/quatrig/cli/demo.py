@@ -97,8 +97,7 @@ def run(args) -> int:
     if args.out:
         code = render_out(scene, args)
     else:
-        print(f"playing the {name!r} demo; Esc closes the window", file=sys.stderr)
-        code = open_window(scene, args, f"quatrig demo {name}")
+        code = open_window(scene, args, f"quatrig demo {name}", f"playing the {name!r} demo; Esc closes the window")
     if plot_path is not None:
         save_plot(data, plot_path, args.force)
         print(f"wrote {plot_path.resolve()} (Euler angles and angular speed of both paths)")

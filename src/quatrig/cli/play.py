@@ -34,7 +34,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def open_window(scene, args, title: str) -> int:
+def open_window(scene, args, title: str, announce: str | None = None) -> int:
     from ..render.camera import Camera
     from ..render.offscreen import parse_size
     from ..render.output import camera_from_spec
@@ -47,6 +47,8 @@ def open_window(scene, args, title: str) -> int:
                samples=args.samples)  # fmt: skip
     if args.paused:
         v.player.playing = False
+    if announce:
+        print(announce, file=sys.stderr)
     assert cam is None or isinstance(cam, Camera) or hasattr(cam, "at")
     v.run()
     return 0
@@ -81,5 +83,4 @@ def run(args) -> int:
     if args.out:
         return render_out(scene, args)
     title = "quatrig - " + ", ".join(c.clip.name or "clip" for c in scene.characters)
-    print(f"playing {title[10:]} ({scene.duration:.2f} s); Esc closes the window", file=sys.stderr)
-    return open_window(scene, args, title)
+    return open_window(scene, args, title, f"playing {title[10:]} ({scene.duration:.2f} s); Esc closes the window")

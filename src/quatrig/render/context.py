@@ -32,7 +32,10 @@ def create_offscreen_context():
     """
     moderngl = _import_moderngl()
     errors = []
-    for kwargs in ({"backend": "egl"}, {}):
+    # the default backend (GLX) needs an X server: only tried when DISPLAY names one (it may otherwise reach
+    # some server on :0 that the user never asked for)
+    backends = [{"backend": "egl"}] + ([{}] if has_display() else [])
+    for kwargs in backends:
         try:
             ctx = moderngl.create_context(standalone=True, require=330, **kwargs)
         except Exception as exc:  # moderngl raises plain Exception subclasses per backend

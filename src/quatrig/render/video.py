@@ -52,7 +52,8 @@ def write_png(path, image: np.ndarray, overwrite: bool = False) -> Path:
     from PIL import Image
 
     p = check_output(path, overwrite)
-    Image.fromarray(np.ascontiguousarray(image)).save(p, format="PNG", optimize=True)
+    # no optimize=True: it tries every filter and compression level (~0.5 s for a 1280x720 frame) to save ~10 %
+    Image.fromarray(np.ascontiguousarray(image)).save(p, format="PNG", compress_level=6)
     return p
 
 
