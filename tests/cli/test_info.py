@@ -24,6 +24,8 @@ def test_bvh_summary_and_tree(capsys, fixtures_dir):
     code, out, _ = run_info(capsys, fixtures_dir / "bvh" / "odd_channels.bvh")
     assert code == 0
     assert "joints      5 + 2 End Sites; root pelvis" in out
+    assert "duration    0.0800 s (first to last of 3 frames at 25 fps)" in out
+    assert out.split("extent")[1].splitlines()[0].endswith("; file units)")
     assert "channels    11 per frame" in out
     assert "frames      3" in out and "fps         25 (frame time 0.04)" in out
     assert "duration    0.0800 s" in out
@@ -59,7 +61,7 @@ def test_generic_clip_without_bvh_metadata(capsys, tmp_path, rng):
     clip = quatrig.KeyframeClip(sk, {"b": quatrig.Track([0, 1], quatrig.quat.random((2,), rng))})
     p = quatrig.save(clip, tmp_path / "k.bvh")
     _, out, _ = run_info(capsys, p)
-    assert "frames      31" in out and "duration    1.0000 s" in out
+    assert "frames      31" in out and "duration    1.0000 s (first to last of 31 frames at 30 fps)" in out
 
 
 @pytest.mark.skipif(not corpus_files("gltf"), reason="third-party corpus absent")
@@ -88,3 +90,47 @@ def test_subprocess(fixtures_dir):
     assert res.returncode == 0, res.stderr
     assert "roots A, B" in res.stdout and "A_End2" in res.stdout
     assert np.isclose(float(res.stdout.split("fps")[1].split()[0]), 1 / 0.0083333, rtol=1e-5)
+
+
+def test_singular_end_site(capsys, fixtures_dir):
+    _, out, _ = run_info(capsys, "--no-tree", fixtures_dir / "bvh" / "simple.bvh")
+    assert "joints      2 + 1 End Site; root hip" in out
+
+
+TRUNCATED = """HIERARCHY
+ROOT hip
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT knee
+  {
+    OFFSET 0 -10 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 -8 0
+    }
+  }
+}
+MOTION
+Frames: 4
+Frame Time: 0.5
+0 100 0 0 0 0 0 0 0
+10 100 0 90 0 0 0 90 0
+10 100 0 90
+"""
+
+
+def test_truncated_file_shows_header_and_lenient_loads(capsys, tmp_path):
+    p = tmp_path / "cut.bvh"
+    p.write_text(TRUNCATED)
+    code, out, err = run_info(capsys, p)
+    assert code == 1 and "truncated motion" in err and err.strip().count("\n") == 0
+    assert "truncated: 2 of 4 frames complete; use --lenient" in out
+    assert "frames      4 declared, 2 complete" in out and "channels    9 per frame" in out
+    tree = out.split("joints:")[1].splitlines()
+    assert tree[1].split()[:2] == ["hip", "pos"] and tree[2].split()[:2] == ["└─", "knee"]
+    assert tree[3].split() == ["└─", "knee_End", "End", "Site"]
+    code, out, err = run_info(capsys, "--lenient", p)
+    assert code == 0 and "frames      2 (the header says 4)" in out
+    assert "warning:" in err and "2 complete frames loaded" in err

@@ -25,6 +25,11 @@ def register(sub) -> None:
     p.add_argument("file", help="a file quatrig can load (.bvh, .glb, .gltf, .toml, .json)")
     p.add_argument("--no-tree", action="store_true", help="leave out the joint tree")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--lenient",
+        action="store_true",
+        help="BVH: load what a damaged file holds (complete frames of a truncated one; strict=False)",
+    )
     p.set_defaults(func=run)
 
 
@@ -158,7 +163,8 @@ def _text(info: dict, obj, tree: bool) -> str:
         row("clip", f"{info['type']} {info['name']!r}")
     else:
         row("clip", info["type"])
-    ends = f" + {info['end_sites']} End Sites" if info["end_sites"] else ""
+    n_ends = info["end_sites"]
+    ends = f" + {n_ends} End Site{'s' if n_ends != 1 else ''}" if n_ends else ""
     roots = info["roots"]
     row("joints", f"{info['joints']}{ends}; root{'s' if len(roots) > 1 else ''} {', '.join(roots)}")
     if "channels" in info:
@@ -173,10 +179,14 @@ def _text(info: dict, obj, tree: bool) -> str:
         if info.get("fps"):
             ft = f" (frame time {info['frame_time']})" if info.get("frame_time") else ""
             row("fps", f"{info['fps']:.6g}{ft}")
-        row("duration", f"{info['duration']:.4f} s")
+        how = ""
+        if info.get("fps") and "keys" not in info:
+            n = info["frames"]
+            how = f" (first to last of {n} frame{'s' if n != 1 else ''} at {info['fps']:.6g} fps)"
+        row("duration", f"{info['duration']:.4f} s{how}")
         e = info["extent"]
         rng = ", ".join(f"{a} {_num(lo)} … {_num(hi)}" for a, lo, hi in zip("xyz", e["min"], e["max"], strict=True))
-        row("extent", f"{rng}  (size {' × '.join(_num(s) for s in e['size'])})")
+        row("extent", f"{rng}  (size {' × '.join(_num(s) for s in e['size'])}; file units)")
     sk = getattr(obj, "skeleton", obj if "names" in info else None)
     if tree and sk is not None:
         notes = _notes(info, obj, sk, KeyframeClip)
@@ -202,10 +212,78 @@ def _notes(info: dict, obj, sk, keyframe_type) -> list[str]:
     return notes
 
 
+def _is_bvh(path) -> bool:
+    return os.fspath(path).lower().endswith(".bvh")
+
+
+def _truncated_bvh(path) -> str:
+    """What the header of a truncated BVH file says, its joint tree, and how many frames are complete."""
+    import warnings
+
+    from ..errors import FormatError
+    from ..io.bvh import read, read_header
+    from ..io.bvh._read import _end_site_names
+
+    h = read_header(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            complete = len(read(path, strict=False))
+        except FormatError:
+            complete = 0
+    names = _end_site_names(h)
+    parents = np.array(h.parents, dtype=np.int64)
+    n_ends = sum(h.end_sites)
+    n_chan = sum(len(c) for c in h.channels)
+    fps = 1.0 / h.frame_time if h.frame_time > 0 else 0.0
+    lines = [
+        f"{os.fspath(path)}  (header only: the motion block is truncated)",
+        f"  joints      {len(names) - n_ends}"
+        + (f" + {n_ends} End Site{'s' if n_ends != 1 else ''}" if n_ends else ""),
+        f"  channels    {n_chan} per frame",
+        f"  frames      {h.frames} declared, {complete} complete",
+        f"  fps         {fps:.6g} (frame time {h.frame_time_text})",
+        f"  truncated: {complete} of {h.frames} frames complete; use --lenient to load them",
+        "  joints:",
+    ]
+    notes = [("End Site" if e else _channel_text(tuple(c))) for c, e in zip(h.channels, h.end_sites, strict=True)]
+    lines += ["    " + ln for ln in joint_tree(_Tree(names, parents), notes).splitlines()]
+    return "\n".join(lines)
+
+
+class _Tree:
+    """The few skeleton attributes :func:`joint_tree` uses (for a header that is not a whole skeleton)."""
+
+    def __init__(self, names, parents) -> None:
+        self.names = list(names)
+        self.parents = np.asarray(parents)
+        self.roots = [int(r) for r in np.flatnonzero(self.parents < 0)]
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
 def run(args) -> int:
     from .. import load
+    from ..errors import FormatError
 
-    obj = load(args.file)
+    lenient = getattr(args, "lenient", False)
+    try:
+        if lenient and _is_bvh(args.file):
+            import warnings
+
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                obj = load(args.file, strict=False)
+            for w in caught:
+                print(f"quatrig info: warning: {w.message}", file=sys.stderr)
+        else:
+            obj = load(args.file)
+    except FormatError as exc:
+        if not (_is_bvh(args.file) and "truncated motion" in str(exc)) or args.json or lenient:
+            raise
+        _print(_truncated_bvh(args.file))
+        raise
     info = describe(obj, args.file)
     if args.json:
         if args.no_tree:
@@ -214,12 +292,16 @@ def run(args) -> int:
         text = json.dumps(info, indent=2, default=_json_default)
     else:
         text = _text(info, obj, not args.no_tree)
+    _print(text)
+    return 0
+
+
+def _print(text: str) -> None:
     try:
         print(text, flush=True)
     except BrokenPipeError:  # `quatrig info x.bvh | head`: the reader left, that is fine
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-    return 0
 
 
 def _json_default(v):
