@@ -67,9 +67,33 @@ def _end_site_names(h: Header) -> list[str]:
 
 
 def read_header(path_or_text, *, strict: bool = True) -> Header:
-    """Only the header of a BVH file: joints as written (End Sites unnamed), channels, frame count and time.
+    """Only the header of a BVH file: joints as written, channels, frame count and time.
 
-    The motion block is not parsed, so this is quick on any file.
+    The motion block is not parsed, so this is quick on any file (a truncated
+    one too).
+
+    Parameters
+    ----------
+    path_or_text : str, os.PathLike or bytes
+        As for :func:`read`.
+    strict : bool
+        As for :func:`read` (False: a file that ends after the hierarchy is fine).
+
+    Returns
+    -------
+    Header
+        ``names`` (J,) list of str in file order — End Sites are ``''`` here
+        (:func:`read` names them ``<parent>_End``); ``parents`` (J,) ints, -1
+        for roots; ``offsets`` J (x, y, z) tuples in file units; ``channels``
+        J tuples of channel names (() for End Sites); ``end_sites`` (J,) bools;
+        ``frames`` as declared; ``frame_time`` (seconds) and ``frame_time_text``.
+
+    Examples
+    --------
+    >>> h = read_header('HIERARCHY ROOT a { OFFSET 0 0 0 CHANNELS 1 Yrotation End Site { OFFSET 0 1 0 } } '
+    ...                 'MOTION Frames: 1000 Frame Time: 0.01 1')
+    >>> h.names, h.parents, h.channels, h.frames
+    (['a', ''], [-1, 0], [('Yrotation',), ()], 1000)
     """
     data, name, _ = _source(path_or_text)
     return parse_header(data, Locator(data, name), strict)
