@@ -7,6 +7,10 @@ Blender writes them), about 9 MB.  Peers: upc-pymotion (to quaternions with
 (``bvh.load`` + ``conversions.R2Q``), the ``bvh`` 0.3 package (tokenizing
 only) and ``np.loadtxt`` on the motion block alone.  The slow peers run on the
 first 1,000 frames of the same file (MB/s does not depend on the length).
+Every row is the best of ``--repeat`` runs (3) after a warm-up run.  A second
+table times the same motion written in exponent notation (``1.234560e+01``, as
+Bandai-Namco's ``e-06`` values).  Last, first-call latencies in a fresh process
+(import + read, then the first FK), with a warm and with a cold numba cache.
 
 Run: ``python benchmarks/bench_bvh.py`` (``--frames N`` to change the size).
 """
@@ -133,13 +137,71 @@ PEERS = [
 ]
 
 
+def exponent_text(text: str) -> str:
+    """The same file with every motion value in exponent notation (``1.234560e+01``, Bandai-Namco style ``e-06``)."""
+    head, _, body = text.partition("Frame Time:")
+    first, _, rest = body.partition("\n")
+    rows = ["\t".join(f"{float(v):.6e}" for v in line.split()) for line in rest.splitlines() if line.strip()]
+    return head + "Frame Time:" + first + "\n" + "\n".join(rows) + "\n"
+
+
+_FIRST_CALL = """
+import sys, time
+t0 = time.perf_counter()
+from quatrig.io import bvh
+clip = bvh.read(sys.argv[1])
+t1 = time.perf_counter()
+clip.world_positions()
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1)
+"""
+
+
+def first_call(path, cache_dir: str | None = None) -> tuple[float, float]:
+    """Seconds of ``import + read`` and then of the first FK, in a fresh process (numba cache as given)."""
+    import subprocess
+
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT_DIR / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", _FIRST_CALL, str(path)], capture_output=True, text=True, env=env,
+                         timeout=600, check=True).stdout.split()  # fmt: skip
+    return float(out[0]), float(out[1])
+
+
+def _row(name, factory, path, frames, repeat, note) -> dict:
+    size = os.path.getsize(path)
+    try:
+        fn = factory(path)
+        fn()  # warm-up (and the import)
+        sec = _best(fn, repeat)
+        return {"name": name, "mbps": size / sec / 1e6, "sec": sec, "size": size, "note": note, "frames": frames}
+    except Exception as exc:  # a peer that fails is reported, not fatal
+        reason = f"{type(exc).__name__}: {exc}".splitlines()[0][:60]
+        return {"name": name, "mbps": None, "note": f"n/a ({reason})", "size": size}
+
+
+def _table(title: str, rows: list[dict]) -> None:
+    print(title)
+    print(f"{'library':<14} {'frames':>7} {'seconds':>9} {'MB/s':>9} {'quatrig ×':>10}  what is timed")
+    ours = rows[0]["mbps"]
+    for r in rows:
+        if r["mbps"] is None:
+            print(f"{r['name']:<14} {'':>7} {'':>9} {'n/a':>9} {'':>10}  {r['note']}")
+            continue
+        ratio = ours / r["mbps"] if ours else float("nan")
+        print(f"{r['name']:<14} {r['frames']:>7} {r['sec']:>9.4f} {r['mbps']:>9.2f} {ratio:>10.1f}  {r['note']}")
+
+
 def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=10_000)
     ap.add_argument("--short-frames", type=int, default=1_000, help="frames for the slow peers")
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs, for every peer (after a warm-up)")
+    ap.add_argument("--no-first-call", action="store_true", help="skip the fresh-process first-call timings")
     args = ap.parse_args(argv if argv is not None else [])
-    rows = []
+    rows, exp_rows = [], []
     with tempfile.TemporaryDirectory() as tmp:
         long_path = Path(tmp) / "bench_31j.bvh"
         long_path.write_text(generate(args.frames))
@@ -150,34 +212,38 @@ def main(argv: list[str] | None = None) -> list[dict]:
         short_text = head.replace(f"Frames: {args.frames}", f"Frames: {len(short_lines)}") + "Frame Time:" + first
         short_path = Path(tmp) / "bench_31j_short.bvh"
         short_path.write_text(short_text + "\n" + "\n".join(short_lines) + "\n")
+        exp_path = Path(tmp) / "bench_31j_exponents.bvh"
+        exp_path.write_text(exponent_text(text))
         from quatrig.io.bvh import read
 
         read(long_path)  # compile / load the numba cache outside the timing
         for name, factory, short, note in PEERS:
-            path = short_path if short else long_path
-            size = os.path.getsize(path)
-            try:
-                fn = factory(path)
-                fn()  # warm-up (and the import)
-                sec = _best(fn, args.repeat if not short else 1)
-                rows.append({"name": name, "mbps": size / sec / 1e6, "sec": sec, "size": size, "note": note,
-                             "frames": args.short_frames if short else args.frames})  # fmt: skip
-            except Exception as exc:  # a peer that fails is reported, not fatal
-                reason = f"{type(exc).__name__}: {exc}".splitlines()[0][:60]
-                rows.append({"name": name, "mbps": None, "note": f"n/a ({reason})", "size": size})
-    ours = rows[0]["mbps"]
+            path, frames = (short_path, args.short_frames) if short else (long_path, args.frames)
+            rows.append(_row(name, factory, path, frames, args.repeat, note))
+        for name, factory, short, note in PEERS:
+            if not short:  # the slow peers' speed does not depend on the number style
+                exp_rows.append(_row(name, factory, exp_path, args.frames, args.repeat, note))
+        firsts = None
+        if not args.no_first_call:
+            small = Path(tmp) / "small.bvh"
+            small.write_text(generate(100))
+            cold = Path(tmp) / "numba_cache"
+            firsts = {
+                "small file (100 frames), warm numba cache": first_call(small),
+                f"{long_path.stat().st_size / 1e6:.0f} MB file, warm numba cache": first_call(long_path),
+                f"{long_path.stat().st_size / 1e6:.0f} MB file, cold numba cache": first_call(long_path, str(cold)),
+            }
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"(machine: {os.cpu_count()} cores, load average {load:.1f} while running: other work slows every row)")
-    print(f"BVH load, 31 joints × 96 channels, generated file {rows[0]['size'] / 1e6:.1f} MB "
-          f"({args.frames} frames; slow peers on the first {args.short_frames})")  # fmt: skip
-    print(f"{'library':<14} {'frames':>7} {'seconds':>9} {'MB/s':>9} {'quatrig ×':>10}  what is timed")
-    for r in rows:
-        if r["mbps"] is None:
-            print(f"{r['name']:<14} {'':>7} {'':>9} {'n/a':>9} {'':>10}  {r['note']}")
-            continue
-        ratio = ours / r["mbps"] if ours else float("nan")
-        print(f"{r['name']:<14} {r['frames']:>7} {r['sec']:>9.4f} {r['mbps']:>9.2f} {ratio:>10.1f}  {r['note']}")
-    return rows
+    print(f"(machine: {os.cpu_count()} cores, load average {load:.1f} while running: other work slows every row; "
+          f"every row is the best of {args.repeat} runs after one warm-up run)")  # fmt: skip
+    _table(f"BVH load, 31 joints × 96 channels, generated file {rows[0]['size'] / 1e6:.1f} MB, values '%.6f' "
+           f"({args.frames} frames; bvhio and fairmotion on the first {args.short_frames})", rows)  # fmt: skip
+    _table(f"Same motion, every value in exponent notation '%.6e' ({exp_rows[0]['size'] / 1e6:.1f} MB)", exp_rows)
+    if firsts:
+        print("First call in a fresh process (import quatrig.io.bvh + read; then the first world_positions):")
+        for what, (t_read, t_fk) in firsts.items():
+            print(f"  {what:<42} read {t_read:6.2f} s   FK {t_fk:6.2f} s")
+    return rows + exp_rows
 
 
 if __name__ == "__main__":
