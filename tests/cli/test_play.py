@@ -190,3 +190,46 @@ def test_no_gl_context_is_one_clear_line(tmp_path):
     assert res.returncode == 1 and not (tmp_path / "x.png").exists()
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert "no OpenGL 3.3 context" in err and "apt-get install" in err and "libegl1" in err
+
+
+@pytest.mark.window
+def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
+    if shutil.which("xdotool") is None:
+        pytest.skip("xdotool is not installed (apt-get install xdotool)")
+    env = _env(xvfb)
+    cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
+           "--quit-after", "30", "--paused"]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def xdo(*args: str) -> None:
+        subprocess.run(["xdotool", "search", "--name", "quatrig", "windowfocus", *args], env=env,
+                       capture_output=True, timeout=10)  # fmt: skip
+
+    def shot() -> Path:
+        before = set(tmp_path.glob("quatrig-*.png"))
+        deadline = time.time() + 10
+        while time.time() < deadline:
+            xdo("key", "s")
+            time.sleep(0.4)
+            new = sorted(set(tmp_path.glob("quatrig-*.png")) - before)
+            if new:
+                time.sleep(0.2)
+                return new[0]
+        raise AssertionError("pressing S did not save a screenshot")
+
+    try:
+        framed = _red_pixels(shot())
+        xdo("mousemove", "--window", "%1", "160", "110", "click", "--repeat", "8", "--delay", "30", "5")  # wheel
+        time.sleep(0.5)
+        zoomed_out = _red_pixels(shot())
+        assert zoomed_out < 0.7 * framed  # the wheel moved the camera away
+        xdo("key", "f")
+        time.sleep(0.4)
+        refit = _red_pixels(shot())
+        assert refit > 1.3 * zoomed_out  # F framed the pose again
+        xdo("key", "Escape")
+        proc.wait(15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
