@@ -26,10 +26,10 @@ class Player:
     >>> p = Player(0.0, 2.0, fps=10)
     >>> p.advance(0.5); round(p.time, 3), p.frame
     (0.5, 5)
-    >>> p.faster(); p.advance(1.2); round(p.time, 3)    # 1.5x; wraps one frame after the end when looping
-    0.2
+    >>> p.faster(); p.advance(1.2); round(p.time, 3)    # 1.5x; loops with period = duration, like Clip.sample
+    0.3
     >>> p.step(3); round(p.time, 3), p.playing
-    (0.5, False)
+    (0.6, False)
     """
 
     def __init__(self, start: float, end: float, fps: float = 30.0, loop: bool = True) -> None:
@@ -58,8 +58,8 @@ class Player:
         if self.duration <= 0:
             self.time = self.start
         elif self.loop:
-            self.time = self.start + float(np.mod(t - self.start, self.duration + 1.0 / self.fps))
-            self.time = min(self.time, self.end)
+            # the loop period is the clip's duration, as in Clip.sample(loop=True) (three.js, glTF)
+            self.time = self.start + float(np.mod(t - self.start, self.duration))
         else:
             self.time = float(np.clip(t, self.start, self.end))
             if t >= self.end:
