@@ -135,7 +135,7 @@ PRINTED = 0.5e-6 + 1e-9
 @needs_corpus
 @pytest.mark.parametrize("path", FILES, ids=[f.name for f in FILES])
 def test_corpus_rewrite_is_continuous_and_keeps_values(path):
-    """Rewritten angles jump no more than the file's own; a joint whose angles never jump 90° keeps its values."""
+    """Rewritten angles jump no more than the file's own; continuous or canonical joints keep the file's values."""
     clip = bvh.read(path)
     chans = clip.metadata["bvh"]["channels"]
     width = sum(len(ch) for ch in chans)
@@ -157,10 +157,12 @@ def test_corpus_rewrite_is_continuous_and_keeps_values(path):
         jump_orig = np.abs(np.diff(original[:, rot], axis=0)).max()
         jump_written = np.abs(np.diff(written[:, rot], axis=0)).max()
         assert jump_written <= jump_orig + 2 * PRINTED, (clip.names[j], jump_written, jump_orig)
-        if jump_orig < 90:
-            np.testing.assert_allclose(written[:, rot], original[:, rot], rtol=0, atol=PRINTED, err_msg=clip.names[j])
+        o = original[:, rot]
+        in_euler_ranges = len(rot) == 3 and np.abs(o[:, [0, 2]]).max() <= 180 and np.abs(o[:, 1]).max() <= 90
+        if jump_orig < 90 or in_euler_ranges:  # continuous, or in to_euler's (unique) ranges: the file's values back
+            np.testing.assert_allclose(written[:, rot], o, rtol=0, atol=PRINTED, err_msg=clip.names[j])
             checked += 1
-    assert checked >= 0.5 * sum(1 for ch in chans if ch) or len(original) < 2
+    assert checked >= 0.9 * sum(1 for ch in chans if ch) or len(original) < 2
 
 
 @needs_corpus

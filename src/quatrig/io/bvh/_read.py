@@ -131,7 +131,8 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
         'ZX' or ''), ``names``, ``frame_time`` and ``frame_time_text``,
         ``frames_declared``, ``frames_read``, ``first_values`` (the first frame's
         channel values, so that a rewrite keeps the file's Euler branch and 360°
-        winding), ``encoding``, ``path``, ``scale``.
+        winding), ``value_ranges`` (per channel [min, max]: angles a file kept
+        within ±180° are written back within it), ``encoding``, ``path``, ``scale``.
 
     Raises
     ------
@@ -220,6 +221,7 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
         "frames_declared": f_decl,
         "frames_read": n_frames,
         "first_values": values[0].tolist() if n_frames else None,
+        "value_ranges": np.stack([values.min(axis=0), values.max(axis=0)], axis=1).tolist() if n_frames else None,
         "encoding": h.encoding,
         "path": path,
         "scale": float(scale),

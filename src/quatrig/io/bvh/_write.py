@@ -164,7 +164,15 @@ def _fits(q: np.ndarray, axes: str) -> bool:
 
 
 def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scale: float, hints=None) -> np.ndarray:
-    """(F, C) channel values; angles continuous over time (:func:`euler_filter`), frame 0 nearest ``hints[j]``."""
+    """(F, C) channel values; angles continuous over time (:func:`euler_filter`).
+
+    ``hints[j]`` = (first-frame angles, per-channel [min, max]) of the file the
+    clip came from, or (None, None): frame 0 starts nearest the first, and a
+    channel the file kept within ±180° is wrapped back into its range.  A
+    joint the file kept in ``to_euler``'s ranges (outer ±180°, middle ±90°)
+    is written in them (that representation is unique, so the file's values
+    come back, its own jumps at gimbal lock included).
+    """
     nf = rotations.shape[0]
     cols: list[np.ndarray] = []
     for j, ch in enumerate(layout):
@@ -174,8 +182,13 @@ def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scal
         ang = None
         if axes:
             ang = pose_angles(rotations[:, j], axes)[0]
-            hint = hints[j] if hints is not None else None
-            ang = euler_filter(ang, axes, hint) if len(axes) == 3 else unwrap_degrees(ang, hint)
+            hint, span = hints[j] if hints is not None else (None, None)
+            if len(axes) == 3 and span is not None and _canonical(span):
+                ang = _within(ang, span)  # the file's own convention: to_euler's ranges, which are unique
+            else:
+                ang = euler_filter(ang, axes, hint) if len(axes) == 3 else unwrap_degrees(ang, hint)
+                if span is not None and len(axes) < 3:
+                    ang = _within(ang, span)  # 1-2 axes: the angles are unique up to 360°
         k = 0
         for c in ch:
             if c.endswith("rotation"):
@@ -188,22 +201,51 @@ def _channel_values(rotations, translations, layout: list[tuple[str, ...]], scal
     return np.stack(cols, axis=1)
 
 
-def _angle_hints(clip: FrameClip, layout: list[tuple[str, ...]]) -> list[np.ndarray | None]:
-    """Per joint, the file's first-frame angles when its rotation channels are written as they were read."""
+def _angle_hints(clip: FrameClip, layout: list[tuple[str, ...]]) -> tuple[list, list]:
+    """Per joint, the file's first-frame angles and per-channel [min, max] when its rotations are written as read.
+
+    Both are hints only (they never change the rotations written), so stale
+    metadata after an edit costs at most a different, equally valid, branch.
+    """
     hints: list[np.ndarray | None] = [None] * len(layout)
+    ranges: list[np.ndarray | None] = [None] * len(layout)
     stored = _stored_layout(clip)
-    first = clip.metadata["bvh"].get("first_values") if stored is not None else None
-    if stored is None or not isinstance(first, (list, tuple)) or len(first) != sum(len(ch) for ch in stored):
-        return hints
+    meta = clip.metadata["bvh"] if stored is not None else {}
+    first, span = meta.get("first_values"), meta.get("value_ranges")
+    width = sum(len(ch) for ch in stored) if stored is not None else -1
+    if not isinstance(first, (list, tuple)) or len(first) != width:
+        return hints, ranges
+    span = np.asarray(span, dtype=np.float64) if isinstance(span, (list, tuple)) and len(span) == width else None
     col = 0
     for j, ch in enumerate(stored):
         rot = [col + k for k, c in enumerate(ch) if c.endswith("rotation")]
         now = [c for c in layout[j] if c.endswith("rotation")]
         if rot and now[: len(rot)] == [ch[k - col] for k in rot]:  # as read, or padded (added angles 0)
-            h = np.array([first[k] for k in rot] + [0.0] * (len(now) - len(rot)), dtype=np.float64)
+            extra = len(now) - len(rot)
+            h = np.array([first[k] for k in rot] + [0.0] * extra, dtype=np.float64)
             hints[j] = h if np.all(np.isfinite(h)) else None
+            if span is not None:
+                ranges[j] = np.concatenate([span[rot], np.zeros((extra, 2))])
         col += len(ch)
-    return hints
+    return hints, ranges
+
+
+def _canonical(span: np.ndarray) -> bool:
+    """Whether a file kept a joint's Euler angles in ``to_euler``'s ranges (outer ±180°, middle ±90°)."""
+    tiny = 1e-9
+    return bool(np.all(np.abs(span[[0, 2]]) <= 180.0 + tiny) and np.all(np.abs(span[1]) <= 90.0 + tiny))
+
+
+def _within(ang: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """Angles (F, K) moved by 360° into the file's own range where that range is within [−180°, 180°]."""
+    tiny = 1e-9
+    for k in range(ang.shape[1]):
+        lo, hi = span[k]
+        if -180.0 - tiny <= lo and hi <= 180.0 + tiny:
+            a = (ang[:, k] + 180.0) % 360.0 - 180.0  # [−180, 180)
+            a = np.where((a < lo - tiny) & (a + 360.0 <= hi + tiny), a + 360.0, a)  # a file that writes +180
+            ang[:, k] = a
+    return ang
 
 
 def _dfs_order(parents: np.ndarray) -> list[tuple[int, int]]:
@@ -304,9 +346,9 @@ def to_text(
     while open_depths:
         lines.append(_indent(open_depths.pop()) + "}")
     ordered = [layout[j] for j in file_order]
-    hints = _angle_hints(clip, layout)
+    hints, ranges = _angle_hints(clip, layout)
     values = _channel_values(clip.rotations[:, file_order], clip.translations[:, file_order], ordered, scale,
-                             [hints[j] for j in file_order])  # fmt: skip
+                             [(hints[j], ranges[j]) for j in file_order])  # fmt: skip
     values = np.round(values, precision) + 0.0  # no "-0.000000"
     meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
     ft_text = None
@@ -345,8 +387,10 @@ def write(
     rotations already include them.  Angles are continuous over time: per
     frame the Euler solution nearest the previous frame (``(a, b, c)`` or
     ``(a+180, 180−b, c+180)``), unwrapped by 360°, starting from the file's own
-    first frame when the clip was read from one, so a clip read and written
-    back keeps its values wherever the file's own angles are continuous.  The
+    first frame when the clip was read from one.  A joint the file kept in
+    ``to_euler``'s ranges (±180°, middle ±90°) is written in them.  So a clip
+    read and written back keeps the file's values wherever those are
+    continuous or canonical.  The
     file is written to a temporary name and moved into place.
 
     Parameters
