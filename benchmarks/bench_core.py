@@ -3,7 +3,7 @@
 Side by side with numpy-quaternion, scipy ``Rotation``, pyquaternion, a naive seed-style pure-Python
 implementation (``naive_seed.py``), upc-pymotion (numpy and, when torch is installed, torch FK) and a
 plain numpy per-joint loop.  Cells are millions of elements per second (quaternions, vectors or
-joint-frames), the best of several repeats (quatrig's in two passes, minutes apart), with the ratio
+joint-frames), the best of several repeats (in two passes a minute or more apart), with the ratio
 quatrig / peer; ``~`` marks a rate measured on fewer elements (pure-Python or per-object peers) and
 taken as the rate at N.
 
@@ -73,32 +73,33 @@ def _fmt(rate: float) -> str:
     return f"{rate:.3g}" if rate < 100 else f"{rate:.0f}"
 
 
+_CELLS: list[tuple] = []  # (cell, fn, n, kw) measured again in the second pass
+
+
 def measure(fn: Callable[[], object], n: int, scaled: bool = False, **kw) -> Cell:
-    """Rate of ``fn`` over ``n`` elements in M/s (a Cell)."""
+    """Rate of ``fn`` over ``n`` elements in M/s (a Cell); cells of more than one run are measured
+    again in :func:`second_pass` and keep the better rate."""
     try:
-        return Cell(n / best_time(fn, **kw) / 1e6, scaled)
+        cell = Cell(n / best_time(fn, **kw) / 1e6, scaled)
     except ImportError as exc:
         return Cell(note=f"n/a ({exc.name})")
-
-
-_QUATRIG_CELLS: list[tuple[Cell, Callable[[], object], int]] = []
-
-
-def measure_quatrig(fn: Callable[[], object], n: int) -> Cell:
-    """quatrig's own cells: min of up to 15 runs, and again in a second pass at the end (see main):
-    memory-bound timings on a shared machine vary with the neighbours' load from second to second."""
-    cell = measure(fn, n, repeats=15, budget=2.0)
-    _QUATRIG_CELLS.append((cell, fn, n))
+    if kw.get("repeats", 7) > 1:
+        _CELLS.append((cell, fn, n, kw))
     return cell
 
 
+def measure_quatrig(fn: Callable[[], object], n: int) -> Cell:
+    """quatrig's own cells: min of up to 15 runs."""
+    return measure(fn, n, repeats=15, budget=2.0)
+
+
 def second_pass() -> None:
-    """Measure quatrig's cells once more, minutes after the first pass; keep the better of the two."""
-    for cell, fn, n in _QUATRIG_CELLS:
-        again = measure(fn, n, repeats=15, budget=2.0)
-        if again.rate is not None and (cell.rate is None or again.rate > cell.rate):
-            cell.rate = again.rate
-    _QUATRIG_CELLS.clear()
+    """Measure every multi-run cell once more, a minute or more after the first pass, and keep the better
+    rate: memory-bound timings on a shared machine vary with the neighbours' load from second to second."""
+    for cell, fn, n, kw in _CELLS:
+        rate = n / best_time(fn, **kw) / 1e6
+        cell.rate = max(cell.rate, rate)
+    _CELLS.clear()
 
 
 def random_unit(rng, shape) -> np.ndarray:
