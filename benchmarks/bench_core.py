@@ -307,7 +307,6 @@ def peer_fk(frames: int, n_small: int, rng, reuse: dict[str, Cell] | None = None
 
         qrot = nq.as_quat_array(rot)
         res["numpy-quaternion"] = measure(lambda: numpy_quaternion_fk(parents, qrot, offsets), n, **kw)
-        qrot = None
     except ImportError:
         res["numpy-quaternion"] = Cell(note="n/a")
     fs = max(n_small // nj, 10)  # frames for the pure-Python peers
