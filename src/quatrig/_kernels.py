@@ -30,6 +30,8 @@ __all__ = [
     "NUMBA_THRESHOLD",
     "numba_enabled",
     "kernel",
+    "run",
+    "CHUNK",
     "mul",
     "rotate",
     "fk",
