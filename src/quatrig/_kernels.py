@@ -285,21 +285,21 @@ def run(name: str, *args):
         nb.set_parallel_chunksize(old)
 
 
-def _prefer_openmp(numba) -> None:
-    """Prefer numba's OpenMP threading layer (then TBB, then workqueue), with passive waiting,
-    unless the user chose a layer or a wait policy.
+def _choose_threading_layer(numba) -> None:
+    """Prefer numba's TBB threading layer (then OpenMP, then workqueue), unless the user chose one.
 
-    Measured here on 300-frame FK calls (cache-resident, so launch overhead shows): OpenMP ~150 M
-    joint-frames/s, TBB ~90, workqueue ~80 (numba's own default order is TBB first).  OpenMP's
-    default *active* waiting (idle threads spin) collapses on a machine whose cores are busy with
-    other work: a 8192-quaternion product took 10 ms instead of 0.15 ms; ``OMP_WAIT_POLICY=PASSIVE``
-    (set here only if unset, before OpenMP starts) keeps it at 0.15 ms.  Both only take effect if no
-    parallel numba code has run in the process yet.
+    TBB is both thread-safe and fork-safe: quatrig is used inside PyTorch DataLoader workers and
+    multiprocessing pools, and GNU OpenMP (the OpenMP numba finds on Linux) aborts any child forked
+    after a parallel region ("fork() called from a process already using GNU OpenMP").  The ``tbb``
+    wheel is a dependency where PyPI has one.  If OpenMP is chosen after all, idle threads wait
+    passively (``OMP_WAIT_POLICY=PASSIVE``, set only if unset): spinning threads collapse on a busy
+    machine (an 8192-quaternion product took 10 ms instead of 0.15 ms).  Both settings only take
+    effect if no parallel numba code has run in the process yet.
     """
     if "NUMBA_THREADING_LAYER" in os.environ or "NUMBA_THREADING_LAYER_PRIORITY" in os.environ:
         return
     if numba.config.THREADING_LAYER == "default":
-        numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+        numba.config.THREADING_LAYER_PRIORITY = ["tbb", "omp", "workqueue"]
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
@@ -316,7 +316,7 @@ def kernel(name: str):
         if "types" not in _state:
             _state["types"] = _types(numba)
             _state["numba"] = numba
-            _prefer_openmp(numba)
+            _choose_threading_layer(numba)
         k = _state[name] = _BUILDERS[name](numba, _state["types"])
     return k
 

@@ -358,3 +358,24 @@ def test_passive_openmp_waiting_unless_user_set_it():
     env["OMP_WAIT_POLICY"] = "ACTIVE"
     out = subprocess.run([sys.executable, "-c", code], check=True, timeout=120, env=env, capture_output=True, text=True)
     assert out.stdout.split()[-1] == "ACTIVE"
+
+
+def test_default_threading_layer_is_fork_safe():
+    """A forked child (multiprocessing, DataLoader workers) can run the parallel kernels after the parent did."""
+    code = (
+        "import multiprocessing as mp, numpy as np, numba, quatrig\n"
+        "sk = quatrig.figures.humanoid()\n"
+        "rot = quatrig.quat.random((20000, 31), np.random.default_rng(0))\n"
+        "def work(i):\n"
+        "    return float(sk.fk(rot).positions.sum())\n"
+        "if __name__ == '__main__':\n"
+        "    parent = work(0)\n"
+        "    with mp.get_context('fork').Pool(2) as pool:\n"
+        "        kids = pool.map_async(work, range(2)).get(timeout=60)\n"
+        "    assert kids == [parent, parent], (kids, parent)\n"
+        "    print(numba.threading_layer())\n"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMP_", "NUMBA_THREADING"))}
+    out = subprocess.run([sys.executable, "-c", code], timeout=120, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "Terminating" not in out.stderr

@@ -66,6 +66,9 @@ def mul(a, b, out: np.ndarray | None = None) -> np.ndarray:
     array([[0., 0., 0., 1.],
            [0., 0., 1., 0.]])
     """
+    r = _kernels.try_mul(a, b, out)  # large float input: validated and multiplied in one pass
+    if r is not None:
+        return r
     a = as_quat(a, "a")
     b = as_quat(b, "b")
     return _kernels.mul(a, b, out)
@@ -261,6 +264,9 @@ def rotate(q, v, out: np.ndarray | None = None) -> np.ndarray:
     array([[ 0.,  1.,  0.],
            [-1.,  0.,  0.]])
     """
+    r = _kernels.try_rotate(q, v, out)  # large float input: validated and rotated in one pass
+    if r is not None:
+        return r
     q = as_quat(q, nonzero=True)
     v = as_vec3(v)
     return _kernels.rotate(q, v, out)
