@@ -86,10 +86,18 @@ def test_never_overwrites_without_force(tmp_path, capsys):
     quatrig.save(_clip(frames=3), tmp_path / "a.glb")
     (tmp_path / "out.gltf").write_text("mine")
     assert main(["convert", str(tmp_path / "a.glb"), str(tmp_path / "out.gltf")]) == 1
-    assert "--force" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'out.gltf'} exists; use --force to replace it" in err
     assert (tmp_path / "out.gltf").read_text() == "mine"
     assert main(["convert", str(tmp_path / "a.glb"), str(tmp_path / "out.gltf"), "--force"]) == 0
     assert quatrig.load(tmp_path / "out.gltf").skeleton.names == humanoid().names
+
+
+def test_short_force_option_replaces_too(tmp_path, capsys):
+    quatrig.save(_clip(frames=3), tmp_path / "a.glb")
+    (tmp_path / "out.bvh").write_text("mine")
+    assert main(["convert", str(tmp_path / "a.glb"), str(tmp_path / "out.bvh"), "-f"]) == 0
+    assert quatrig.load(tmp_path / "out.bvh").skeleton.names == humanoid().names
 
 
 def test_options_animation_scale_mesh_fps(tmp_path, corpus_dir, capsys):

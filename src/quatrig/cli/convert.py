@@ -33,7 +33,7 @@ def register(sub) -> None:
                         "for BVH → glTF, else 1)")  # fmt: skip
     p.add_argument("--fps", type=float, default=None, help="resample to this frame rate")
     p.add_argument("--no-mesh", action="store_true", help="glTF output: skeleton only, no generated body")
-    p.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    p.add_argument("-f", "--force", action="store_true", help="replace OUT if it exists")
     p.set_defaults(func=run)
 
 
@@ -113,7 +113,7 @@ def run(args) -> int:
     if not src.exists():
         raise QuatrigError(f"{src}: no such file")
     if dst.exists() and not args.force:
-        raise QuatrigError(f"{dst} exists; pass --force to replace it")
+        raise QuatrigError(f"{dst} exists; use --force to replace it")
     if dst.exists() and os.path.samefile(src, dst):
         raise QuatrigError(f"{dst} is the input file; write to another name")
     if args.fps is not None and not (np.isfinite(args.fps) and args.fps > 0):
