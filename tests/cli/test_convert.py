@@ -76,8 +76,9 @@ def test_gltf_to_bvh_and_back(tmp_path, corpus_dir, capsys):
     assert main(["convert", str(fox), str(tmp_path / "walk.bvh"), "--animation", "Walk", "--fps", "60"]) == 0
     assert "units unchanged" in capsys.readouterr().out
     walk = quatrig.load(fox, animation="Walk")
+    assert "Frame Time: 0.01666666667\n" in (tmp_path / "walk.bvh").read_text()  # 10 significant digits
     back = quatrig.load(tmp_path / "walk.bvh")
-    assert back.fps == 60
+    assert back.fps == pytest.approx(60, rel=1e-9)
     t = back.frame_times
     assert _rel_err(back.world_positions(t), walk.world_positions(t)) <= 1e-4  # BVH: 6 decimals in degrees
 

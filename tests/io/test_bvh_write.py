@@ -21,7 +21,7 @@ def angle_error(a, b) -> float:
 def assert_same_motion(a: FrameClip, b: FrameClip, precision: int = 6) -> None:
     """Same skeleton and the same local transforms to the printed precision (degrees / units)."""
     assert a.skeleton == b.skeleton
-    assert len(a) == len(b) and a.fps == pytest.approx(b.fps, rel=1e-12)
+    assert len(a) == len(b) and a.fps == pytest.approx(b.fps, rel=1e-9)  # a computed frame time: 10 digits
     tol = 10.0**-precision
     moving = ~a.skeleton.end_sites  # an End Site has no channels: its rotation moves nothing
     err = angle_error(a.rotations[:, moving], b.rotations[:, moving])
@@ -133,8 +133,10 @@ def test_default_layout_for_plain_frame_clip(rng):
     assert layout[0] == ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
     for j in range(1, len(sk)):
         assert layout[j] == (() if sk.end_sites[j] else ("Zrotation", "Xrotation", "Yrotation"))
-    back = bvh.read(bvh.to_text(clip))
-    assert back.fps == 24.0
+    text = bvh.to_text(clip)
+    assert "Frame Time: 0.04166666667\n" in text  # 10 significant digits, not 0.041666666666666664
+    back = bvh.read(text)
+    assert back.fps == pytest.approx(24.0, rel=1e-9)  # ≤ 5e-10 from 10 digits
     assert_same_motion(clip, back)
 
 
@@ -270,3 +272,35 @@ def test_deep_chain_text_is_linear_in_joints():
     assert max(len(line) - len(line.lstrip("\t")) for line in head.splitlines()) <= bvh._write.MAX_INDENT + 1
     back = bvh.read(deep)
     assert back.skeleton.parents.tolist() == list(range(-1, 9_999))
+
+
+def _offset_lines(text: str) -> list[str]:
+    return [line.split("OFFSET")[1].strip() for line in text.splitlines() if "OFFSET" in line]
+
+
+def test_scaled_offsets_and_frame_time_have_no_float_noise():
+    """cm → m × 0.01 makes 0.9148950000000001 and -1.0808400000000001e-06: written as 0.914895 and -0.00000108084."""
+    sk = quatrig.Skeleton(["root", "hips", "foot"], [-1, 0, 1],
+                          [[0, 0, 0], [4.5925, 91.4895, -427.239], [-22.2915, -0.000108084, 0]])  # fmt: skip
+    clip = FrameClip(sk, np.tile(sk.rest_rotations, (2, 1, 1)), fps=30)
+    text = bvh.to_text(clip, scale=0.01)
+    assert _offset_lines(text) == ["0.0 0.0 0.0", "0.045925 0.914895 -4.27239", "-0.222915 -0.00000108084 0.0"]
+    frame_time = text.split("Frame Time:")[1].split()[0]
+    assert frame_time == "0.03333333333"  # ≤ 10 significant digits
+    back = bvh.read(text)
+    np.testing.assert_allclose(back.skeleton.offsets, sk.offsets * 0.01, rtol=1e-12, atol=0)
+    assert back.fps == pytest.approx(30, rel=1e-9)
+    # back to cm: the original decimals, not 91.48950000000001
+    assert _offset_lines(bvh.to_text(back, scale=100))[1:] == ["4.5925 91.4895 -427.239", "-22.2915 -0.000108084 0.0"]
+
+
+def test_offsets_read_from_text_stay_exact():
+    """A file's own offsets (up to 15 significant digits) are written back digit for digit."""
+    text = ("HIERARCHY\nROOT a\n{\n\tOFFSET 0.123456789012345 -1234.56789012 0.000001\n\tCHANNELS 3 Zrotation "
+            "Xrotation Yrotation\n\tEnd Site\n\t{\n\t\tOFFSET 1e-7 33.3333333333333 -0.1\n\t}\n}\n"
+            "MOTION\nFrames: 1\nFrame Time: 0.0333333\n0 0 0\n")  # fmt: skip
+    clip = bvh.read(text)
+    out = bvh.to_text(clip)
+    assert _offset_lines(out) == ["0.123456789012345 -1234.56789012 0.000001", "0.0000001 33.3333333333333 -0.1"]
+    assert "Frame Time: 0.0333333\n" in out
+    assert bvh.read(out).skeleton == clip.skeleton

@@ -279,10 +279,49 @@ def _name(name: str, j: int) -> str:
     return name
 
 
-def _fmt_exact(v: float) -> str:
-    """Shortest positional decimal that reads back as exactly ``v`` (no exponent, no '-0')."""
+#: An offset whose shortest exact decimal has at most this many significant digits is written exactly
+#: (every decimal of ≤ 15 digits, such as a BVH file's own text, survives the double it was read into).
+EXACT_DIGITS = 15
+#: Significant digits of offsets that need more than EXACT_DIGITS to be exact (arithmetic noise, such as
+#: 91.4895 × 0.01 = 0.9148950000000001), and of a computed frame time.
+SANE_DIGITS = 10
+
+
+def _significant_digits(v: float) -> int:
+    """Digits of the shortest decimal that reads back as exactly ``v``."""
+    mantissa = np.format_float_scientific(v, unique=True, trim="-").split("e")[0]
+    return len(mantissa.lstrip("-").replace(".", ""))
+
+
+def _fmt_offset(v: float) -> str:
+    """A positional decimal for an offset (no exponent, no '-0').
+
+    The shortest decimal that reads back as exactly ``v`` when it has at most 15 significant
+    digits (so a BVH file's own offsets come back exactly), else ``v`` rounded to 10 significant
+    digits (so 0.9148950000000001 is written 0.914895).
+
+    Examples
+    --------
+    >>> _fmt_offset(4.5925), _fmt_offset(91.4895 * 0.01), _fmt_offset(-0.000108084 * 0.01), _fmt_offset(-0.0)
+    ('4.5925', '0.914895', '-0.00000108084', '0.0')
+    >>> _fmt_offset(0.123456789012), _fmt_offset(1 / 3)
+    ('0.123456789012', '0.3333333333')
+    """
     v = float(v) + 0.0
-    return np.format_float_positional(v, unique=True, trim="0")
+    if _significant_digits(v) <= EXACT_DIGITS:
+        return np.format_float_positional(v, unique=True, trim="0")
+    return np.format_float_positional(v, precision=SANE_DIGITS, unique=True, fractional=False, trim="0")
+
+
+def _fmt_frame_time(seconds: float) -> str:
+    """A frame time with at most 10 significant digits, positional (1/30 → '0.03333333333').
+
+    Examples
+    --------
+    >>> _fmt_frame_time(1 / 30), _fmt_frame_time(1 / 120), _fmt_frame_time(0.01)
+    ('0.03333333333', '0.008333333333', '0.01')
+    """
+    return np.format_float_positional(float(seconds), precision=SANE_DIGITS, unique=True, fractional=False, trim="-")
 
 
 def to_text(
@@ -312,7 +351,7 @@ def to_text(
     ...                                 degrees=True), fps=30)
     >>> print(to_text(clip, precision=1).split('MOTION')[1].strip())
     Frames: 2
-    Frame Time: 0.03333333333333333
+    Frame Time: 0.03333333333
     0.0 1.0 0.0 0.0 0.0 0.0 0.0 45.0 0.0
     0.0 1.0 0.0 90.0 0.0 0.0 0.0 90.0 0.0
     """
@@ -335,7 +374,7 @@ def to_text(
         while open_depths and open_depths[-1] >= d:
             lines.append(_indent(open_depths.pop()) + "}")
         ind = _indent(d)
-        off = " ".join(_fmt_exact(v * scale) for v in sk.offsets[j])
+        off = " ".join(_fmt_offset(v * scale) for v in sk.offsets[j])
         if not layout[j] and sk.end_sites[j] and not children[j] and d > 0:
             lines += [f"{ind}End Site", f"{ind}{{", f"{ind}\tOFFSET {off}", f"{ind}}}"]
             continue
@@ -359,7 +398,7 @@ def to_text(
                 ft_text = meta["frame_time_text"]
         except ValueError:
             pass
-    lines += ["MOTION", f"Frames: {len(clip)}", f"Frame Time: {ft_text or repr(1.0 / clip.fps)}"]
+    lines += ["MOTION", f"Frames: {len(clip)}", f"Frame Time: {ft_text or _fmt_frame_time(1.0 / clip.fps)}"]
     head = "\n".join(lines) + "\n"
     if values.shape[1] == 0:
         return head + "\n" * len(clip)
@@ -402,7 +441,11 @@ def write(
         rotation channels, overriding the stored layout.
     precision : int
         Digits after the decimal point of the motion values.  Offsets are
-        written exactly (the shortest decimal that reads back the same double).
+        written exactly (the shortest decimal that reads back the same double)
+        when that takes at most 15 significant digits, as every offset read
+        from a BVH file's text does, else rounded to 10 significant digits
+        (arithmetic noise such as 0.9148950000000001 after a scale is dropped).
+        A frame time not read from a file gets at most 10 significant digits.
     scale : float
         Multiplies offsets and positions (100: metres → centimetres).
     layout : {'blender', 'keep'}
