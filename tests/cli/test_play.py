@@ -113,6 +113,25 @@ def test_no_display_says_so_and_offers_out(tmp_path, monkeypatch, capsys):
     assert iio.imread(out, index=None).shape[0] == 12
 
 
+def test_missing_file_is_reported_before_the_missing_display(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    missing = tmp_path / "nothere.bvh"
+    assert main(["play", str(missing)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == f"quatrig play: error: {missing}: no such file"
+    assert main(["play", str(tmp_path)]) == 1
+    assert capsys.readouterr().err.strip().endswith(f"{tmp_path} is a folder, not a file")
+
+
+def test_play_bad_values_are_usage_errors(capsys):
+    for argv in (["--window-size", "big"], ["--quit-after", "-1"], ["--camera", "up"], ["--fps", "0"]):
+        with pytest.raises(SystemExit) as e:
+            main(["play", str(FIXTURE), *argv])
+        assert e.value.code == 2
+        assert "usage: quatrig play" in capsys.readouterr().err
+
+
 def _scene_part(path: Path) -> np.ndarray:
     """The picture without the HUD (its fps counter changes) and the timeline bar."""
     img = iio.imread(path)[..., :3].astype(int)

@@ -30,7 +30,7 @@ def test_render_gif_and_refuse_overwrite(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     assert main(["render", str(FIXTURE), "-o", str(out), "--size", "160x120", "-q"]) == 1
     err = capsys.readouterr().err
-    assert "already exists" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert f"{out} exists; use --force to replace it" in err and len(err.strip().splitlines()) == 1
     assert main(["render", str(FIXTURE), "-o", str(out), "--size", "160x120", "--frames", "0:3", "-q", "-f"]) == 0
     assert iio.imread(out, index=None).shape[0] == 3
 
@@ -47,18 +47,66 @@ def test_render_one_frame_png_and_mp4(tmp_path):
 @pytest.mark.parametrize(
     "argv, message",
     [
+        (["-o", "x.png", "--size", "big"], "--size: must look like 1280x720"),
+        (["-o", "x.png", "--size", "1280*720"], "--size: must look like 1280x720"),
+        (["-o", "x.png", "--size", "0x720"], "--size: width and height must be 16 to 8192"),
+        (["-o", "x.gif", "--fps", "0"], "--fps: must be a positive number"),
+        (["-o", "x.gif", "--fps", "nan"], "--fps: expected a finite number"),
+        (["-o", "x.gif", "--samples", "-3"], "--samples: must be 0 (off), 2, 4, 8 or 16"),
+        (["-o", "x.gif", "--samples", "3"], "--samples: must be 0 (off), 2, 4, 8 or 16"),
+        (["-o", "x.gif", "--frames", "10-20"], "--frames: must look like A:B"),
+        (["-o", "x.gif", "--frames", "20:10"], "--frames: A:B must have B > A"),
+        (["-o", "x.png", "--frame", "-1"], "--frame: must be 0 or more"),
+        (["-o", "x.png", "--frame", "two"], "--frame: expected a whole number"),
+        (["-o", "x.png", "--camera", "sideways"], "--camera: must be one of front"),
+        (["-o", "x.png", "--camera", "10,20,-5"], "--camera: must be one of front"),
+        (["-o", "x.png", "--color", "mauve"], "--color: colour must be"),
+        (["-o", "x.mp4", "--frame", "3"], "--frame N renders one still to a .png"),
+        (["-o", "x.png", "--frame", "3", "--frames", "0:4"], "give --frame N or --frames A:B, not both"),
+    ],
+)
+def test_bad_option_values_are_usage_errors(tmp_path, capsys, argv, message, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as e:
+        main(["render", str(FIXTURE), *argv])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: quatrig render") and message in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
         (["-o", "x.avi"], "must end in"),
-        (["-o", "x.png", "--size", "big"], "size must look like"),
-        (["-o", "x.png", "--frame", "999"], "empty"),
-        (["-o", "x.png", "--camera", "sideways"], "--camera must be"),
-        (["-o", "x.png", "--color", "mauve"], "colour"),
+        (["-o", "x.png", "--frame", "999"], "--frame must be within 0..11 (12 frames at 12 fps)"),
+        (["-o", "x.gif", "--frames", "500:"], "--frames must start within 0..11"),
+        (["-o", "x.png", "--color", "red", "--color", "blue"], "2 --color for 1 figure"),
+        (["-o", "x.png", "--animation", "Walk"], "--animation chooses among the animations of a glTF file"),
+        (["-o", "nofolder/x.png"], "nofolder: no such folder"),
     ],
 )
 def test_user_errors_are_one_line_exit_1(tmp_path, capsys, argv, message, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["render", str(FIXTURE), *argv]) == 1
     err = capsys.readouterr().err.strip()
-    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_three_colours_for_two_files(tmp_path, capsys):
+    argv = ["render", str(FIXTURE), str(FIXTURE), "-o", str(tmp_path / "x.png")]
+    assert main([*argv, "--color", "red", "--color", "blue", "--color", "green"]) == 1
+    assert "3 --color for 2 figures" in capsys.readouterr().err
+
+
+def test_bad_values_exit_2_as_a_process_without_traceback(tmp_path):
+    import subprocess
+    import sys
+
+    for extra in (["--size", "0x720"], ["--camera", "nowhere"], ["--frames", "1-2"]):
+        r = subprocess.run([sys.executable, "-m", "quatrig", "render", str(FIXTURE), "-o", str(tmp_path / "x.png"),
+                            *extra], capture_output=True, text=True, timeout=60)  # fmt: skip
+        assert r.returncode == 2 and "Traceback" not in r.stderr and "usage:" in r.stderr, r.stderr
 
 
 def test_missing_file_and_usage(tmp_path, capsys):

@@ -2,37 +2,62 @@
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
+
+from ..errors import QuatrigError
+from . import _args
 
 
 def add_view_options(p) -> None:
     """Options shared by render, play and demo (what to show and how)."""
     g = p.add_argument_group("view")
     views = "front, back, left, right, side, top, three-quarter (default)"
-    g.add_argument("--camera", metavar="VIEW",
-                   help=f"{views}, or YAW,PITCH[,DIST] in degrees; 'follow' (or follow,VIEW) tracks travelling "
-                   "figures. The camera frames what is rendered (one frame for a PNG)")  # fmt: skip
+    g.add_argument("--camera", metavar="VIEW", type=_args.camera,
+                   help=f"{views}, or YAW,PITCH[,DIST] in degrees (DIST > 0); 'follow' (or follow,VIEW) tracks "
+                   "travelling figures. The camera frames what is rendered (one frame for a PNG)")  # fmt: skip
     g.add_argument("--axes", action="store_true", help="draw each joint's local axes (X red, Y green, Z blue)")
     g.add_argument("--names", action="store_true", help="draw joint names")
     g.add_argument("--no-grid", dest="grid", action="store_false", help="hide the ground grid")
-    g.add_argument("--color", action="append", metavar="#RRGGBB", help="character colour (repeat for several files)")
+    g.add_argument("--color", action="append", metavar="#RRGGBB", type=_args.color,
+                   help="character colour, '#rrggbb' or a name (repeat: at most one per figure)")  # fmt: skip
 
 
 def add_output_options(p, default_size: str = "1280x720") -> None:
     g = p.add_argument_group("output")
-    g.add_argument("--size", default=default_size, metavar="WxH", help=f"image size in pixels (default {default_size})")
-    g.add_argument("--fps", type=float, help="frames per second of the output (default: the clip's; GIF at most 25)")
-    g.add_argument("--frames", metavar="A:B", help="only frames A to B-1 (indices at the output fps)")
-    g.add_argument("--samples", type=int, default=None,
-                   help="multisampling of the figures (0 = off; default 4 on a GPU, 0 on llvmpipe)")  # fmt: skip
-    g.add_argument("-f", "--force", action="store_true", help="overwrite an existing output file")
+    g.add_argument("--size", default=default_size, metavar="WxH", type=_args.size,
+                   help=f"image size in pixels, 16 to 8192 each (default {default_size})")  # fmt: skip
+    g.add_argument("--fps", type=_args.positive_float, metavar="N",
+                   help="frames per second of the output, > 0 (default: the clip's; GIF at most 50)")  # fmt: skip
+    g.add_argument("--frames", metavar="A:B", type=_args.frames,
+                   help="only frames A to B-1 (indices at the output fps; either side may be left out)")  # fmt: skip
+    g.add_argument("--samples", type=_args.samples, default=None, metavar="N",
+                   help="multisampling: 0 (off), 2, 4, 8 or 16 (default 4 on a GPU, 0 on llvmpipe)")  # fmt: skip
+    g.add_argument("-f", "--force", action="store_true", help="replace an existing output file")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def add_input_options(p) -> None:
+    """Options of the commands that read motion files (play, render, plot, info)."""
+    g = p.add_argument_group("input")
+    g.add_argument("--animation", metavar="NAME|INDEX|all", type=_args.animation,
+                   help="glTF: the animation with this name (an exact name wins), else this index (0 is the first), "
+                   "or 'all' (render/play: every animation side by side); default: the first. "
+                   "`quatrig info FILE` lists them")  # fmt: skip
+    g.add_argument("--lenient", action="store_true",
+                   help="BVH: load what a damaged file holds (the complete frames of a truncated one)")  # fmt: skip
 
 
 def build_scene(clips, args):
     from ..render.scene import Character, Scene
 
     colors = list(getattr(args, "color", None) or [])
+    if len(colors) > len(clips):
+        raise QuatrigError(
+            f"{len(colors)} --color for {len(clips)} figure{'s' if len(clips) != 1 else ''}: give at most one "
+            "colour per figure"
+        )
     chars = [Character(c, color=colors[k] if k < len(colors) else None) for k, c in enumerate(clips)]
     sizes = [ch.size for ch in chars]
     if len(chars) > 1 and max(sizes) > 2.5 * min(sizes):
@@ -49,17 +74,74 @@ def build_scene(clips, args):
     return scene
 
 
-def load_clips(paths):
-    from .. import load
-    from ..anim import Clip
-    from ..errors import QuatrigError
+GLTF_EXTS = (".glb", ".gltf")
 
+
+def is_gltf(path) -> bool:
+    return os.fspath(path).lower().endswith(GLTF_EXTS)
+
+
+def load_file(path, animation=None, lenient: bool = False):
+    """What :func:`quatrig.load` reads from ``path`` (a Clip, or a list with ``animation='all'`` on glTF).
+
+    ``animation`` picks a glTF animation (name, index as text, or 'all'); for other formats it must be
+    '0', 'all' or the clip's own name.  ``lenient`` loads a damaged BVH (``strict=False``), its warnings on
+    stderr.  The reader's hint "strict=False loads them" becomes "use --lenient".
+    """
+    import warnings
+
+    from .. import load
+    from ..errors import FormatError
+
+    _args.check_input(path)
+    opts = {}
+    if animation is not None and is_gltf(path):
+        opts["animation"] = animation
+    bvh = os.fspath(path).lower().endswith(".bvh")
+    try:
+        if lenient and bvh:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                obj = load(path, strict=False)
+            for w in caught:
+                print(f"quatrig: warning: {w.message}", file=sys.stderr)
+        else:
+            obj = load(path, **opts)
+    except FormatError as exc:
+        text = str(exc)
+        if "strict=False loads them" in text:
+            raise QuatrigError(text.replace("; strict=False loads them", "; use --lenient to load them")) from exc
+        raise
+    if animation is not None and not is_gltf(path):
+        name = getattr(obj, "name", "") or ""
+        if str(animation) not in ("0", "all") and str(animation) != name:
+            raise QuatrigError(
+                f"{path}: --animation {animation!r}: this file holds one clip{f' ({name!r})' if name else ''}; "
+                "--animation chooses among the animations of a glTF file"
+            )
+        if animation == "all":
+            obj = [obj]
+    return obj
+
+
+def load_clips(paths, args=None, one: bool = False):
+    """The clips of the files (every animation of a glTF file with ``--animation all``).
+
+    ``one``: the command draws one clip (plot): ``--animation all`` is refused.
+    """
+    from ..anim import Clip
+
+    animation = getattr(args, "animation", None)
+    lenient = bool(getattr(args, "lenient", False))
+    if one and animation == "all":
+        raise QuatrigError("this command draws one animation: choose it with --animation NAME|INDEX")
     clips = []
     for p in paths:
-        c = load(p)
-        if not isinstance(c, Clip):
-            raise QuatrigError(f"{p}: holds no animation clip to draw (got {type(c).__name__})")
-        clips.append(c)
+        c = load_file(p, animation, lenient)
+        for clip in c if isinstance(c, list) else [c]:
+            if not isinstance(clip, Clip):
+                raise QuatrigError(f"{p}: holds no animation clip to draw (got {type(clip).__name__})")
+            clips.append(clip)
     return clips
 
 
@@ -68,43 +150,46 @@ def register(sub) -> None:
         "render",
         help="render a motion file to PNG, GIF or MP4 (no display needed)",
         description="Render one or more motion files (anything quatrig.load reads: .bvh, .glb/.gltf, .toml/.json "
-        "timelines) to an image or a video, offscreen through EGL. Several files stand side by side.",
+        "timelines) to an image or a video, offscreen through EGL. Several files (or --animation all) stand "
+        "side by side. A .png gets one frame: --frame N (default the first).",
         epilog="examples:\n  quatrig render walk.bvh -o walk.mp4\n  quatrig render walk.bvh --frame 40 -o shot.png\n"
-        "  quatrig render a.bvh b.bvh -o both.gif --size 640x360 --frames 0:120",
-        formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
+        "  quatrig render a.bvh b.bvh -o both.gif --size 640x360 --frames 0:120\n"
+        "  quatrig render Fox.glb --animation all -o fox.mp4\n\n"
+        "exit status: 0 written, 1 error (one line), 2 usage error",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("files", nargs="+", metavar="FILE", help="motion file(s)")
     p.add_argument("-o", "--out", required=True, metavar="OUT", help="output .png, .gif or .mp4")
-    p.add_argument("--frame", type=int, metavar="N", help="render only frame N (for a .png)")
+    p.add_argument("--frame", type=_args.nonnegative_int, metavar="N",
+                   help="render only frame N (0 is the first, at the output fps) to a .png")  # fmt: skip
+    add_input_options(p)
     add_output_options(p)
     add_view_options(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, parser=p)
 
 
 def run(args) -> int:
-    from ..errors import QuatrigError
-    from ..render.offscreen import parse_size
-    from ..render.output import parse_frames, render_file
-    from ..render.video import check_output, output_kind
+    from ..render.output import frame_times, render_file
+    from ..render.video import output_kind
 
     kind = output_kind(args.out)
-    check_output(args.out, args.force)
-    size = parse_size(args.size)
     if args.frame is not None and args.frames is not None:
-        raise QuatrigError("give --frame N or --frames A:B, not both")
-    frames = parse_frames(args.frames, 0)
+        args.parser.error("give --frame N or --frames A:B, not both")
+    if args.frame is not None and kind != "png":
+        args.parser.error(f"--frame N renders one still to a .png; for a {kind} give --frames A:B")
+    _args.check_output(args.out, args.force)
+    frames = args.frames
+    scene = build_scene(load_clips(args.files, args), args)
     if args.frame is not None:
-        if args.frame < 0:
-            raise QuatrigError(f"--frame must be >= 0, got {args.frame}")
-        frames = slice(args.frame, args.frame + 1)
-    scene = build_scene(load_clips(args.files), args)
-    if args.frame is not None:
-        from ..render.output import frame_times
-
         n = len(frame_times(scene, args.fps))
         if args.frame >= n:
-            raise QuatrigError(f"--frame must be 0..{n - 1} ({n} frames at {args.fps or scene.fps:g} fps); "
-                               f"frame {args.frame} is past the end, the selection is empty")  # fmt: skip
+            raise QuatrigError(f"--frame must be within 0..{n - 1} ({n} frames at {args.fps or scene.fps:g} fps)")
+        frames = slice(args.frame, args.frame + 1)
+    elif frames is not None:
+        n = len(frame_times(scene, args.fps))
+        if (frames.start or 0) >= n:
+            raise QuatrigError(f"--frames must start within 0..{n - 1} ({n} frames at {args.fps or scene.fps:g} fps)")
+    size = args.size
     path, n = render_file(
         scene, args.out, size=size, fps=args.fps, frames=frames, camera=args.camera,
         overwrite=args.force, samples=args.samples, progress=False if args.quiet else None,
