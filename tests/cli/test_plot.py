@@ -88,6 +88,55 @@ def test_unknown_joint_is_one_line(tmp_path, capsys):
     assert main(["plot", str(FIXTURE), "-o", str(tmp_path / "x.png"), "-j", "Tail"]) == 1
     err = capsys.readouterr().err.strip()
     assert "no joint 'Tail'" in err and len(err.splitlines()) == 1
+    assert f"quatrig info {FIXTURE}" in err and "..." not in err
+
+
+def test_typo_in_joint_name_suggests_the_right_one(tmp_path, capsys):
+    for typo in ("LeftUperArm", "leftupperarm"):  # a letter missing; the wrong case
+        assert main(["plot", str(FIXTURE), "-o", str(tmp_path / "x.png"), "-j", typo]) == 1
+        err = capsys.readouterr().err.strip()
+        assert f"no joint {typo!r}; did you mean LeftUpperArm" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x.png").exists()
+    clip = quatrig.load(FIXTURE)
+    with pytest.raises(quatrig.QuatrigError, match="did you mean LeftUpperArm"):
+        plot.rotation_curves(clip, ["LeftUperArm"])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--dpi", "0"], "--dpi: must be a positive whole number"),
+        (["--dpi", "-5"], "--dpi: must be a positive whole number"),
+        (["--dpi", "7.5"], "--dpi: expected a whole number"),
+        (["--kind", "pose", "--time", "-1"], "--time: must be 0 or more"),
+        (["--kind", "pose", "--time", "soon"], "--time: expected a number"),
+        (["--time", "0.5"], "--time is for --kind pose"),
+    ],
+)
+def test_bad_option_values_are_usage_errors(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as e:
+        main(["plot", str(FIXTURE), "-o", str(tmp_path / "p.png"), *argv])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: quatrig plot") and message in err and "Traceback" not in err
+
+
+def test_time_past_the_end_is_an_error_not_clamped(tmp_path, capsys):
+    clip = quatrig.load(FIXTURE)
+    out = tmp_path / "p.png"
+    assert main(["plot", str(FIXTURE), "-o", str(out), "--kind", "pose", "--time", "99"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"--time must be within 0..{clip.end:.4g} s (the clip's time span)") and not out.exists()
+    assert main(["plot", str(FIXTURE), "-o", str(out), "--kind", "pose", "--time", f"{clip.end}", "--dpi", "30"]) == 0
+
+
+def test_exists_message_and_short_force(tmp_path, capsys):
+    out = tmp_path / "p.png"
+    out.write_bytes(b"x")
+    assert main(["plot", str(FIXTURE), "-o", str(out), "--kind", "pose"]) == 1
+    assert f"{out} exists; use --force to replace it" in capsys.readouterr().err
+    assert main(["plot", str(FIXTURE), "-o", str(out), "--kind", "pose", "-f", "--dpi", "30"]) == 0
+    assert out.stat().st_size > 100
 
 
 def test_choose_joints_picks_the_moving_ones():

@@ -98,11 +98,24 @@ def _joint_indices(clip: Clip, joints) -> list[int]:
         try:
             out.append(clip.skeleton.index(j))
         except Exception:
-            raise QuatrigError(
-                f"no joint {j!r} in the clip; joints: {', '.join(clip.skeleton.names[:12])}"
-                + (", ..." if len(clip.skeleton) > 12 else "")
-            ) from None
+            raise QuatrigError(_no_joint(j, clip.skeleton.names)) from None
     return out
+
+
+def _no_joint(name, names) -> str:
+    """ "no joint 'lElbw' in the clip; did you mean lElbow?" (case-insensitive close matches).
+
+    >>> _no_joint('lelbw', ['Hips', 'lElbow'])
+    "no joint 'lelbw' in the clip; did you mean lElbow?"
+    """
+    import difflib
+
+    lower: dict[str, str] = {}
+    for n in names:
+        lower.setdefault(str(n).lower(), str(n))
+    close = difflib.get_close_matches(str(name).lower(), list(lower), n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(lower[c] for c in close)}?" if close else f" ({len(names)} joints)"
+    return f"no joint {name!r} in the clip{hint}"
 
 
 def euler_order(clip: Clip, joint: int) -> str:
