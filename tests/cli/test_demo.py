@@ -29,8 +29,26 @@ def test_headless_demo_writes_mp4_here(tmp_path, monkeypatch, capsys):
     assert frames.shape[1:] == (96, 160, 3) and frames.shape[0] == 33  # 8 s at 4 fps
     cap = capsys.readouterr()
     assert str(out) in cap.err + cap.out
-    assert main(["demo", "--size", "160x96", "--fps", "4", "-q"]) == 1  # never overwrites silently
-    assert "--force" in capsys.readouterr().err
+    size = out.stat().st_size
+    # again: the next free name, said so; the first file is left alone
+    assert main(["demo", "--size", "160x96", "--fps", "2", "-q"]) == 0
+    second = tmp_path / "quatrig-demo-2.mp4"
+    assert iio.imread(second).shape[0] == 17 and out.stat().st_size == size
+    cap = capsys.readouterr()
+    assert "quatrig-demo-2.mp4" in cap.err and str(second) in cap.err + cap.out
+    # an explicit --out is never replaced without --force (-f)
+    assert main(["demo", "--out", str(out), "--size", "160x96", "--fps", "2", "-q"]) == 1
+    assert capsys.readouterr().err.strip() == f"quatrig demo: error: {out} exists; use --force to replace it"
+    assert main(["demo", "--out", str(out), "--size", "160x96", "--fps", "2", "-q", "-f"]) == 0
+    assert iio.imread(out).shape[0] == 17
+
+
+def test_bad_values_are_usage_errors(capsys):
+    for argv in (["--fps", "0"], ["--size", "1280*720"], ["--samples", "-3"], ["--window-size", "0x0"]):
+        with pytest.raises(SystemExit) as e:
+            main(["demo", "--out", "never.gif", *argv])
+        assert e.value.code == 2
+        assert "usage: quatrig demo" in capsys.readouterr().err
 
 
 def test_gimbal_demo_to_file_with_plot(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from . import _args
 from .play import add_window_options
 from .render import add_output_options, add_view_options
 
@@ -22,7 +23,9 @@ def register(sub) -> None:
         description="Play a built-in demo in a window. Names: the choreographies of quatrig.anim.demos "
         "(e.g. wave) and 'gimbal' (one limb moved between the same two orientations by Euler-angle "
         "interpolation and by slerp, side by side, with their tip paths and a plot of the angle curves). "
-        "With no display the demo is rendered to quatrig-demo.mp4 (quatrig-demo-NAME.mp4) in the current folder.",
+        "With no display and no --out the demo is rendered to quatrig-demo.mp4 (quatrig-demo-NAME.mp4) in the "
+        "current folder, or to the next free name (quatrig-demo-2.mp4, ...) when that exists. An explicit --out "
+        "is never replaced without --force (nor quatrig-demo.mp4: --force without --out replaces it).",
     )
     p.add_argument("name", nargs="?", default="wave", metavar="NAME", help="demo name (default wave; see above)")
     p.add_argument("-o", "--out", metavar="OUT", help="render to .mp4/.gif/.png instead of opening a window")
@@ -33,7 +36,7 @@ def register(sub) -> None:
     add_window_options(p)
     add_view_options(p)
     add_output_options(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, parser=p)
 
 
 def build(name: str, args):
@@ -54,20 +57,23 @@ def build(name: str, args):
 
 def save_plot(data, path: Path, force: bool) -> Path:
     from .. import plot
-    from ..errors import QuatrigError
 
-    if path.exists() and not force:
-        raise QuatrigError(f"{path}: already exists (use --force to overwrite)")
+    _args.check_output(path, force)
     plot.use_agg()
     fig = plot.gimbal_curves(data)
     fig.savefig(path, dpi=100)
     return path
 
 
+def _curves_path(video: Path) -> Path:
+    """Where the gimbal demo's angle-curve plot goes beside ``video``: NAME-curves.png."""
+    return video.with_name(video.stem + "-curves.png")
+
+
 def run(args) -> int:
     from ..errors import QuatrigError
     from ..render.context import has_display
-    from ..render.video import check_output, output_kind
+    from ..render.video import output_kind
     from .play import open_window, render_out
 
     if args.list:
@@ -78,19 +84,24 @@ def run(args) -> int:
         raise QuatrigError(f"no demo {name!r}; demos: {', '.join(demo_names())}")
     headless = not args.out and not has_display()
     if headless:
-        args.out = "quatrig-demo.mp4" if name == "wave" else f"quatrig-demo-{name}.mp4"
-        if Path(args.out).exists() and not args.force:
-            raise QuatrigError(f"no display, and {Path(args.out).resolve()} already exists: use --force or --out FILE")
+        base = Path("quatrig-demo.mp4" if name == "wave" else f"quatrig-demo-{name}.mp4")
+        out = base
+        k = 2
+        while not args.force and (out.exists() or (name == "gimbal" and _curves_path(out).exists())):
+            out = base.with_name(f"{base.stem}-{k}{base.suffix}")
+            k += 1
+        args.out = str(out)
+        if out != base:
+            print(f"note: {base.resolve()} exists; writing {out.name} beside it", file=sys.stderr)
     if args.out:
         output_kind(args.out)
-        check_output(args.out, args.force)
+        _args.check_output(args.out, args.force)
         if args.fps is None and output_kind(args.out) == "mp4":
             args.fps = 30.0
     plot_path = None
     if name == "gimbal" and (args.plot or args.out):
-        plot_path = Path(args.plot) if args.plot else Path(args.out).with_name(Path(args.out).stem + "-curves.png")
-        if plot_path.exists() and not args.force:
-            raise QuatrigError(f"{plot_path}: already exists (use --force or --plot FILE)")
+        plot_path = Path(args.plot) if args.plot else _curves_path(Path(args.out))
+        _args.check_output(plot_path, args.force)
     scene, data = build(name, args)
     if headless:
         print(f"no display: rendering the {name!r} demo to {Path(args.out).resolve()}", file=sys.stderr)
