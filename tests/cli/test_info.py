@@ -131,6 +131,77 @@ def test_truncated_file_shows_header_and_lenient_loads(capsys, tmp_path):
     tree = out.split("joints:")[1].splitlines()
     assert tree[1].split()[:2] == ["hip", "pos"] and tree[2].split()[:2] == ["└─", "knee"]
     assert tree[3].split() == ["└─", "knee_End", "End", "Site"]
+    assert "strict=False" not in err and "(2 complete frames; use --lenient to load them)" in err
     code, out, err = run_info(capsys, "--lenient", p)
     assert code == 0 and "frames      2 (the header says 4)" in out
     assert "warning:" in err and "2 complete frames loaded" in err
+
+
+def test_truncated_file_elsewhere_points_to_lenient(capsys, tmp_path):
+    p = tmp_path / "cut.bvh"
+    p.write_text(TRUNCATED)
+    assert main(["plot", str(p), "-o", str(tmp_path / "x.png")]) == 1
+    err = capsys.readouterr().err
+    assert "use --lenient to load them" in err and "strict=False" not in err
+    assert main(["plot", str(p), "-o", str(tmp_path / "x.png"), "--lenient", "--kind", "pose", "--dpi", "30"]) == 0
+
+
+def test_folder_is_not_a_file(capsys, tmp_path):
+    code, out, err = run_info(capsys, tmp_path)
+    assert code == 1 and out == "" and err.strip() == f"quatrig info: error: {tmp_path} is a folder, not a file"
+
+
+def _two_animations(tmp_path):
+    from quatrig.figures import humanoid
+
+    sk = humanoid()
+    rot = np.tile(sk.rest_rotations, (11, 1, 1))
+    rot[:, sk.index("LeftUpperArm")] = quatrig.quat.from_axis_angle([0, 0, 1], np.linspace(0, 1.0, 11))
+    clips = [quatrig.FrameClip(sk, rot, fps=10, name="Wave"), quatrig.FrameClip(sk, rot[:6], fps=10, name="Short")]
+    return quatrig.save(clips, tmp_path / "two.glb")
+
+
+def test_gltf_lists_every_animation(capsys, tmp_path):
+    p = _two_animations(tmp_path)
+    code, out, _ = run_info(capsys, "--no-tree", p)
+    assert code == 0
+    lines = out.splitlines()
+    assert lines[1].startswith("  animations  2; described below: 'Wave'")
+    assert lines[2].split()[:4] == ["0", "Wave", "1.0000", "s"] and lines[3].split()[:4] == [
+        "1",
+        "Short",
+        "0.5000",
+        "s",
+    ]
+    assert "clip        KeyframeClip 'Wave'" in out and "duration    1.0000 s" in out
+    for sel in ("Short", "1"):
+        code, out, _ = run_info(capsys, "--no-tree", "--animation", sel, p)
+        assert code == 0 and "clip        KeyframeClip 'Short'" in out and "duration    0.5000 s" in out
+    code, out, _ = run_info(capsys, "--no-tree", "--animation", "all", p)
+    assert code == 0 and "clip 0:" in out and "clip 1:" in out
+    code, _, err = run_info(capsys, "--animation", "Jump", p)
+    assert code == 1 and "no animation 'Jump'; available: 0 Wave, 1 Short" in err
+
+
+def test_gltf_json_has_animations(capsys, tmp_path):
+    p = _two_animations(tmp_path)
+    code, out, _ = run_info(capsys, "--json", "--no-tree", p)
+    info = json.loads(out)
+    assert [(a["index"], a["name"]) for a in info["animations"]] == [(0, "Wave"), (1, "Short")]
+    assert np.allclose([a["duration"] for a in info["animations"]], [1.0, 0.5])
+    assert all(a["channels"] >= 1 for a in info["animations"]) and info["name"] == "Wave"
+
+
+@pytest.mark.skipif(not corpus_files("gltf", "Fox.glb"), reason="third-party corpus absent")
+def test_fox_animations(capsys, corpus_dir):
+    code, out, _ = run_info(capsys, "--json", "--no-tree", corpus_dir / "gltf" / "Fox.glb")
+    rows = json.loads(out)["animations"]
+    assert [r["name"] for r in rows] == ["Survey", "Walk", "Run"] and all(r["channels"] == 21 for r in rows)
+
+
+def test_animation_option_on_a_bvh(capsys, fixtures_dir):
+    p = fixtures_dir / "bvh" / "simple.bvh"
+    for ok in ("0", "all"):
+        assert run_info(capsys, "--no-tree", "--animation", ok, p)[0] == 0
+    code, _, err = run_info(capsys, "--animation", "Walk", p)
+    assert code == 1 and "holds one clip" in err and "glTF" in err

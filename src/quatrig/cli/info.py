@@ -13,24 +13,26 @@ from collections import Counter
 
 import numpy as np
 
+from . import _args
+from .render import add_input_options
+
 __all__ = ["register", "run", "describe", "joint_tree"]
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "info",
-        help="describe a motion file (joints, channels, frames, fps, duration, extent)",
-        description="Describe a motion file: joints as a tree, channels, frames, fps, duration and extent.",
+        help="describe a motion file (joints, channels, frames, fps, duration, extent; glTF animations)",
+        description="Describe a motion file: joints as a tree, channels, frames, fps, duration and extent. "
+        "For a glTF file, first the list of its animations (index, name, duration, channels), then the first "
+        "one (or the one --animation chooses; 'all' describes every one). --json adds an \"animations\" list "
+        "for glTF files.",
     )
-    p.add_argument("file", help="a file quatrig can load (.bvh, .glb, .gltf, .toml, .json)")
+    p.add_argument("file", metavar="FILE", help="a file quatrig can load (.bvh, .glb, .gltf, .toml, .json)")
     p.add_argument("--no-tree", action="store_true", help="leave out the joint tree")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument(
-        "--lenient",
-        action="store_true",
-        help="BVH: load what a damaged file holds (complete frames of a truncated one; strict=False)",
-    )
-    p.set_defaults(func=run)
+    add_input_options(p)
+    p.set_defaults(func=run, parser=p)
 
 
 def _channel_text(chans: tuple[str, ...]) -> str:
@@ -216,7 +218,7 @@ def _is_bvh(path) -> bool:
     return os.fspath(path).lower().endswith(".bvh")
 
 
-def _truncated_bvh(path) -> str:
+def _truncated_bvh(path, tree: bool = True) -> str:
     """What the header of a truncated BVH file says, its joint tree, and how many frames are complete."""
     import warnings
 
@@ -244,8 +246,10 @@ def _truncated_bvh(path) -> str:
         f"  frames      {h.frames} declared, {complete} complete",
         f"  fps         {fps:.6g} (frame time {h.frame_time_text})",
         f"  truncated: {complete} of {h.frames} frames complete; use --lenient to load them",
-        "  joints:",
     ]
+    if not tree:
+        return "\n".join(lines)
+    lines.append("  joints:")
     notes = [("End Site" if e else _channel_text(tuple(c))) for c, e in zip(h.channels, h.end_sites, strict=True)]
     lines += ["    " + ln for ln in joint_tree(_Tree(names, parents), notes).splitlines()]
     return "\n".join(lines)
@@ -263,28 +267,71 @@ class _Tree:
         return len(self.names)
 
 
+def animation_rows(clips) -> list[dict]:
+    """One row per glTF animation: index, name, duration (s), channels (animated rotations + translations)."""
+    rows = []
+    for k, c in enumerate(clips):
+        gltf = c.metadata.get("gltf", {}) if isinstance(c.metadata, dict) else {}
+        if not gltf.get("animations"):
+            return []  # a file with no animation: the reader's rest-pose clip
+        rot, trans = getattr(c, "rotation_tracks", {}), getattr(c, "translation_tracks", {})
+        rows.append({"index": k, "name": c.name, "duration": float(c.duration), "channels": len(rot) + len(trans)})
+    return rows
+
+
+def _select(clips, sel, path):
+    """The clip(s) ``--animation`` names among a glTF file's (an exact name wins, else an index)."""
+    from ..errors import QuatrigError
+
+    if sel is None:
+        return clips[0]
+    if sel == "all":
+        return clips
+    names = [c.name for c in clips]
+    if sel in names:
+        return clips[names.index(sel)]
+    if str(sel).isdigit() and int(sel) < len(clips):
+        return clips[int(sel)]
+    raise QuatrigError(f"{path}: no animation {sel!r}; available: "
+                       + (", ".join(f"{k} {n}" for k, n in enumerate(names)) or "none"))  # fmt: skip
+
+
+def _animation_text(rows: list[dict], shown) -> str:
+    if not rows:
+        return "  animations  none (the rest pose is described)"
+    which = "all described below" if isinstance(shown, list) else f"described below: {shown.name!r}"
+    lines = [f"  animations  {len(rows)}; {which} (choose with --animation NAME|INDEX|all)"]
+    width = max(len(r["name"]) for r in rows)
+    for r in rows:
+        lines.append(f"    {r['index']:>2}  {r['name']:<{width}}  {r['duration']:8.4f} s  {r['channels']} channels")
+    return "\n".join(lines)
+
+
 def run(args) -> int:
     from .. import load
-    from ..errors import FormatError
+    from ..errors import QuatrigError
+    from .render import is_gltf, load_file
 
     lenient = getattr(args, "lenient", False)
+    _args.check_input(args.file)
+    rows = None
     try:
-        if lenient and _is_bvh(args.file):
-            import warnings
-
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                obj = load(args.file, strict=False)
-            for w in caught:
-                print(f"quatrig info: warning: {w.message}", file=sys.stderr)
+        if is_gltf(args.file):
+            clips = load(args.file, animation="all")
+            clips = clips if isinstance(clips, list) else [clips]
+            rows = animation_rows(clips)
+            obj = _select(clips, args.animation, args.file)
         else:
-            obj = load(args.file)
-    except FormatError as exc:
-        if not (_is_bvh(args.file) and "truncated motion" in str(exc)) or args.json or lenient:
-            raise
-        _print(_truncated_bvh(args.file))
+            obj = load_file(args.file, args.animation, lenient)
+            if isinstance(obj, list) and len(obj) == 1:
+                obj = obj[0]
+    except QuatrigError as exc:
+        if _is_bvh(args.file) and "truncated motion" in str(exc) and not (args.json or lenient):
+            _print(_truncated_bvh(args.file, not args.no_tree))
         raise
     info = describe(obj, args.file)
+    if rows is not None:
+        info["animations"] = rows
     if args.json:
         if args.no_tree:
             info.pop("names", None)
@@ -292,6 +339,9 @@ def run(args) -> int:
         text = json.dumps(info, indent=2, default=_json_default)
     else:
         text = _text(info, obj, not args.no_tree)
+        if rows is not None:
+            head, _, rest = text.partition("\n")
+            text = "\n".join([head, _animation_text(rows, obj)] + ([rest] if rest else []))
     _print(text)
     return 0
 
