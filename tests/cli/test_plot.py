@@ -189,3 +189,19 @@ def test_gimbal_curves_show_the_same_end():
     assert any("≡" in t for t in texts) and any(t.startswith("same end") for t in texts)
     ys = np.concatenate([ln.get_ydata() for ln in fig.axes[0].get_lines()])
     assert np.nanmax(np.abs(ys)) <= 180.0 + 1e-9  # no curve unwrapped to 270°
+
+
+def test_gimbal_legends_sit_below_the_curves():
+    from quatrig.render.gimbal import gimbal_demo
+
+    plot.use_agg()
+    fig = plot.gimbal_curves(gimbal_demo(fps=30))
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        box, leg = ax.get_window_extent(r), ax.get_legend().get_window_extent(r)
+        assert leg.y1 <= box.y0 and leg.y0 >= 0, (leg, box)  # under the axes, inside the figure
+        for t in ax.texts:
+            assert not t.get_window_extent(r).overlaps(leg)
+    lo, hi = fig.axes[0].get_ylim()
+    assert lo < -180 and hi > 180  # the wrapping curves do not run into the frame

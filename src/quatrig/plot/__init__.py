@@ -332,7 +332,7 @@ def gimbal_curves(demo=None):
     from ..render.gimbal import gimbal_demo
 
     d = demo if demo is not None else gimbal_demo()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8))
     cols = ("#e15759", "#59a14f", "#4c78a8")
     for k in range(3):
         axis = d.order[k]
@@ -353,7 +353,10 @@ def gimbal_curves(demo=None):
     a1.set_ylabel("angle (deg)")
     a1.set_title(f"Euler angles ({d.order}) of both paths")
     a1.grid(alpha=0.3)
-    a1.legend(fontsize=7, ncol=3)
+    a1.set_ylim(-200.0, 200.0)  # room above +180° and below -180°: the wrapping curves end there
+    a1.set_yticks(np.arange(-180, 181, 90))
+    # legends below the axes: inside they cover the wrap note and the ends of the slerp curves
+    a1.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.17), frameon=False)
     we, ws = d.angular_speed
     tm = (d.times[:-1] + d.times[1:]) / 2
     le, ls = d.path_lengths
@@ -363,7 +366,7 @@ def gimbal_curves(demo=None):
     a2.set_ylabel("angular speed (deg/s)")
     a2.set_title("how fast the limb turns")
     a2.grid(alpha=0.3)
-    a2.legend(fontsize=8)
+    a2.legend(fontsize=8, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.17), frameon=False)
     fig.suptitle("Same start, same end, middle angle 85°: Euler interpolation wanders, slerp takes the short arc")
     fig.tight_layout()
     return fig
