@@ -159,7 +159,9 @@ def run(args) -> int:
             io.save(clip, dst, overwrite=True, **opts)
     clip = clips[0]
     names = ", ".join(repr(c.name) for c in clips if c.name) or "unnamed"
-    print(f"wrote {dst}: {len(clip.skeleton)} joints, {len(clips)} clip(s) ({names}), {clip.duration:.3f} s")
+    n_ends = int(np.count_nonzero(clip.skeleton.end_sites))
+    joints = f"{len(clip.skeleton) - n_ends} joints" + (f" + {n_ends} End Sites" if n_ends else "")
+    print(f"wrote {dst}: {joints}, {len(clips)} clip(s) ({names}), {clip.duration:.3f} s")
     gmeta = clip.metadata.get("gltf") if isinstance(clip.metadata, dict) else None
     if gmeta and len(clips) == 1 and len(gmeta.get("animations", [])) > 1:
         k, all_names = gmeta["animation"], gmeta["animations"]

@@ -29,6 +29,7 @@ Animations
 from __future__ import annotations
 
 import json
+import re
 import warnings
 from pathlib import Path
 
@@ -49,6 +50,10 @@ _INTERP = {"STEP": "step", "LINEAR": "linear", "CUBICSPLINE": "cubic"}
 _HARMLESS_EXTENSIONS = ("KHR_materials_", "KHR_texture_", "KHR_lights_punctual", "KHR_mesh_quantization",
                         "EXT_texture_webp", "KHR_xmp")  # fmt: skip
 SCALE_TOLERANCE = 1e-4
+#: ``end_sites=`` read option: 'auto' (quatrig's marks, else names), 'marked' (quatrig's marks only), 'none'
+END_SITE_MODES = ("auto", "marked", "none")
+#: Names of leaf joints a file from elsewhere means as End Sites (``Head_end``, ``HeadTop_End``, ``HandEnd``)
+END_SITE_NAME = re.compile(r"(?:_end|End)$")
 
 
 class _Similarity:
@@ -75,9 +80,13 @@ class _Reader:
         self.warned: set[str] = set()
         self.read_meshes = bool(options.pop("meshes", True))
         self.animation = options.pop("animation", None)
+        self.end_sites = options.pop("end_sites", "auto")
+        if self.end_sites not in END_SITE_MODES:
+            raise QuatrigError(f"end_sites must be one of {', '.join(map(repr, END_SITE_MODES))}, "
+                               f"got {self.end_sites!r}")  # fmt: skip
         if options:
             raise QuatrigError(f"unknown glTF read option(s): {', '.join(sorted(options))}; "
-                               "known: animation, meshes")  # fmt: skip
+                               "known: animation, meshes, end_sites")  # fmt: skip
 
     def warn(self, key: str, message: str) -> None:
         if key not in self.warned:
@@ -217,11 +226,14 @@ class _Reader:
                 ancestors.add(p)
                 p = int(self.parent[p])
         animated = set()
+        self.animated_nodes: set[int] = set()  # nodes any channel of any animation targets
         for _, anim in animations:
             chans = anim.get("channels", [])
             for ch in chans if isinstance(chans, list) else []:
                 tgt = ch.get("target") if isinstance(ch, dict) else None
                 node = tgt.get("node") if isinstance(tgt, dict) else None
+                if isinstance(node, int) and not isinstance(node, bool):
+                    self.animated_nodes.add(node)
                 if isinstance(node, int) and node in ancestors and tgt.get("path") in ("translation", "rotation"):
                     animated.add(node)
         for node in sorted(animated - in_set):
@@ -260,8 +272,10 @@ class _Reader:
             parents.append(index_of[p] if p >= 0 else -1)
             offsets.append(sig_joint * m.t + sig_node * rotate(m.q, lo.t))
             rests.append(mul(m.q, lo.q))
+        ends = self.end_site_mask(parents, names)
         try:
-            sk = Skeleton(names, parents, np.array(offsets).reshape(-1, 3), np.array(rests).reshape(-1, 4))
+            sk = Skeleton(names, parents, np.array(offsets).reshape(-1, 3), np.array(rests).reshape(-1, 4),
+                          end_sites=ends)  # fmt: skip
         except QuatrigError as exc:
             raise doc.error(f"the joints do not form a skeleton: {exc}", "/skins") from None
         self.names_input = names
@@ -270,6 +284,42 @@ class _Reader:
         inverse[sk.input_order] = np.arange(len(sk))
         self.skel_index = {node: int(inverse[k]) for k, node in enumerate(self.joint_nodes)}
         return sk
+
+    def end_site_mask(self, parents: list[int], names: list[str]) -> np.ndarray:
+        """Which joints (in joint_nodes order) are End Sites.
+
+        A file quatrig wrote (``asset.extras.quatrig``) marks them (node ``extras.quatrig.end_site``
+        true); such a file's unmarked joints are never End Sites.  In a file from elsewhere (no mark on any node), with
+        ``end_sites='auto'``, a joint is one when it is not a root, its node has no children, no
+        animation targets it and its name ends in ``_end`` or ``End`` (``Head_end``, ``HeadTop_End``):
+        what Blender and Mixamo call a BVH End Site.  Either way only a joint with no child joints.
+        """
+        nodes = self.doc.array("nodes")
+        n = len(self.joint_nodes)
+        ends = np.zeros(n, dtype=bool)
+        if self.end_sites == "none" or n == 0:
+            return ends
+        has_child = np.zeros(n, dtype=bool)
+        for p in parents:
+            if p >= 0:
+                has_child[p] = True
+        marked = [_end_site_mark(nodes[i]) for i in self.joint_nodes]
+        if self.quatrig_extras() is not None or any(m is not None for m in marked):
+            return np.array([m is True for m in marked], dtype=bool) & ~has_child & (np.asarray(parents) >= 0)
+        if self.end_sites == "marked":
+            return ends
+        for k, i in enumerate(self.joint_nodes):
+            base = nodes[i].get("name")
+            ends[k] = (parents[k] >= 0 and not has_child[k] and not self.children[i] and i not in self.animated_nodes
+                       and isinstance(base, str) and END_SITE_NAME.search(base) is not None)  # fmt: skip
+        return ends
+
+    def quatrig_extras(self) -> dict | None:
+        """``asset.extras.quatrig`` of a file quatrig wrote (scale, unit, source), else None."""
+        asset = self.doc.js.get("asset")
+        extras = asset.get("extras") if isinstance(asset, dict) else None
+        ours = extras.get("quatrig") if isinstance(extras, dict) else None
+        return ours if isinstance(ours, dict) else None
 
     # ---------------------------------------------------------------- animations
     def select_animations(self) -> list[tuple[int, dict]]:
@@ -537,6 +587,14 @@ class _Reader:
         return clips[0]
 
 
+def _end_site_mark(node: dict):
+    """A node's ``extras.quatrig.end_site`` (True/False as quatrig writes it), or None when it has none."""
+    extras = node.get("extras")
+    ours = extras.get("quatrig") if isinstance(extras, dict) else None
+    mark = ours.get("end_site") if isinstance(ours, dict) else None
+    return mark if isinstance(mark, bool) else None
+
+
 #: componentType (and normalized) each vertex attribute may have (None: any), glTF 2.0 § 3.7.2.1
 _ATTRIBUTE_TYPES = {
     "POSITION": None,  # float; KHR_mesh_quantization allows (normalized) integers too
@@ -597,6 +655,10 @@ def read(path, **options):
         Default: the first (a rest-pose clip if the file has none).
     meshes : bool
         Read mesh primitives into ``clip.metadata['gltf']['meshes']`` (default True).
+    end_sites : {'auto', 'marked', 'none'}
+        Which leaf joints become ``skeleton.end_sites`` (written back to BVH as End Sites):
+        the nodes quatrig marked (``extras.quatrig.end_site``); with 'auto' (default), in a
+        file without marks, unanimated childless leaf joints named ``*_end`` / ``*End``.
 
     Returns
     -------

@@ -4,7 +4,8 @@ Layout of what we write (validator-clean: 0 errors, 0 warnings):
 
 - ``nodes[0 … J-1]`` are the skeleton's joints in stored (parents-first)
   order, with their names, rest ``translation`` (offsets × scale) and rest
-  ``rotation``; roots sit at the scene root.
+  ``rotation``; roots sit at the scene root.  End Sites (``skeleton.end_sites``)
+  carry ``extras: {"quatrig": {"end_site": true}}`` so the reader restores them.
 - ``nodes[J]`` holds the skinned mesh, also at the scene root (a skinned
   mesh's own transform is ignored by glTF, so it must not sit under a joint).
 - ``skins[0]`` lists every joint; its inverse bind matrices are the inverse
@@ -365,6 +366,8 @@ def write(
         q = sk.rest_rotations[j]
         if not np.allclose(q, [1, 0, 0, 0], atol=0, rtol=0):
             node.rotation = [float(v) for v in _unit_xyzw(q)]
+        if sk.end_sites[j]:  # read back into skeleton.end_sites (BVH End Sites again)
+            node.extras = {"quatrig": {"end_site": True}}
         nodes.append(node)
     scene_nodes = list(sk.roots)
 
