@@ -5,9 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import imageio.v3 as iio
+import numpy as np
 import pytest
 
 from quatrig.cli.main import main
+from support import corpus_files
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "render" / "arms.bvh"
 
@@ -117,3 +119,31 @@ def test_missing_file_and_usage(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["render", "--help"])
     assert e.value.code == 0
+
+
+def _figure_rows_cols(png: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns holding figure pixels (the default blue: blue well above red) of a render."""
+    img = iio.imread(png)[..., :3].astype(int)
+    fig = img[..., 2] - img[..., 0] > 60
+    return np.nonzero(fig.any(axis=1))[0], np.nonzero(fig.any(axis=0))[0]
+
+
+@pytest.mark.parametrize(
+    "name, frame",
+    [("fixture", 6), ("bandainamco_dataset-2_wave-left-hand_active_011.bvh", 10)],
+)
+def test_framing_leaves_a_margin_round_the_joint_spheres(tmp_path, name, frame):
+    if name == "fixture":
+        src = FIXTURE
+    else:
+        files = list(corpus_files("bvh", name))
+        if not files:
+            pytest.skip(f"corpus {name} not present")
+        src = files[0]
+    png = tmp_path / "f.png"
+    assert main(["render", str(src), "--frame", str(frame), "-o", str(png), "--size", "320x180"]) == 0
+    rows, cols = _figure_rows_cols(png)
+    assert len(rows) > 40  # the figure is there, at a useful size
+    gap = 0.02 * 180  # at least ~2 % of the height clear above the raised hand and below the feet
+    assert rows.min() >= gap and rows.max() <= 179 - gap, (rows.min(), rows.max())
+    assert cols.min() >= gap and cols.max() <= 319 - gap

@@ -123,19 +123,37 @@ class Camera:
         ndc = c[..., :2] / c[..., 3:4]
         return np.stack([(ndc[..., 0] + 1) * 0.5 * width, (1 - ndc[..., 1]) * 0.5 * height], axis=-1)
 
-    def frame(self, points, aspect: float, margin: float = 1.1) -> Camera:
+    #: Padding :meth:`frame` adds around the box of joint centres, as a fraction of its largest side: the
+    #: joint spheres (radius 1.6 % of the figure size, 2.2 % at the root) and bones (up to 2.8 % thick) reach
+    #: past the centres, and a raised hand should not touch the picture's edge.
+    FRAME_PAD = 0.03
+
+    def frame(self, points, aspect: float, margin: float = 1.1, pad: float | None = None) -> Camera:
         """Aim at the bounding box of ``points`` (..., 3) and back off until all of it is in view.
 
-        Keeps yaw, pitch and fov; sets ``target`` to the box centre and ``distance`` to the smallest one at
-        which the box's 8 corners project inside the view shrunk by ``margin``
+        Keeps yaw, pitch and fov; grows the box by ``pad`` world units on every side (default
+        :data:`FRAME_PAD` × its largest side, for the joint spheres and bone thickness around the joint
+        centres; 0 with ``margin=1``, which asks for the bare box exactly), sets ``target`` to its centre and
+        ``distance`` to the smallest one at which its 8 corners project inside the view shrunk by ``margin``
         (for a corner at (x, y, z) in the camera basis: d >= z + |x| / tan(fov_x/2), z + |y| / tan(fov_y/2)).
         Returns ``self``.
+
+        Examples
+        --------
+        >>> cam = Camera(yaw=0.0, pitch=0.0).frame([[0, 0, 0], [0, 2, 0]], 1.0, margin=1.02)
+        >>> px = cam.project([[0, 0, 0], [0, 2, 0]], 100, 100)[:, 1]   # bottom and top, pixel rows
+        >>> bool(px.min() > 2 and px.max() < 98)                         # clear of the edges
+        True
         """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         p = p[np.all(np.isfinite(p), axis=1)]
         if len(p) == 0:
             return self
         lo, hi = p.min(axis=0), p.max(axis=0)
+        if pad is None:
+            pad = self.FRAME_PAD * float(np.max(hi - lo)) if margin > 1.0 else 0.0
+        grow = float(pad)
+        lo, hi = lo - grow, hi + grow
         self.target = (lo + hi) / 2.0
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         self.distance = 1.0
