@@ -147,3 +147,26 @@ def test_framing_leaves_a_margin_round_the_joint_spheres(tmp_path, name, frame):
     gap = 0.02 * 180  # at least ~2 % of the height clear above the raised hand and below the feet
     assert rows.min() >= gap and rows.max() <= 179 - gap, (rows.min(), rows.max())
     assert cols.min() >= gap and cols.max() <= 319 - gap
+
+
+def test_animation_all_renders_every_glTF_animation_side_by_side(tmp_path, capsys):
+    import quatrig
+    from quatrig.figures import humanoid
+
+    sk = humanoid()
+    rot = np.tile(sk.rest_rotations, (11, 1, 1))
+    clips = [quatrig.FrameClip(sk, rot, fps=10, name="A"), quatrig.FrameClip(sk, rot[:6], fps=10, name="B")]
+    glb = quatrig.save(clips, tmp_path / "two.glb")
+    one, both = tmp_path / "one.png", tmp_path / "both.png"
+    assert main(["render", str(glb), "-o", str(one), "--size", "320x180", "--animation", "B"]) == 0
+    assert main(["render", str(glb), "-o", str(both), "--size", "320x180", "--animation", "all"]) == 0
+
+    def orange_cols(png):  # the second character's palette colour: red well above blue
+        img = iio.imread(png)[..., :3].astype(int)
+        return np.nonzero((img[..., 0] - img[..., 2] > 60).any(axis=0))[0]
+
+    _, blue = _figure_rows_cols(both)
+    assert len(orange_cols(one)) == 0 and len(_figure_rows_cols(one)[1]) > 10  # one figure, the first colour
+    assert len(orange_cols(both)) > 10 and orange_cols(both).min() > blue.max()  # a second one, to its right
+    assert main(["render", str(glb), "-o", str(tmp_path / "x.png"), "--animation", "C"]) == 1
+    assert "no animation named 'C'" in capsys.readouterr().err

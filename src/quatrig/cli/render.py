@@ -29,7 +29,7 @@ def add_output_options(p, default_size: str = "1280x720") -> None:
     g.add_argument("--size", default=default_size, metavar="WxH", type=_args.size,
                    help=f"image size in pixels, 16 to 8192 each (default {default_size})")  # fmt: skip
     g.add_argument("--fps", type=_args.positive_float, metavar="N",
-                   help="frames per second of the output, > 0 (default: the clip's; GIF at most 50)")  # fmt: skip
+                   help="frames per second of the output, > 0 (default: the clip's; for a GIF at most 25)")  # fmt: skip
     g.add_argument("--frames", metavar="A:B", type=_args.frames,
                    help="only frames A to B-1 (indices at the output fps; either side may be left out)")  # fmt: skip
     g.add_argument("--samples", type=_args.samples, default=None, metavar="N",
