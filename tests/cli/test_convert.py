@@ -83,6 +83,35 @@ def test_gltf_to_bvh_and_back(tmp_path, corpus_dir, capsys):
     assert _rel_err(back.world_positions(t), walk.world_positions(t)) <= 1e-4  # BVH: 6 decimals in degrees
 
 
+def _offset_lines(text):
+    return [line.split()[1:] for line in text.splitlines() if line.strip().startswith("OFFSET")]
+
+
+def test_gltf_from_a_cm_bvh_converts_back_to_cm(tmp_path, capsys):
+    quatrig.save(_clip(scale=100.0), tmp_path / "cm.bvh")
+    assert main(["convert", str(tmp_path / "cm.bvh"), str(tmp_path / "cm.glb")]) == 0
+    capsys.readouterr()
+    assert main(["convert", str(tmp_path / "cm.glb"), str(tmp_path / "back.bvh")]) == 0
+    out = capsys.readouterr().out
+    assert ("scale: 100 — back to the source's cm (from the file's quatrig extras); --scale 1 keeps metres"
+            in out), out  # fmt: skip
+    src, back = quatrig.load(tmp_path / "cm.bvh"), quatrig.load(tmp_path / "back.bvh")
+    assert _offset_lines((tmp_path / "back.bvh").read_text()) == _offset_lines((tmp_path / "cm.bvh").read_text())
+    t = src.frame_times
+    assert _rel_err(back.world_positions(t), src.world_positions(t)) <= 1e-5
+    assert main(["convert", str(tmp_path / "cm.glb"), str(tmp_path / "m.bvh"), "--scale", "1"]) == 0
+    assert "scale: 1 — scale 1 given" in capsys.readouterr().out
+    metres = quatrig.load(tmp_path / "m.bvh")
+    assert _rel_err(metres.world_positions(t), src.world_positions(t) * 0.01) <= 1e-5
+
+
+def test_gltf_from_elsewhere_to_bvh_hints_at_cm(tmp_path, capsys):
+    quatrig.save(_clip(), tmp_path / "m.glb")  # a clip made in metres: no source units to restore
+    assert main(["convert", str(tmp_path / "m.glb"), str(tmp_path / "m.bvh")]) == 0
+    out = capsys.readouterr().out
+    assert "scale: 1 — units unchanged (metres); BVH files are often in cm: --scale 100" in out
+
+
 def test_never_overwrites_without_force(tmp_path, capsys):
     quatrig.save(_clip(frames=3), tmp_path / "a.glb")
     (tmp_path / "out.gltf").write_text("mine")

@@ -96,3 +96,43 @@ def test_lying_figure_uses_its_largest_extent():
     sk = Skeleton(["a", "b", "c"], [-1, 0, 1], [[0, 0, 0], [0, 0, 90.0], [0, 0, 80.0]])
     choice = infer_scale(sk)
     assert choice.unit == "cm" and choice.height == 170.0 and "not upright" in choice.reason
+
+
+def _asset_quatrig(path):
+    import json
+
+    from quatrig.io.gltf._container import unpack_glb
+
+    return json.loads(unpack_glb(path.read_bytes(), str(path))[0])["asset"]["extras"]["quatrig"]
+
+
+def _cm_bvh_clip():
+    sk = humanoid()
+    text = quatrig.io.bvh.to_text(quatrig.FrameClip(sk, np.tile(sk.rest_rotations, (3, 1, 1)), fps=30), scale=100)
+    return quatrig.io.bvh.read(text)
+
+
+def test_source_scale_is_recorded_for_bvh_clips(tmp_path):
+    from quatrig.io.gltf import write
+
+    write(_cm_bvh_clip(), tmp_path / "cm.glb", mesh=False)
+    ours = _asset_quatrig(tmp_path / "cm.glb")
+    assert ours["source"] == "bvh" and ours["source_scale"] == 0.01 and ours["source_unit"] == "cm"
+    write(_cm_bvh_clip(), tmp_path / "given.glb", mesh=False, scale=0.0254)
+    assert _asset_quatrig(tmp_path / "given.glb")["source_unit"] == "in"  # a given scale that is a known unit
+    clip = quatrig.load(tmp_path / "cm.glb")
+    assert clip.metadata["gltf"]["quatrig"]["source_scale"] == 0.01
+    write(clip, tmp_path / "again.glb", mesh=False)  # glTF → glTF (scale 1) keeps what the source was
+    assert _asset_quatrig(tmp_path / "again.glb")["source_scale"] == 0.01
+
+
+def test_no_source_scale_for_clips_not_from_bvh(tmp_path):
+    from quatrig.io.gltf import write
+
+    sk = humanoid()
+    write(quatrig.FrameClip(sk, np.tile(sk.rest_rotations, (3, 1, 1))), tmp_path / "m.glb", mesh=False)
+    ours = _asset_quatrig(tmp_path / "m.glb")
+    assert "source_scale" not in ours and "source" not in ours and ours["scale"] == 1.0
+    clip = quatrig.load(tmp_path / "m.glb")
+    write(clip, tmp_path / "again.glb", mesh=False, scale=2.0)  # rescaled: what the source was no longer holds
+    assert "source_scale" not in _asset_quatrig(tmp_path / "again.glb")

@@ -30,7 +30,8 @@ def register(sub) -> None:
                         "first), or 'all' (glTF output); default: the first")  # fmt: skip
     p.add_argument("--scale", metavar="S", default=None,
                    help="multiply positions by S; 'auto' infers metres from the figure's size (default: auto "
-                        "for BVH → glTF, else 1)")  # fmt: skip
+                        "for BVH → glTF; glTF → BVH: back to the source's units when quatrig wrote the glTF "
+                        "from a BVH, else 1)")  # fmt: skip
     p.add_argument("--fps", type=float, default=None, help="resample to this frame rate")
     p.add_argument("--no-mesh", action="store_true", help="glTF output: skeleton only, no generated body")
     p.add_argument("-f", "--force", action="store_true", help="replace OUT if it exists")
@@ -98,6 +99,27 @@ def _scale_arg(value: str | None):
     return s
 
 
+def _back_to_source_units(clip) -> tuple[float, str]:
+    """The default scale for writing a clip as BVH: the source's units when a glTF says them, else 1.
+
+    A glTF quatrig wrote from a BVH records the scale it applied (``asset.extras.quatrig.source_scale``,
+    metres per source unit); its inverse turns the metres back into the source's units.
+    """
+    meta = clip.metadata if isinstance(clip.metadata, dict) else {}
+    gmeta = meta.get("gltf") if isinstance(meta.get("gltf"), dict) else {}
+    ours = gmeta.get("quatrig") if isinstance(gmeta.get("quatrig"), dict) else {}
+    ss = ours.get("source_scale")
+    if ours.get("source") == "bvh" and isinstance(ss, (int, float)) and not isinstance(ss, bool) and 0 < ss < 1e300:
+        unit = ours.get("source_unit")
+        what = {"m": "metres"}.get(unit, unit) if isinstance(unit, str) else "units"
+        s = 1.0 / float(ss)
+        keep = "" if s == 1.0 else "; --scale 1 keeps metres"
+        return s, f"back to the source's {what} (from the file's quatrig extras){keep}"
+    if gmeta:
+        return 1.0, "units unchanged (metres); BVH files are often in cm: --scale 100"
+    return 1.0, "units unchanged"
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -151,9 +173,10 @@ def run(args) -> int:
 
             choice = infer_scale(clip)
             s, reason = choice.scale, choice.reason
+        elif scale is None:
+            s, reason = _back_to_source_units(clip)
         else:
-            s = 1.0 if scale is None else scale
-            reason = "units unchanged" if scale is None else f"scale {s:g} given"
+            s, reason = scale, f"scale {scale:g} given"
         opts = {"scale": s} if s != 1.0 else {}
         with _Spinner(f"writing {dst.name}"):
             io.save(clip, dst, overwrite=True, **opts)

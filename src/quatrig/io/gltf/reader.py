@@ -573,6 +573,7 @@ class _Reader:
             "skins": skins_meta,
             "meshes": meshes,
             "asset": {k: v for k, v in self.doc.js["asset"].items() if isinstance(v, str)},
+            "quatrig": dict(self.quatrig_extras() or {}),
         }
         clips = []
         for a, anim in selected:
@@ -668,7 +669,9 @@ def read(path, **options):
         skeleton indices in skin order, ``inverse_bind_matrices`` (n, 4, 4)),
         ``meshes`` (per mesh node: primitives with ``positions``, ``normals``,
         ``indices``, ``joints`` (skeleton indices) and ``weights``),
-        ``animations`` (all names), ``scale_tracks`` and ``ignored_channels``.
+        ``animations`` (all names), ``scale_tracks``, ``ignored_channels`` and ``quatrig``
+        (``asset.extras.quatrig`` of a file quatrig wrote: ``scale``, ``unit`` and, from a
+        BVH, ``source`` 'bvh', ``source_scale``, ``source_unit``; else empty).
 
     Raises
     ------

@@ -28,7 +28,7 @@ from ...anim import Clip, FrameClip, KeyframeClip
 from ...errors import QuatrigError
 from ...quat import to_matrix, to_xyzw, unroll
 from ._container import pack_glb
-from ._units import ScaleChoice, infer_scale
+from ._units import UNITS, ScaleChoice, infer_scale
 
 __all__ = ["write", "WriteReport"]
 
@@ -228,6 +228,39 @@ def _resolve_scale(scale, sk, clips) -> ScaleChoice:
     if not (np.isfinite(s) and s > 0):
         raise QuatrigError(f"scale must be a positive number or 'auto', got {scale!r}")
     return ScaleChoice(s, "given", f"scale {s:g} given")
+
+
+def _unit_name(scale: float) -> str | None:
+    """The name in UNITS of a scale (metres per unit), or None."""
+    return next((u for u, m in UNITS.items() if abs(scale - m) <= 1e-12 * m), None)
+
+
+def _source_extras(clips: list[Clip], choice: ScaleChoice) -> dict:
+    """What ``asset.extras.quatrig`` says about the file the clips came from (so BVH gets its units back).
+
+    Clips read from BVH: ``source`` 'bvh', ``source_scale`` (metres per source unit, the scale used)
+    and ``source_unit`` ('cm', … or None).  Clips read from a glTF quatrig wrote from a BVH and
+    written again at scale 1 keep those; otherwise nothing.
+    """
+    metas = [c.metadata if isinstance(c.metadata, dict) else {} for c in clips]
+    if all("bvh" in m for m in metas):
+        unit = choice.unit if choice.unit in UNITS else _unit_name(choice.scale)
+        return {"source": "bvh", "source_scale": choice.scale, "source_unit": unit}
+    if choice.scale != 1.0:
+        return {}
+    found = []
+    for m in metas:
+        g = m.get("gltf")
+        ours = g.get("quatrig") if isinstance(g, dict) else None
+        if not isinstance(ours, dict) or ours.get("source") != "bvh":
+            return {}
+        ss, su = ours.get("source_scale"), ours.get("source_unit")
+        if not (isinstance(ss, (int, float)) and not isinstance(ss, bool) and np.isfinite(ss) and ss > 0):
+            return {}
+        found.append((float(ss), su if isinstance(su, str) else None))
+    if not found or len(set(found)) != 1:
+        return {}
+    return {"source": "bvh", "source_scale": found[0][0], "source_unit": found[0][1]}
 
 
 def _file_mode(path: Path) -> int:
@@ -462,8 +495,10 @@ def write(
     blob = buf.finish()
     doc = pg.GLTF2(
         asset=pg.Asset(
-            generator="quatrig", version="2.0", extras={"quatrig": {"scale": s, "unit": choice.unit}}
-        ),  # fmt: skip
+            generator="quatrig",
+            version="2.0",
+            extras={"quatrig": {"scale": s, "unit": choice.unit, **_source_extras(clips, choice)}},
+        ),
         scene=0,
         scenes=[pg.Scene(name=title, nodes=scene_nodes)],
         nodes=nodes,
