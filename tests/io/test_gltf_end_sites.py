@@ -142,3 +142,42 @@ def test_end_sites_option_is_checked(tmp_path):
     gltf.write(bvh.read(TWO_ARMS), tmp_path / "a.glb")
     with pytest.raises(quatrig.QuatrigError, match="end_sites must be one of"):
         gltf.read(tmp_path / "a.glb", end_sites="yes")
+
+
+def _channels_by_joint(text: str) -> dict[str, list[str]]:
+    out, name = {}, None
+    for line in text.splitlines():
+        words = line.split()
+        if words and words[0] in ("ROOT", "JOINT"):
+            name = words[1]
+        elif words and words[0] == "CHANNELS":
+            out[name] = words[2:]
+    return out
+
+
+def test_unanimated_joints_keep_their_rotation_channels(tmp_path):
+    """BVH convention (and Blender): every joint but an End Site has 3 rotation channels, moving or not."""
+    src = bvh.read(TWO_ARMS)
+    still = src.rotations.copy()
+    still[:, src.skeleton.index("armR")] = [1, 0, 0, 0]  # armR never moves: glTF gets no channel for it
+    gltf.write(quatrig.FrameClip(src.skeleton, still, src.translations, fps=10), tmp_path / "a.glb", scale=0.01)
+    clip = gltf.read(tmp_path / "a.glb")
+    assert "armR" not in {clip.skeleton.names[j] for j in clip.rotation_tracks}
+    chans = _channels_by_joint(bvh.to_text(clip, scale=100))
+    assert set(chans) == {"hip", "armL", "armR"}
+    for name, ch in chans.items():
+        assert sorted(c for c in ch if c.endswith("rotation")) == ["Xrotation", "Yrotation", "Zrotation"], name
+
+
+@pytest.mark.skipif(not BANDAI.is_file(), reason="corpus file not present")
+def test_bandai_walk_round_trip_keeps_every_rotation_channel(tmp_path, capsys):
+    """132 channels (22 × 6) come back as 72: position channels only where positions move, 3 rotations everywhere."""
+    original = _channels_by_joint(BANDAI.read_text())
+    assert main(["convert", str(BANDAI), str(tmp_path / "w.glb")]) == 0
+    assert main(["convert", str(tmp_path / "w.glb"), str(tmp_path / "w.bvh")]) == 0
+    written = _channels_by_joint((tmp_path / "w.bvh").read_text())
+    assert set(written) == set(original)
+    for name, ch in original.items():
+        if any(c.endswith("rotation") for c in ch):
+            assert sum(c.endswith("rotation") for c in written[name]) == 3, name
+    assert sum(len(ch) for ch in written.values()) == 72  # root locator and hips 6, the other 20 joints 3
