@@ -6,6 +6,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+import quatrig
 from quatrig.anim import FrameClip
 from quatrig.figures import humanoid
 from quatrig.quat import from_axis_angle
@@ -101,7 +102,7 @@ def test_files_written_with_size_and_frame_count(tmp_path, gl_ctx, ext):
     assert frames.shape[1:3] == (H, W)
     if ext != "png":
         assert not np.array_equal(frames[0], frames[-1])
-    with pytest.raises(Exception, match="already exists"):
+    with pytest.raises(quatrig.QuatrigError, match="exists; use --force"):
         render_file(_moving_clip(), out, size=(W, H), samples=0, progress=False)
 
 

@@ -39,7 +39,7 @@ def check_output(path, overwrite: bool = False) -> Path:
     """The output path, after checking it may be written (exists only with ``overwrite``; folder exists)."""
     p = Path(os.fspath(path))
     if p.exists() and not overwrite:
-        raise QuatrigError(f"{p}: already exists (use --force to overwrite)")
+        raise QuatrigError(f"{p} exists; use --force (overwrite=True) to replace it")
     if p.is_dir():
         raise QuatrigError(f"{p}: is a folder, expected a file name")
     if not p.parent.exists():
