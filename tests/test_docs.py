@@ -6,9 +6,9 @@ import os
 import re
 
 import pytest
-from support import ROOT
 
 import quatrig
+from support import ROOT
 
 DOCS = ["README.md", "docs/quaternions.md", "docs/skeleton.md", "docs/rendering.md"]
 NEEDS_DISPLAY = "# needs a display"

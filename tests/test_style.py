@@ -1,0 +1,19 @@
+"""The code base stays ruff-clean (lint and format), as the style guide asks."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import pytest
+
+from support import ROOT
+
+ruff = shutil.which("ruff")
+
+
+@pytest.mark.skipif(ruff is None, reason="ruff is not installed (pip install -e '.[test]')")
+@pytest.mark.parametrize("args", [["check"], ["format", "--check"]])
+def test_ruff(args):
+    out = subprocess.run([ruff, *args, "src", "tests", "benchmarks"], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-1000:]
