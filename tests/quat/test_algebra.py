@@ -160,3 +160,14 @@ def test_identity_shapes():
 
 def test_dot():
     assert Q.dot([1, 0, 0, 0], [[1, 0, 0, 0], [0, 1, 0, 0]]).tolist() == [1, 0]
+
+
+def test_tiny_quaternions_are_rotations_not_errors():
+    tiny = Q.from_axis_angle([0, 0, 1], 0.7) * 1e-200
+    assert np.allclose(Q.normalize(tiny), Q.from_axis_angle([0, 0, 1], 0.7))
+    assert np.allclose(Q.rotate(tiny, [1, 0, 0]), Q.rotate(Q.from_axis_angle([0, 0, 1], 0.7), [1, 0, 0]))
+    assert np.allclose(Q.to_matrix(tiny), Q.to_matrix(Q.from_axis_angle([0, 0, 1], 0.7)))
+    assert np.isclose(Q.angle(tiny, [1, 0, 0, 0]), 0.7)
+    # operations whose result depends on |q| say so instead of returning inf or NaN
+    with pytest.raises(QuatError, match="too small"):
+        Q.inv(tiny)

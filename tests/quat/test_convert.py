@@ -115,3 +115,16 @@ def test_rotvec_round_trip_property(x, y, z):
     q = Q.from_rotvec(rv)
     assert np.isclose(Q.norm(q), 1)
     assert same_rotation(Q.from_rotvec(Q.to_rotvec(q)), q, atol=1e-9)
+
+
+def test_exp_overflow_is_an_error_not_inf():
+    with pytest.raises(QuatError, match="overflows"):
+        Q.exp([800.0, 0, 0, 0])
+    assert np.isfinite(Q.exp([700.0, 0.1, 0, 0])).all()
+
+
+@pytest.mark.parametrize("m", [np.zeros((3, 3)), np.diag([1.0, 1.0, -1.0]), np.diag([1.0, 0.0, 1.0])])
+@pytest.mark.parametrize("orthogonalize", [True, False])
+def test_from_matrix_rejects_non_rotations(m, orthogonalize):
+    with pytest.raises(QuatError, match="not a rotation"):
+        Q.from_matrix(np.stack([np.eye(3), m]), orthogonalize=orthogonalize)

@@ -79,3 +79,11 @@ def test_random_is_uniform(rng):
 def test_random_reproducible():
     assert np.array_equal(Q.random(3, rng=7), Q.random(3, rng=7))
     assert Q.random().shape == (4,)
+
+
+def test_tiny_vectors_still_have_a_direction():
+    q = Q.between([1e-300, 0, 0], [0, 1e-300, 0])
+    assert np.allclose(q, Q.from_axis_angle([0, 0, 1], np.pi / 2))
+    assert np.allclose(Q.from_axis_angle([1e-320, 0, 0], 1.0), Q.from_axis_angle([1, 0, 0], 1.0))
+    swing, twist = Q.swing_twist(Q.from_axis_angle([0, 1, 0], 0.5), [0, 1e-310, 0])
+    assert np.allclose(twist, Q.from_axis_angle([0, 1, 0], 0.5))

@@ -194,7 +194,7 @@ def normalize(q) -> np.ndarray:
     array([[1. , 0. , 0. , 0. ],
            [0. , 0.6, 0.8, 0. ]])
     """
-    q = as_quat(q, nonzero=True)
+    q = as_quat(q, nonzero=True, rotation=True)
     return q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
 
 
@@ -267,6 +267,6 @@ def rotate(q, v, out: np.ndarray | None = None) -> np.ndarray:
     r = _kernels.try_rotate(q, v, out)  # large float input: validated and rotated in one pass
     if r is not None:
         return r
-    q = as_quat(q, nonzero=True)
+    q = as_quat(q, nonzero=True, rotation=True)
     v = as_vec3(v)
     return _kernels.rotate(q, v, out)

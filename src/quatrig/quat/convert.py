@@ -65,6 +65,7 @@ def from_axis_angle(axis, angle, degrees: bool = False) -> np.ndarray:
     angle = as_float(angle, "angle")
     if degrees:
         angle = np.deg2rad(angle)
+    axis = axis / np.maximum(np.max(np.abs(axis), axis=-1), np.finfo(np.float64).tiny)[..., None]
     n = np.linalg.norm(axis, axis=-1)
     zero = n == 0
     if np.any(zero & (np.broadcast_to(angle, np.broadcast_shapes(n.shape, angle.shape)) != 0)):
@@ -157,7 +158,7 @@ def to_rotvec(q, degrees: bool = False) -> np.ndarray:
     array([[ 0.      ,  0.      ,  0.      ],
            [-1.570796,  0.      ,  0.      ]])
     """
-    q = as_quat(q, nonzero=True)
+    q = as_quat(q, nonzero=True, rotation=True)
     q = np.where((q[..., :1] < 0), -q, q)
     vn = np.linalg.norm(q[..., 1:], axis=-1)
     theta = 2 * np.arctan2(vn, q[..., 0])
@@ -167,6 +168,10 @@ def to_rotvec(q, degrees: bool = False) -> np.ndarray:
     scale = np.where(small, 2.0 + theta**2 / 12.0, theta / np.where(small, 1.0, np.sin(theta / 2))) / qn
     rv = q[..., 1:] * scale[..., None]
     return np.rad2deg(rv) if degrees else rv
+
+
+#: log of the largest float64: e^w beyond this overflows.
+_EXP_MAX = float(np.log(np.finfo(np.float64).max))
 
 
 def exp(q) -> np.ndarray:
@@ -188,6 +193,8 @@ def exp(q) -> np.ndarray:
     array([0., 0., 0., 1.])
     """
     q = as_quat(q)
+    if np.any(q[..., 0] > _EXP_MAX):
+        raise QuatError(f"q has a scalar part above {_EXP_MAX:.2f}: e^w overflows float64")
     v = q[..., 1:]
     vn = np.linalg.norm(v, axis=-1)
     small = vn < 1e-8
@@ -253,7 +260,7 @@ def to_matrix(q) -> np.ndarray:
     m = _kernels.try_to_matrix(q)  # large float arrays: validated and converted in one pass (numba)
     if m is not None:
         return m
-    q = as_quat(q, nonzero=True)
+    q = as_quat(q, nonzero=True, rotation=True)
     return _kernels.to_matrix_np(q)
 
 
@@ -290,6 +297,9 @@ def from_matrix(m, orthogonalize: bool = True) -> np.ndarray:
         raise QuatError(f"expected m of shape (..., 3, 3), got {m.shape}")
     if not np.all(np.isfinite(m)):
         raise QuatError("m contains NaN or infinity")
+    det = np.linalg.det(m) if m.size else np.ones(m.shape[:-2])
+    if np.any(det <= 0.0):
+        raise QuatError("m contains a matrix with determinant ≤ 0: a reflection or singular, not a rotation")
     if orthogonalize:
         q = _from_matrix_eig(m)
     else:
@@ -371,7 +381,7 @@ def to_scipy(q):
     """
     from scipy.spatial.transform import Rotation
 
-    q = as_quat(q, nonzero=True)
+    q = as_quat(q, nonzero=True, rotation=True)
     return Rotation.from_quat(to_xyzw(q))
 
 

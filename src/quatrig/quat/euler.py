@@ -134,7 +134,7 @@ def to_euler(
     array([False,  True])
     """
     (i, j, k), intrinsic = parse_order(order)
-    q = as_quat(q, nonzero=True)
+    q = as_quat(q, nonzero=True, rotation=True)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     if intrinsic:
         # intrinsic ABC (a, b, c) is extrinsic cba (c, b, a)

@@ -42,6 +42,9 @@ def between(u, v) -> np.ndarray:
     """
     u = as_vec3(u, "u")
     v = as_vec3(v, "v")
+    # scale by the largest component first: 1e-300-long vectors have a direction too
+    u = u / np.maximum(np.max(np.abs(u), axis=-1), np.finfo(np.float64).tiny)[..., None]
+    v = v / np.maximum(np.max(np.abs(v), axis=-1), np.finfo(np.float64).tiny)[..., None]
     nu = np.linalg.norm(u, axis=-1)
     nv = np.linalg.norm(v, axis=-1)
     if np.any(nu == 0):
@@ -83,8 +86,8 @@ def angle(a, b) -> np.ndarray:
     >>> float(angle([1, 0, 0, 0], [0, 0, 0, -1]))
     3.141592653589793
     """
-    a = as_quat(a, "a", nonzero=True)
-    b = as_quat(b, "b", nonzero=True)
+    a = as_quat(a, "a", nonzero=True, rotation=True)
+    b = as_quat(b, "b", nonzero=True, rotation=True)
     ac = a * np.array([1.0, -1.0, -1.0, -1.0])
     d = _kernels.mul(*np.broadcast_arrays(ac, b))
     return 2 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
@@ -112,9 +115,10 @@ def swing_twist(q, axis) -> tuple[np.ndarray, np.ndarray]:
     >>> swing.round(12), twist.round(6)
     (array([1., 0., 0., 0.]), array([0.877583, 0.      , 0.479426, 0.      ]))
     """
-    q = as_quat(q, nonzero=True)
+    q = as_quat(q, nonzero=True, rotation=True)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     n = as_vec3(axis, "axis")
+    n = n / np.maximum(np.max(np.abs(n), axis=-1), np.finfo(np.float64).tiny)[..., None]
     nn = np.linalg.norm(n, axis=-1)
     if np.any(nn == 0):
         raise QuatError("axis contains a zero vector, which has no direction")

@@ -49,8 +49,8 @@ def slerp(a, b, t) -> np.ndarray:
     out = _kernels.try_slerp(a, b, t, normalize=True)  # large float arrays: validated and computed in one pass
     if out is not None:
         return out
-    a = as_quat(a, "a", nonzero=True)
-    b = as_quat(b, "b", nonzero=True)
+    a = as_quat(a, "a", nonzero=True, rotation=True)
+    b = as_quat(b, "b", nonzero=True, rotation=True)
     t = as_float(t, "t")
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
@@ -74,8 +74,8 @@ def nlerp(a, b, t) -> np.ndarray:
     >>> nlerp([1, 0, 0, 0], [0, 0, 0, 1], 0.5).round(6)
     array([0.707107, 0.      , 0.      , 0.707107])
     """
-    a = as_quat(a, "a", nonzero=True)
-    b = as_quat(b, "b", nonzero=True)
+    a = as_quat(a, "a", nonzero=True, rotation=True)
+    b = as_quat(b, "b", nonzero=True, rotation=True)
     t = as_float(t, "t")[..., None]
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
@@ -100,9 +100,9 @@ def squad_control(prev, cur, nxt) -> np.ndarray:
     from .algebra import conj
     from .convert import exp, log
 
-    cur = as_quat(cur, "cur", nonzero=True)
-    prev = _hemisphere(as_quat(prev, "prev", nonzero=True), cur)
-    nxt = _hemisphere(as_quat(nxt, "nxt", nonzero=True), cur)
+    cur = as_quat(cur, "cur", nonzero=True, rotation=True)
+    prev = _hemisphere(as_quat(prev, "prev", nonzero=True, rotation=True), cur)
+    nxt = _hemisphere(as_quat(nxt, "nxt", nonzero=True, rotation=True), cur)
     ci = conj(cur)
     s = -(log(_kernels.mul(ci, nxt)) + log(_kernels.mul(ci, prev))) / 4
     s[..., 0] = 0
@@ -137,10 +137,10 @@ def squad(q0, q1, q2, q3, t) -> np.ndarray:
     array([[1., 0., 0., 0.],
            [0., 0., 0., 1.]])
     """
-    q1 = as_quat(q1, "q1", nonzero=True)
-    q2 = _hemisphere(as_quat(q2, "q2", nonzero=True), q1)
-    q0 = as_quat(q0, "q0", nonzero=True)
-    q3 = as_quat(q3, "q3", nonzero=True)
+    q1 = as_quat(q1, "q1", nonzero=True, rotation=True)
+    q2 = _hemisphere(as_quat(q2, "q2", nonzero=True, rotation=True), q1)
+    q0 = as_quat(q0, "q0", nonzero=True, rotation=True)
+    q3 = as_quat(q3, "q3", nonzero=True, rotation=True)
     q1 = q1 / np.linalg.norm(q1, axis=-1, keepdims=True)
     q2 = q2 / np.linalg.norm(q2, axis=-1, keepdims=True)
     s1 = squad_control(q0, q1, q2)
