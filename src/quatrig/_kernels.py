@@ -124,7 +124,7 @@ def _build_rotate(nb, T):
             vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
             n2 = w * w + x * x + y * y + z * z
             bad += ((w - w) + (x - x) + (y - y) + (z - z)) + ((vx - vx) + (vy - vy) + (vz - vz))
-            if n2 == 0.0:
+            if not (1e-280 <= n2 <= 1e280):  # zero, or |q|² under/overflows: numpy path rescales
                 zeros += 1
             s = 1.0 / n2
             # c = 2 (u x v) / |q|^2 ; v' = v + w c + u x c
@@ -187,7 +187,7 @@ def _build_to_matrix(nb, T):
             w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
             n2 = w * w + x * x + y * y + z * z
             bad += (w - w) + (x - x) + (y - y) + (z - z)
-            if n2 == 0.0:
+            if not (1e-280 <= n2 <= 1e280):  # zero, or |q|² under/overflows: numpy path rescales
                 zeros += 1
             s = 2.0 / n2
             xx, yy, zz = x * x * s, y * y * s, z * z * s
@@ -226,7 +226,7 @@ def _build_slerp(nb, T):
             if normalize:
                 na2 = aw * aw + ax * ax + ay * ay + az * az
                 nb2 = bw * bw + bx * bx + by * by + bz * bz
-                if na2 == 0.0 or nb2 == 0.0:
+                if not (1e-280 <= na2 <= 1e280 and 1e-280 <= nb2 <= 1e280):
                     zeros += 1
                 na = math.sqrt(na2)
                 nbn = math.sqrt(nb2)

@@ -239,3 +239,15 @@ def test_loop_period_is_the_duration_and_end_wraps_to_start(frames, keys):
         assert np.array_equal(clip.sample(clip.end).rotations, clip.sample(clip.end + 5).rotations)  # clamps
         just_before = clip.sample(clip.end - 1e-9, loop=True).rotations
         assert same_rot(just_before, clip.sample(clip.end).rotations, 1e-6)
+
+
+def test_frame_clip_makes_signs_continuous():
+    from quatrig.figures import humanoid
+
+    sk = humanoid()
+    rot = np.tile(sk.rest_rotations, (6, 1, 1))
+    rot[1::2] *= -1  # the same rotations, alternating hemispheres
+    clip = FrameClip(sk, rot, fps=30)
+    d = np.einsum("fji,fji->fj", clip.rotations[1:], clip.rotations[:-1])
+    assert np.all(d > 0)
+    assert np.allclose(np.abs(np.sum(clip.rotations * rot, axis=-1)), 1)

@@ -205,3 +205,11 @@ def test_pose_kernel_matches_numpy_for_any_angle(monkeypatch, rng):
     np.testing.assert_allclose(fast[0], slow[0], rtol=0, atol=2e-15)
     np.testing.assert_array_equal(fast[1], slow[1])
     assert same_rotation(fast[0][:, 1], scipy_local(vals[:, 6:9], "YXZ"), atol=1e-12)
+
+
+def test_format_modules_reachable_from_the_package():
+    import subprocess
+    import sys
+
+    code = "import quatrig; quatrig.io.bvh.read; quatrig.io.gltf.read; quatrig.io.timeline.read"
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)

@@ -171,3 +171,15 @@ def test_tiny_quaternions_are_rotations_not_errors():
     # operations whose result depends on |q| say so instead of returning inf or NaN
     with pytest.raises(QuatError, match="too small"):
         Q.inv(tiny)
+
+
+@pytest.mark.parametrize("n", [10, 20000])  # small: numpy path; large: compiled kernels fall back
+def test_huge_quaternions_are_rotations_not_nan(n):
+    q = np.tile(Q.from_axis_angle([0, 0, 1], np.pi / 2) * 1e160, (n, 1))
+    ref = Q.from_axis_angle([0, 0, 1], np.pi / 2)
+    assert np.allclose(Q.normalize(q), ref)
+    assert np.allclose(Q.rotate(q, [1, 0, 0]), [0, 1, 0])
+    assert np.allclose(Q.to_matrix(q), Q.to_matrix(ref))
+    assert np.allclose(Q.to_euler(q, "ZXY"), [np.pi / 2, 0, 0])
+    assert np.allclose(Q.to_rotvec(q), [0, 0, np.pi / 2])
+    assert np.allclose(Q.slerp(q, ref, 0.5), ref)

@@ -45,3 +45,8 @@ def test_bad_input():
         Quaternion([1, 2, 3])
     with pytest.raises(QuatError):
         Quaternion([0, 0, 0, 0]).normalized()
+
+
+def test_to_euler_passes_lock_options():
+    angles, lock = Quaternion.from_euler([0.2, np.pi / 2, 0.1], "XYZ").to_euler("XYZ", return_lock=True)
+    assert lock and angles[2] == 0.0

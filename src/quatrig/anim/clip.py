@@ -17,6 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import QuatrigError
+from ..quat.interp import unroll
 from ..skeleton import Pose, Skeleton, WorldPose
 from .interpolants import Cubic, Linear, Step, StepLeft, _slerp_unit, hermite_basis
 from .tracks import Track
@@ -245,6 +246,8 @@ class FrameClip(Clip):
             raise QuatrigError("rotations must be finite and non-zero")
         if lo < 1.0 - 2e-12 or hi > 1.0 + 2e-12:
             rot = rot / np.sqrt(n2)[..., None]
+        if rot.shape[0] > 1 and np.any(np.einsum("fji,fji->fj", rot[1:], rot[:-1]) < 0):
+            rot = unroll(rot, axis=0)  # sign continuity: consecutive frames in one hemisphere
         if translations is None:
             trans = np.broadcast_to(skeleton.offsets, rot.shape[:2] + (3,)).copy()
         else:

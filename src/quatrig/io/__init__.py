@@ -20,6 +20,13 @@ _READERS: dict[str, str] = {}
 _WRITERS: dict[str, str] = {}
 
 
+def __getattr__(name: str):
+    """``quatrig.io.bvh``, ``quatrig.io.gltf``, ``quatrig.io.timeline`` import on first use."""
+    if name in ("bvh", "gltf", "timeline"):
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def register_reader(ext: str, target: str) -> None:
     """Register ``target`` ("package.module:function") as the reader of ``ext`` ('.bvh')."""
     _READERS[ext.lower()] = target

@@ -27,26 +27,30 @@ def as_array(x, last: int, name: str, *, finite: bool = True, dtype=np.float64) 
     return a
 
 
-#: Squared norms below this are rescaled (rotation inputs) so that |q|² does not underflow to 0.
+#: Squared norms outside [_TINY2, _HUGE2] are rescaled (rotation inputs): |q|² would under/overflow.
 _TINY2 = 1e-280
+_HUGE2 = 1e280
 
 
 def as_quat(q, name: str = "q", *, nonzero: bool = False, rotation: bool = False) -> np.ndarray:
     """Return ``q`` as a float64 (..., 4) array, checked finite (and non-zero).
 
-    With ``rotation=True`` (functions that only use the rotation q/|q|), quaternions so small that
-    |q|² underflows are rescaled by their largest component first: 1e-200·(1, 0, 0, 0) is the
-    identity rotation, not an error.  Only an exactly zero quaternion is refused.
+    With ``rotation=True`` (functions that only use the rotation q/|q|), quaternions so small or so
+    large that |q|² under- or overflows are rescaled by their largest component first:
+    1e-200·(1, 0, 0, 0) and 1e200·(1, 0, 0, 0) are the identity rotation, not an error or NaN.
+    Only an exactly zero quaternion is refused.
     """
     a = as_array(q, 4, name)
     if nonzero:
         n2 = np.einsum("...i,...i->...", a, a)
-        small = n2 < _TINY2
+        small = (n2 < _TINY2) | (n2 > _HUGE2)
         if np.any(small):
             if np.any(np.all(a == 0.0, axis=-1)):
                 raise QuatError(f"{name} contains a zero quaternion, which is not a rotation")
             if not rotation:
-                raise QuatError(f"{name} contains a quaternion too small for this operation (|q|² underflows)")
+                raise QuatError(
+                    f"{name} contains a quaternion too small or too large for this operation (|q|² under/overflows)"
+                )
             scale = np.where(small, np.max(np.abs(a), axis=-1), 1.0)
             a = a / scale[..., None]
     return a

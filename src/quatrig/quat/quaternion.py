@@ -70,8 +70,9 @@ class Quaternion:
     def to_rotvec(self, degrees: bool = False) -> np.ndarray:
         return convert.to_rotvec(self.array, degrees)
 
-    def to_euler(self, order: str, degrees: bool = False) -> np.ndarray:
-        return euler.to_euler(self.array, order, degrees)
+    def to_euler(self, order: str, degrees: bool = False, **options):
+        """Euler angles (..., 3); ``return_lock=True`` / ``lock_tol=`` as :func:`quatrig.quat.to_euler`."""
+        return euler.to_euler(self.array, order, degrees, **options)
 
     def to_matrix(self) -> np.ndarray:
         return convert.to_matrix(self.array)
