@@ -515,6 +515,35 @@ def _float_array(x) -> np.ndarray | None:
     return None
 
 
+def _try_pairwise(name: str, x, y, widths: tuple[int, int, int], out: np.ndarray | None) -> np.ndarray | None:
+    """Shared body of :func:`try_mul` and :func:`try_rotate`: kernel ``name`` on x (..., wx) and
+    y (..., wy), broadcast, into (..., wo); None when not eligible or the kernel flagged bad input."""
+    wx, wy, wo = widths
+    x, y = _float_array(x), _float_array(y)
+    if x is None or y is None or x.ndim == 0 or y.ndim == 0 or x.shape[-1] != wx or y.shape[-1] != wy:
+        return None
+    try:
+        lead = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
+    except ValueError:
+        return None
+    n = math.prod(lead)
+    if not _use_numba(n):
+        return None
+    if out is None:
+        out = np.empty(lead + (wo,))
+    elif out.shape != lead + (wo,):
+        return None
+    rows = _writable_rows(out, n, (wo,))
+    target = rows if rows is not None else np.empty((n, wo))
+    flags = run(name, _broadcast_rows(x, 1, lead, n), _broadcast_rows(y, 1, lead, n), target)
+    bad, zeros = flags if isinstance(flags, tuple) else (flags, 0)
+    if bad != 0.0 or zeros:
+        return None
+    if rows is None:
+        out[...] = target.reshape(out.shape)
+    return out
+
+
 def try_mul(a, b, out: np.ndarray | None = None) -> np.ndarray | None:
     """Validate-and-multiply in one pass for large float arrays.
 
@@ -522,54 +551,12 @@ def try_mul(a, b, out: np.ndarray | None = None) -> np.ndarray | None:
     off, or the kernel met a NaN/infinity; the caller then validates (raising its usual error)
     and calls :func:`mul`.  ``out``, when given, may have been written even when None is returned.
     """
-    a, b = _float_array(a), _float_array(b)
-    if a is None or b is None or a.ndim == 0 or b.ndim == 0 or a.shape[-1] != 4 or b.shape[-1] != 4:
-        return None
-    try:
-        lead = np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
-    except ValueError:
-        return None
-    n = math.prod(lead)
-    if not _use_numba(n):
-        return None
-    if out is None:
-        out = np.empty(lead + (4,))
-    elif out.shape != lead + (4,):
-        return None
-    rows = _writable_rows(out, n, (4,))
-    target = rows if rows is not None else np.empty((n, 4))
-    bad = run("mul", _broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
-    if bad != 0.0:
-        return None
-    if rows is None:
-        out[...] = target.reshape(out.shape)
-    return out
+    return _try_pairwise("mul", a, b, (4, 4, 4), out)
 
 
 def try_rotate(q, v, out: np.ndarray | None = None) -> np.ndarray | None:
-    """Validate-and-rotate in one pass (q finite and non-zero, v finite); None as in :func:`try_mul`."""
-    q, v = _float_array(q), _float_array(v)
-    if q is None or v is None or q.ndim == 0 or v.ndim == 0 or q.shape[-1] != 4 or v.shape[-1] != 3:
-        return None
-    try:
-        lead = np.broadcast_shapes(q.shape[:-1], v.shape[:-1])
-    except ValueError:
-        return None
-    n = math.prod(lead)
-    if not _use_numba(n):
-        return None
-    if out is None:
-        out = np.empty(lead + (3,))
-    elif out.shape != lead + (3,):
-        return None
-    rows = _writable_rows(out, n, (3,))
-    target = rows if rows is not None else np.empty((n, 3))
-    bad, zeros = run("rotate", _broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
-    if bad != 0.0 or zeros:
-        return None
-    if rows is None:
-        out[...] = target.reshape(out.shape)
-    return out
+    """Validate-and-rotate in one pass (q finite, |q|² in range, v finite); None as in :func:`try_mul`."""
+    return _try_pairwise("rotate", q, v, (4, 3, 3), out)
 
 
 def try_to_matrix(q) -> np.ndarray | None:
