@@ -26,3 +26,19 @@ def fixtures_dir() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def calls(monkeypatch) -> list[str]:
+    """Names of the numba kernels (``quatrig._kernels.run``) run during the test."""
+    from quatrig import _kernels
+
+    seen: list[str] = []
+    real = _kernels.run
+
+    def spy(name, *args):
+        seen.append(name)
+        return real(name, *args)
+
+    monkeypatch.setattr(_kernels, "run", spy)
+    return seen

@@ -17,20 +17,6 @@ TOL = 1e-15
 
 
 @pytest.fixture
-def calls(monkeypatch):
-    """Names of the numba kernels run during the test."""
-    seen: list[str] = []
-    real = _kernels.run
-
-    def spy(name, *args):
-        seen.append(name)
-        return real(name, *args)
-
-    monkeypatch.setattr(_kernels, "run", spy)
-    return seen
-
-
-@pytest.fixture
 def no_numba(monkeypatch):
     """QUATRIG_NUMBA=0: the numpy path only (a kernel call fails the test)."""
     monkeypatch.setenv("QUATRIG_NUMBA", "0")

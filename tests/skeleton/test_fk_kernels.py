@@ -58,19 +58,6 @@ def seed_fk_frame(parents, rot, trans):
     return np.array(out_q), np.array(out_p)
 
 
-@pytest.fixture
-def calls(monkeypatch):
-    seen: list[str] = []
-    real = _kernels.run
-
-    def spy(name, *args):
-        seen.append(name)
-        return real(name, *args)
-
-    monkeypatch.setattr(_kernels, "run", spy)
-    return seen
-
-
 def numpy_fk(monkeypatch, sk, *args, **kw):
     with monkeypatch.context() as m:
         m.setenv("QUATRIG_NUMBA", "0")
