@@ -25,13 +25,6 @@ from .tracks import Track
 __all__ = ["Clip", "FrameClip", "KeyframeClip"]
 
 
-def _times_array(times) -> tuple[np.ndarray, bool]:
-    t = np.asarray(times, dtype=np.float64)
-    if not np.all(np.isfinite(t)):
-        raise QuatrigError("sample times must be finite")
-    return t.reshape(-1), t.ndim == 0
-
-
 class Clip:
     """What every clip offers; see :class:`FrameClip` and :class:`KeyframeClip`."""
 

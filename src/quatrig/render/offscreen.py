@@ -6,30 +6,12 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from ..errors import RenderError
 from .camera import Camera
 from .context import create_offscreen_context
 from .renderer import Renderer
 from .scene import Scene
 
-__all__ = ["OffscreenRenderer", "parse_size"]
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """'1280x720' → (1280, 720).
-
-    Examples
-    --------
-    >>> parse_size('320x240')
-    (320, 240)
-    """
-    try:
-        w, h = (int(x) for x in str(text).lower().split("x"))
-    except ValueError:
-        raise RenderError(f"size must look like 1280x720, got {text!r}") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise RenderError(f"size must be between 16x16 and 8192x8192, got {w}x{h}")
-    return w, h
+__all__ = ["OffscreenRenderer"]
 
 
 class OffscreenRenderer:
