@@ -18,7 +18,6 @@ __all__ = [
     "FollowCamera",
     "as_scene",
     "frame_times",
-    "parse_frames",
     "camera_from_spec",
     "render_image",
     "render_file",
@@ -62,28 +61,6 @@ def as_scene(content, **options) -> Scene:
     if len(clips) > 1:
         scene.arrange()
     return scene
-
-
-def parse_frames(text: str | None, n_frames: int) -> slice:
-    """'a:b' (Python slice of frame indices, either side optional) → slice.
-
-    Examples
-    --------
-    >>> parse_frames('10:20', 100), parse_frames(':5', 100), parse_frames(None, 100)
-    (slice(10, 20, None), slice(None, 5, None), slice(None, None, None))
-    """
-    if text is None:
-        return slice(None)
-    parts = str(text).split(":")
-    try:
-        if len(parts) == 1:
-            k = int(parts[0])
-            return slice(k, k + 1)
-        if len(parts) in (2, 3):
-            return slice(*(int(p) if p.strip() else None for p in parts))
-    except ValueError:
-        pass
-    raise QuatrigError(f"--frames must look like a:b (frame indices), got {text!r}")
 
 
 def frame_times(scene: Scene, fps: float | None = None, frames: slice | None = None) -> np.ndarray:
@@ -252,6 +229,7 @@ def render_file(content, path, *, size: tuple[int, int] = (1280, 720), fps: floa
     if kind == "png":
         times = times[:1]
     r = OffscreenRenderer(size, samples=samples)
+    scene.precompute(times)  # one FK of every rendered frame, shared by the camera and the frames
     # frame what is rendered: one frame for a PNG, the selected frames of a video
     cam = camera if isinstance(camera, Camera) else camera_from_spec(camera, scene, r.aspect, times=times)
     rate = float(fps or scene.fps)

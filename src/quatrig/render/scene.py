@@ -129,8 +129,9 @@ class Character:
             self._cache = shared[key]
             return
         t = np.unique(self.wrap(times))
-        wp = self.clip.fk(t)
-        self._cache = (t, wp.rotations, wp.positions)
+        if self._cache is None or not np.array_equal(self._cache[0], t):  # the same times: already done
+            wp = self.clip.fk(t)
+            self._cache = (t, wp.rotations, wp.positions)
         if shared is not None:
             shared[key] = self._cache
 
