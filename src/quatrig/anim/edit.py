@@ -12,7 +12,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import QuatrigError
-from ..quat.interp import unroll
 from .clip import Clip, FrameClip, KeyframeClip
 from .interpolants import Linear, Step, StepLeft
 from .tracks import Track
@@ -23,7 +22,7 @@ _EPS = 1e-9
 
 
 def _frames(like: FrameClip, rotations, translations, fps=None, start=None) -> FrameClip:
-    return FrameClip(like.skeleton, unroll(rotations), translations, fps=like.fps if fps is None else fps,
+    return FrameClip(like.skeleton, rotations, translations, fps=like.fps if fps is None else fps,
                      start=like.start if start is None else start, name=like.name, metadata=dict(like.metadata),
                      interpolation=like.interpolation)  # fmt: skip
 
@@ -276,5 +275,5 @@ def concatenate(clips: Sequence[Clip], fps: float | None = None) -> FrameClip:
     rot = np.concatenate([p.rotations for p in parts])
     trans = np.concatenate([p.translations for p in parts])
     first = parts[0]
-    return FrameClip(sk, unroll(rot), trans, fps=fps, start=first.start, name=first.name,
+    return FrameClip(sk, rot, trans, fps=fps, start=first.start, name=first.name,
                      metadata=dict(first.metadata))  # fmt: skip

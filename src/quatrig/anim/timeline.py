@@ -331,7 +331,6 @@ class Timeline:
 
     def to_clip(self, fps: float | None = None) -> FrameClip:
         """A :class:`FrameClip` of frames at 0, 1/fps, … up to :attr:`end` (sign-continuous)."""
-        from ..quat import unroll
 
         fps = float(fps or self.fps)
         if not np.isfinite(fps) or fps <= 0:
@@ -343,7 +342,7 @@ class Timeline:
         t = np.minimum(np.arange(n) / fps, self.end)  # the last frame lands exactly on end
         pose = self.sample(t)
         meta = {"timeline": self}
-        return FrameClip(self.skeleton, unroll(pose.rotations), pose.translations, fps=fps, name=self.name,
+        return FrameClip(self.skeleton, pose.rotations, pose.translations, fps=fps, name=self.name,
                          metadata=meta)  # fmt: skip
 
     @classmethod
