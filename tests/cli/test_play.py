@@ -67,15 +67,30 @@ def test_window_screenshot_shows_the_figure(xvfb, tmp_path):
     assert _red_pixels(shot) > 300  # the figure is in the window, drawn in its colour
 
 
+def _wait_for_window(env: dict, proc: subprocess.Popen, timeout: float = 90.0) -> None:
+    """Wait until the quatrig window exists (start-up — Python, numba, GL — is slow on a loaded machine)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if proc.poll() is not None:
+            raise AssertionError(f"quatrig play exited early ({proc.returncode}): {proc.stderr.read()[-2000:]}")
+        found = subprocess.run(["xdotool", "search", "--name", "quatrig"], env=env, capture_output=True, timeout=10)
+        if found.returncode == 0 and found.stdout.strip():
+            time.sleep(0.5)  # let it draw its first frames
+            return
+        time.sleep(0.3)
+    raise AssertionError(f"no quatrig window appeared within {timeout:.0f} s")
+
+
 @pytest.mark.window
 def test_s_key_through_xdotool_saves_a_screenshot(xvfb, tmp_path):
     if shutil.which("xdotool") is None:
         pytest.skip("xdotool is not installed (apt-get install xdotool)")
     cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
-           "--quit-after", "20"]  # fmt: skip
+           "--quit-after", "90"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=_env(xvfb), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)  # fmt: skip
     try:
+        _wait_for_window(_env(xvfb), proc)
         deadline = time.time() + 15
         shots: list[Path] = []
         while time.time() < deadline and not shots:
@@ -144,7 +159,7 @@ def test_space_pauses_and_right_arrow_steps(xvfb, tmp_path):
         pytest.skip("xdotool is not installed (apt-get install xdotool)")
     env = _env(xvfb)
     cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
-           "--quit-after", "30"]  # fmt: skip
+           "--quit-after", "90"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def key(name: str) -> None:
@@ -153,7 +168,7 @@ def test_space_pauses_and_right_arrow_steps(xvfb, tmp_path):
 
     def shot() -> Path:
         before = set(tmp_path.glob("quatrig-*.png"))
-        deadline = time.time() + 10
+        deadline = time.time() + 20
         while time.time() < deadline:
             key("s")
             time.sleep(0.4)
@@ -164,6 +179,7 @@ def test_space_pauses_and_right_arrow_steps(xvfb, tmp_path):
         raise AssertionError("pressing S did not save a screenshot")
 
     try:
+        _wait_for_window(env, proc)
         playing_a = shot()
         time.sleep(0.3)
         playing_b = shot()
@@ -217,7 +233,7 @@ def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
         pytest.skip("xdotool is not installed (apt-get install xdotool)")
     env = _env(xvfb)
     cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
-           "--quit-after", "30", "--paused"]  # fmt: skip
+           "--quit-after", "90", "--paused"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def xdo(*args: str) -> None:
@@ -226,7 +242,7 @@ def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
 
     def shot() -> Path:
         before = set(tmp_path.glob("quatrig-*.png"))
-        deadline = time.time() + 10
+        deadline = time.time() + 20
         while time.time() < deadline:
             xdo("key", "s")
             time.sleep(0.4)
@@ -237,6 +253,7 @@ def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
         raise AssertionError("pressing S did not save a screenshot")
 
     try:
+        _wait_for_window(env, proc)
         framed = _red_pixels(shot())
         xdo("mousemove", "--window", "%1", "160", "110", "click", "--repeat", "8", "--delay", "30", "5")  # wheel
         time.sleep(0.5)
