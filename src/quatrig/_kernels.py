@@ -435,6 +435,20 @@ def _use_numba(n: int) -> bool:
 # ----------------------------------------------------------------------------- dispatch (validated input)
 
 
+def _run_rows(name: str, x: np.ndarray, y: np.ndarray, lead: tuple, n: int, wo: int, out: np.ndarray):
+    """Kernel ``name`` on x and y broadcast to ``lead`` as n rows, written into out (..., wo).
+
+    Writes straight into ``out`` when it can be viewed as (n, wo) rows, else through a temporary.
+    Returns the kernel's flags (bad-input markers).
+    """
+    rows = _writable_rows(out, n, (wo,))
+    target = rows if rows is not None else np.empty((n, wo))
+    flags = run(name, _broadcast_rows(x, 1, lead, n), _broadcast_rows(y, 1, lead, n), target)
+    if rows is None:
+        out[...] = target.reshape(out.shape)
+    return flags
+
+
 def mul(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Hamilton product of validated float64 (..., 4) arrays, broadcasting, into ``out`` if given."""
     shape = np.broadcast_shapes(a.shape, b.shape)
@@ -443,11 +457,7 @@ def mul(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarr
     lead = shape[:-1]
     n = math.prod(lead)
     if _use_numba(n):
-        rows = _writable_rows(out, n, (4,))
-        target = rows if rows is not None else np.empty((n, 4))
-        run("mul", _broadcast_rows(a, 1, lead, n), _broadcast_rows(b, 1, lead, n), target)
-        if rows is None:
-            out[...] = target.reshape(shape)
+        _run_rows("mul", a, b, lead, n, 4, out)
         return out
     return mul_np(a, b, out)
 
@@ -460,11 +470,7 @@ def rotate(q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.nd
         out = np.empty(shape)
     n = math.prod(lead)
     if _use_numba(n):
-        rows = _writable_rows(out, n, (3,))
-        target = rows if rows is not None else np.empty((n, 3))
-        run("rotate", _broadcast_rows(q, 1, lead, n), _broadcast_rows(v, 1, lead, n), target)
-        if rows is None:
-            out[...] = target.reshape(shape)
+        _run_rows("rotate", q, v, lead, n, 3, out)
         return out
     return rotate_np(q, v, out)
 
@@ -533,14 +539,10 @@ def _try_pairwise(name: str, x, y, widths: tuple[int, int, int], out: np.ndarray
         out = np.empty(lead + (wo,))
     elif out.shape != lead + (wo,):
         return None
-    rows = _writable_rows(out, n, (wo,))
-    target = rows if rows is not None else np.empty((n, wo))
-    flags = run(name, _broadcast_rows(x, 1, lead, n), _broadcast_rows(y, 1, lead, n), target)
+    flags = _run_rows(name, x, y, lead, n, wo, out)
     bad, zeros = flags if isinstance(flags, tuple) else (flags, 0)
     if bad != 0.0 or zeros:
         return None
-    if rows is None:
-        out[...] = target.reshape(out.shape)
     return out
 
 
