@@ -46,7 +46,8 @@ def humanoid() -> Skeleton:
 
     Named bones: Hips, Spine, Spine1, Chest, Neck, Head, Left/Right Shoulder,
     UpperArm, LowerArm, Hand, Thumb, UpperLeg, LowerLeg, Foot, Toe, and End Sites
-    ``*_End``.  Metres, Y up, facing +Z; the figure's left is +X.
+    ``*_End``.  Metres, Y up, facing +Z; the figure's left is +X.  ``.limits`` holds human
+    ranges of motion (:func:`quatrig.ik.human_limits`: knees and elbows are hinges).
 
     Examples
     --------
@@ -55,10 +56,20 @@ def humanoid() -> Skeleton:
     (31, ('Hips', 'Spine', 'Spine1'))
     >>> round(float(sk.world_positions()[:, 1].max()), 2)
     1.72
+    >>> sk.limits["LeftLowerArm"].kind     # human joint limits (quatrig.ik.human)
+    'hinge'
     """
     index = {n: k for k, (n, _, _) in enumerate(_HUMANOID)}
     names = [n for n, _, _ in _HUMANOID]
     parents = [-1 if p is None else index[p] for _, p, _ in _HUMANOID]
     offsets = np.array([o for _, _, o in _HUMANOID], dtype=np.float64)
     ends = [n.endswith("_End") for n in names]
-    return Skeleton(names, parents, offsets, end_sites=ends)
+    sk = Skeleton(names, parents, offsets, end_sites=ends)
+    if "limits" not in _CACHE:
+        from ..ik.human import human_limits  # lazy: ik sits above skeleton
+
+        _CACHE["limits"] = human_limits(sk)  # immutable (read-only arrays): shared by every humanoid()
+    return sk.replace(limits=_CACHE["limits"])
+
+
+_CACHE: dict = {}

@@ -87,6 +87,8 @@ class Skeleton:
         glTF nodes carry one).
     end_sites : (J,) array_like of bool, optional
         Joints that are BVH End Sites (leaf markers with no channels).
+    limits : quatrig.ik.Limits, optional
+        Joint limits (kept as given; None when unset).  Not part of equality.
 
     Examples
     --------
@@ -96,7 +98,7 @@ class Skeleton:
     """
 
     __slots__ = ("names", "parents", "offsets", "rest_rotations", "end_sites", "input_order", "_index", "_levels",
-                 "_children")  # fmt: skip
+                 "_children", "limits")  # fmt: skip
 
     def __init__(
         self,
@@ -105,6 +107,7 @@ class Skeleton:
         offsets,
         rest_rotations=None,
         end_sites=None,
+        limits=None,
     ) -> None:
         names = [str(n) for n in names]
         parents = np.asarray(list(parents) if not isinstance(parents, np.ndarray) else parents)
@@ -162,6 +165,9 @@ class Skeleton:
         self.input_order: np.ndarray = order
         for a in (self.parents, self.offsets, self.rest_rotations, self.end_sites, self.input_order):
             a.flags.writeable = False
+        if limits is not None and tuple(getattr(limits, "names", ())) != self.names:
+            raise SkeletonError("limits were made for another skeleton (joint names differ); rebuild them for this one")
+        self.limits = limits
         self._index = {name: j for j, name in enumerate(self.names)}
         self._levels: list[np.ndarray] | None = None
         self._children: list[list[int]] | None = None
@@ -308,7 +314,9 @@ class Skeleton:
     __hash__ = object.__hash__
 
     def replace(self, **changes) -> Skeleton:
-        """A new skeleton with some of names, parents, offsets, rest_rotations, end_sites changed."""
+        """A new skeleton with some of names, parents, offsets, rest_rotations, end_sites, limits changed.
+
+        Limits are kept when the names, parents and rest rotations stay the same, and dropped otherwise (unless given)."""
         args = dict(
             names=self.names,
             parents=self.parents,
@@ -317,6 +325,13 @@ class Skeleton:
             end_sites=self.end_sites,
         )
         args.update(changes)
+        if "limits" not in changes:
+            same = (
+                tuple(str(n) for n in args["names"]) == self.names
+                and np.array_equal(args["parents"], self.parents)
+                and np.array_equal(args["rest_rotations"], self.rest_rotations)
+            )
+            args["limits"] = self.limits if same else None
         return Skeleton(**args)
 
     # ------------------------------------------------------------------ poses

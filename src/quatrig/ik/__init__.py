@@ -1,0 +1,11 @@
+"""Joint limits and inverse kinematics: swing-twist limits, two-bone IK, FABRIK, CCD, foot locking.
+
+numpy only (numba kernels for the hot loops when available, with numpy paths giving the same answers);
+every solver is vectorized over frames.  Limits live on the skeleton (``skeleton.limits``).
+"""
+
+from .human import human_limits, limb_roles
+from .limits import JointLimit, Limits, cone, fixed, hinge
+from .two_bone import two_bone
+
+__all__ = ["Limits", "JointLimit", "cone", "hinge", "fixed", "human_limits", "limb_roles", "two_bone"]

@@ -1,0 +1,69 @@
+"""Validation shared by the solvers (done once at the public boundary; the math trusts it)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import QuatrigError
+
+
+def check_pose(skeleton, rotations, translations):
+    """(rotations (N..., J, 4), translations (N..., J, 3) or None, lead shape) as float64, validated."""
+    nj = len(skeleton)
+    if rotations is None:
+        rotations = skeleton.rest_rotations
+    if hasattr(rotations, "rotations") and hasattr(rotations, "translations") and translations is None:
+        rotations, translations = rotations.rotations, rotations.translations
+    try:
+        rot = np.asarray(rotations, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise QuatrigError("expected rotations as numbers of shape (..., J, 4)") from None
+    if rot.ndim < 2 or rot.shape[-2:] != (nj, 4):
+        raise QuatrigError(f"expected rotations of shape (..., {nj}, 4) for {nj} joints, got {rot.shape}")
+    if not np.all(np.isfinite(rot)):
+        raise QuatrigError("rotations contain NaN or infinity")
+    n = np.linalg.norm(rot, axis=-1, keepdims=True)
+    if np.any(n < 1e-12):
+        raise QuatrigError("rotations contain a zero quaternion")
+    rot = rot / n
+    trans = None
+    lead = rot.shape[:-2]
+    if translations is not None:
+        try:
+            trans = np.asarray(translations, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise QuatrigError("expected translations as numbers of shape (..., J, 3)") from None
+        if trans.ndim < 2 or trans.shape[-2:] != (nj, 3):
+            raise QuatrigError(f"expected translations of shape (..., {nj}, 3) for {nj} joints, got {trans.shape}")
+        if not np.all(np.isfinite(trans)):
+            raise QuatrigError("translations contain NaN or infinity")
+        lead = np.broadcast_shapes(lead, trans.shape[:-2])
+    return rot, trans, lead
+
+
+def check_points(x, name: str, lead: tuple) -> np.ndarray:
+    """A (..., 3) position broadcast against the poses' leading shape."""
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise QuatrigError(f"expected {name} as numbers of shape (..., 3), got {type(x).__name__}") from None
+    if a.ndim == 0 or a.shape[-1] != 3:
+        raise QuatrigError(f"expected {name} of shape (..., 3), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise QuatrigError(f"{name} contains NaN or infinity")
+    return a
+
+
+def resolve_limits(skeleton, limits):
+    """``None`` → the skeleton's own limits (maybe None); ``False`` → none; else a Limits for this skeleton."""
+    if limits is None or limits is True:
+        return getattr(skeleton, "limits", None)
+    if limits is False:
+        return None
+    from .limits import Limits
+
+    if isinstance(limits, Limits):
+        if limits.names != tuple(skeleton.names):
+            raise QuatrigError("limits were made for another skeleton (joint names differ)")
+        return limits
+    return Limits(skeleton, limits)

@@ -1,0 +1,224 @@
+"""Analytic two-bone IK (law of cosines) with a pole, soft reach, twist, weight and hinge limits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import QuatrigError
+from . import _math as m
+from ._pose import check_points, check_pose, resolve_limits
+from .limits import HINGE
+
+__all__ = ["two_bone"]
+
+
+def _is_ancestor(skeleton, a: int, b: int) -> bool:
+    return a in skeleton.ancestors(b)
+
+
+def two_bone(
+    skeleton,
+    rotations,
+    end,
+    target,
+    pole=None,
+    *,
+    mid=None,
+    root=None,
+    translations=None,
+    limits=None,
+    soft: float = 0.0,
+    twist: float = 0.0,
+    weight=1.0,
+) -> np.ndarray:
+    """Place ``end`` at ``target`` by turning its grandparent (root) and parent (mid), analytically.
+
+    The mid joint bends so that |end − root| equals the target distance d (law of cosines:
+    cos θ = (l₁² + l₂² − d²) / (2 l₁ l₂)), about its hinge axis when its limit is a hinge, else about
+    the limb's current bend axis; then the root turns the end onto the target, and turns the limb about
+    the root→target axis so that the mid joint points toward ``pole`` (and by ``twist`` more).  Only
+    the root's and mid's local rotations change; joints between them (twist bones) keep theirs.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    rotations : (..., J, 4) array_like, (w, x, y, z) — local rotations (or a Pose)
+    end : str or int
+        The joint placed on the target (a foot, a hand).
+    target : (..., 3) array_like
+        World position, broadcast against the poses.
+    pole : (..., 3) array_like, optional
+        World position the mid joint bends toward (Blender pole target, Unity hint); on the limb's
+        axis (or None) the bend plane is kept.
+    mid, root : str or int, optional
+        The bending joints (default the end's parent and grandparent).
+    translations : (..., J, 3) array_like, optional
+        Local translations as :meth:`Skeleton.fk` takes them (root motion).
+    limits : Limits, False or None
+        None uses ``skeleton.limits``; False none.  A hinge on mid is respected exactly (the bend is
+        about its axis, inside its range); other limits of root and mid are applied after solving
+        (the end may then stop short of the target).
+    soft : float in [0, 1)
+        Soft reach: over the last ``soft`` fraction of the limb's length the extension slows
+        exponentially (no snap at full extension).
+    twist : float
+        Extra turn (radians) of the limb about the root→target axis.
+    weight : float or (...,) array_like in [0, 1]
+        Blend (slerp) from the input rotations (0) to the solution (1).
+
+    Returns
+    -------
+    (..., J, 4) ndarray
+        New local rotations.  Unreachable targets give the limb straight toward the target; a target
+        on the root or a pole on the limb's axis give a defined pose, never NaN.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> sk = humanoid()
+    >>> goal = [0.3, 0.2, 0.2]
+    >>> r = two_bone(sk, None, "LeftFoot", goal, pole=[0.1, 0.5, 1.0])
+    >>> sk.world_positions(r)[sk.index("LeftFoot")].round(6).tolist()
+    [0.3, 0.2, 0.2]
+    >>> r = two_bone(sk, sk.rest_pose((5,)).rotations, "LeftFoot", np.tile(goal, (5, 1)))
+    >>> r.shape
+    (5, 31, 4)
+    """
+    sk = skeleton
+    rot, trans, lead = check_pose(sk, rotations, translations)
+    e = sk.index(end)
+    mj = int(sk.parents[e]) if mid is None else sk.index(mid)
+    if mj < 0:
+        raise QuatrigError(f"two_bone: end joint {sk.names[e]!r} has no parent to bend")
+    rj = int(sk.parents[mj]) if root is None else sk.index(root)
+    if rj < 0:
+        raise QuatrigError(f"two_bone: mid joint {sk.names[mj]!r} has no parent to turn")
+    if not _is_ancestor(sk, mj, e) or not _is_ancestor(sk, rj, mj):
+        raise QuatrigError(
+            f"two_bone: expected root {sk.names[rj]!r} above mid {sk.names[mj]!r} above end {sk.names[e]!r}"
+        )
+    if not 0.0 <= float(soft) < 1.0:
+        raise QuatrigError(f"two_bone: soft must be in [0, 1), got {soft}")
+    tgt = check_points(target, "target", lead)
+    lead = np.broadcast_shapes(lead, tgt.shape[:-1])
+    pl = None if pole is None else check_points(pole, "pole", lead)
+    if pl is not None:
+        lead = np.broadcast_shapes(lead, pl.shape[:-1])
+    w = np.asarray(weight, dtype=np.float64)
+    if not np.all(np.isfinite(w)) or np.any((w < 0) | (w > 1)):
+        raise QuatrigError("two_bone: weight must be in [0, 1]")
+    lim = resolve_limits(sk, limits)
+
+    rot = np.broadcast_to(rot, lead + rot.shape[-2:])
+    out = np.array(rot, copy=True)
+    if trans is None:
+        trans = sk.offsets
+    world_rot, world_pos = sk.fk(rot, trans)
+    new_root, new_mid = solve_two_bone(
+        sk, rot, world_rot, world_pos, rj, mj, e, np.broadcast_to(tgt, lead + (3,)),
+        None if pl is None else np.broadcast_to(pl, lead + (3,)), lim, float(soft), float(twist),
+    )  # fmt: skip
+    if lim is not None:
+        both = np.stack([new_root, new_mid], axis=-2)
+        new_root, new_mid = _clamp_pair(lim, both, rj, mj)
+    if not np.all(w == 1.0):
+        new_root = m.slerp(rot[..., rj, :], new_root, w)
+        new_mid = m.slerp(rot[..., mj, :], new_mid, w)
+    out[..., rj, :] = new_root
+    out[..., mj, :] = new_mid
+    return out
+
+
+def _clamp_pair(lim, both, rj, mj):
+    js = np.array([rj, mj])
+    c = lim.clamp_joints(both, js) if np.any(lim.kind[js]) else both
+    return c[..., 0, :], c[..., 1, :]
+
+
+def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, soft, twist):
+    """New local rotations of root and mid, (..., 4) each (trusted, broadcast input)."""
+    pm = int(sk.parents[mj])
+    pr = int(sk.parents[rj])
+    w_r, w_m, w_pm = world_rot[..., rj, :], world_rot[..., mj, :], world_rot[..., pm, :]
+    w_pr = world_rot[..., pr, :] if pr >= 0 else m.IDENTITY
+    a, b, c = world_pos[..., rj, :], world_pos[..., mj, :], world_pos[..., e, :]
+    r_mid = rot[..., mj, :]
+    hinged = lim is not None and lim.kind[mj] == HINGE
+    if hinged:
+        # start from the hinge's own rotation (project the mid onto its hinge)
+        r_mid2 = lim.clamp_joints(r_mid[..., None, :], np.array([mj]))[..., 0, :]
+        w_m2 = m.qmul(w_pm, r_mid2)
+        c = b + m.rot(w_m2, m.rot(m.qconj(w_m), c - b))
+        w_m, r_mid = w_m2, r_mid2
+        frame = m.qmul(w_pm, lim.rest[mj])
+        h = m.unit(m.rot(frame, np.broadcast_to(lim.axis[mj], frame.shape[:-1] + (3,))))
+    x, y = b - a, c - b
+    l1, l2 = m.norm(x), m.norm(y)
+    if not hinged:
+        h = m.cross(x, y)
+        fallback = m.cross(x, pole - a) if pole is not None else np.zeros_like(x)
+        fallback = m.unit(fallback, m.perpendicular(m.unit(x, np.array([0.0, 1.0, 0.0]))))
+        h = m.unit(h, fallback)
+    # desired root→end distance (soft near full extension, inside [|l1 - l2|, l1 + l2])
+    to_t = tgt - a
+    dist = m.norm(to_t)
+    length = l1 + l2
+    if soft > 0:
+        ds = soft * length
+        da = length - ds
+        over = dist > da
+        soft_d = da + ds * (1.0 - np.exp(-(dist - da) / np.where(ds > 0, ds, 1.0)))
+        dist_eff = np.where(over & (ds > 0), soft_d, dist)
+    else:
+        dist_eff = dist
+    d = np.clip(dist_eff, np.abs(l1 - l2), length)
+    # bend the mid about h by φ so that |c(φ) - a| = d:  x·R(φ)y = k + A cos φ + B sin φ
+    y_par = m.dot(y, h)[..., None] * h
+    y_perp = y - y_par
+    k = m.dot(x, y_par)
+    big_a = m.dot(x, y_perp)
+    big_b = m.dot(x, m.cross(h, y_perp))
+    amp = np.sqrt(big_a * big_a + big_b * big_b)
+    g = 0.5 * (d * d - l1 * l1 - l2 * l2)
+    cosv = np.clip((g - k) / np.where(amp > 1e-300, amp, 1.0), -1.0, 1.0)
+    phi0 = np.arctan2(big_b, big_a)
+    spread = np.arccos(cosv)
+    cands = _wrap(np.stack([phi0 + spread, phi0 - spread], axis=-1))
+    if hinged:
+        frame_d = m.qmul(m.qconj(lim.rest[mj]), r_mid)
+        frame_d = np.where(frame_d[..., :1] < 0, -frame_d, frame_d)
+        theta = 2.0 * np.arctan2(m.dot(frame_d[..., 1:], lim.axis[mj]), frame_d[..., 0])
+        lo, hi = lim.twist[mj]
+        new_theta = np.clip(theta[..., None] + cands, lo, hi)
+        cands = new_theta - theta[..., None]
+    reach2 = l1[..., None] ** 2 + l2[..., None] ** 2 + 2 * (
+        k[..., None] + big_a[..., None] * np.cos(cands) + big_b[..., None] * np.sin(cands)
+    )
+    err = np.abs(np.sqrt(np.maximum(reach2, 0.0)) - d[..., None])
+    score = err + 1e-9 * np.abs(cands)  # equal reach: the smaller change
+    pick = np.argmin(score, axis=-1)
+    phi = np.take_along_axis(cands, pick[..., None], axis=-1)[..., 0]
+    phi = np.where(amp > 1e-12 * np.maximum(l1 * l2, 1e-300), phi, 0.0)
+    bend = m.axis_angle(h, phi)
+    new_mid = m.qmul(m.qconj(w_pm), m.qmul(bend, w_m))
+    c1 = b + m.rot(bend, y)
+    # turn the root: end onto the target direction
+    end_dir = m.unit(c1 - a, m.unit(x, np.array([0.0, 1.0, 0.0])))
+    tdir = m.unit(to_t, end_dir)
+    q = m.between(c1 - a, tdir)
+    # swivel about the root→target axis: the mid toward the pole, then the extra twist
+    psi = np.full(tdir.shape[:-1], float(twist))
+    if pole is not None:
+        b1 = m.rot(q, x)
+        mp = b1 - m.dot(b1, tdir)[..., None] * tdir
+        pp = (pole - a) - m.dot(pole - a, tdir)[..., None] * tdir
+        ok = (m.norm(mp) > 1e-9 * np.maximum(l1, 1e-300)) & (m.norm(pp) > 1e-12)
+        ang = np.arctan2(m.dot(tdir, m.cross(mp, pp)), m.dot(mp, pp))
+        psi = psi + np.where(ok, ang, 0.0)
+    big_q = m.qmul(m.axis_angle(tdir, psi), q)
+    new_root = m.qmul(m.qconj(w_pr), m.qmul(big_q, w_r))
+    return m.qnormalize(new_root), m.qnormalize(new_mid)
+
+
+def _wrap(x):
+    return (x + np.pi) % (2 * np.pi) - np.pi
