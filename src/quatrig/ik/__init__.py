@@ -6,6 +6,7 @@ every solver is vectorized over frames.  Limits live on the skeleton (``skeleton
 
 from .human import human_limits, limb_roles
 from .limits import JointLimit, Limits, cone, fixed, hinge
+from .lock import lock_feet
 from .two_bone import two_bone
 
-__all__ = ["Limits", "JointLimit", "cone", "hinge", "fixed", "human_limits", "limb_roles", "two_bone"]
+__all__ = ["Limits", "JointLimit", "cone", "hinge", "fixed", "human_limits", "limb_roles", "two_bone", "lock_feet"]

@@ -191,8 +191,10 @@ def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, sof
         lo, hi = lim.twist[mj]
         new_theta = np.clip(theta[..., None] + cands, lo, hi)
         cands = new_theta - theta[..., None]
-    reach2 = l1[..., None] ** 2 + l2[..., None] ** 2 + 2 * (
-        k[..., None] + big_a[..., None] * np.cos(cands) + big_b[..., None] * np.sin(cands)
+    reach2 = (
+        l1[..., None] ** 2
+        + l2[..., None] ** 2
+        + 2 * (k[..., None] + big_a[..., None] * np.cos(cands) + big_b[..., None] * np.sin(cands))
     )
     err = np.abs(np.sqrt(np.maximum(reach2, 0.0)) - d[..., None])
     score = err + 1e-9 * np.abs(cands)  # equal reach: the smaller change
