@@ -7,6 +7,19 @@ every solver is vectorized over frames.  Limits live on the skeleton (``skeleton
 from .human import human_limits, limb_roles
 from .limits import JointLimit, Limits, cone, fixed, hinge
 from .lock import lock_feet
+from .solve import IKResult, solve
 from .two_bone import two_bone
 
-__all__ = ["Limits", "JointLimit", "cone", "hinge", "fixed", "human_limits", "limb_roles", "two_bone", "lock_feet"]
+__all__ = [
+    "Limits",
+    "JointLimit",
+    "cone",
+    "hinge",
+    "fixed",
+    "human_limits",
+    "limb_roles",
+    "two_bone",
+    "lock_feet",
+    "solve",
+    "IKResult",
+]

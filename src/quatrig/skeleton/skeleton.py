@@ -316,7 +316,7 @@ class Skeleton:
     def replace(self, **changes) -> Skeleton:
         """A new skeleton with some of names, parents, offsets, rest_rotations, end_sites, limits changed.
 
-        Limits are kept when the names, parents and rest rotations stay the same, and dropped otherwise (unless given)."""
+        Limits are kept when the names, parents and rest rotations stay the same, else dropped (unless given)."""
         args = dict(
             names=self.names,
             parents=self.parents,
