@@ -31,7 +31,6 @@ def _numba():
 def _build_fabrik(nb):
     t = nb.types
     f8, i8 = t.float64, t.int64
-    r3 = t.Array(f8, 3, "A", readonly=True)
     r2 = t.Array(f8, 2, "A", readonly=True)
     w3 = t.Array(f8, 3, "A")
     i1 = t.Array(i8, 1, "A")

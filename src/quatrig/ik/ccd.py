@@ -6,8 +6,6 @@ Vectorized over frames.
 
 from __future__ import annotations
 
-import numpy as np
-
 from . import _math as m
 
 

@@ -96,9 +96,9 @@ def solve(
     Notes
     -----
     FABRIK's backward pass knows no limits; where its iterations stall short of a target with limits on,
-    the remaining iterations are CCD sweeps (which apply the limits joint by joint).  A single chain whose target is out of reach is laid straight toward it (bone lengths never change);
-    a target on the base gives a defined pose.  Poses stop iterating when they converge (or, for several
-    effectors, when the error stops improving).
+    the remaining iterations are CCD sweeps (which apply the limits joint by joint).  A single chain
+    whose target is out of reach is laid straight toward it (bone lengths never change); a target on the
+    base gives a defined pose.  Poses stop iterating when they converge or the error stops improving.
 
     Examples
     --------
