@@ -25,7 +25,8 @@ def check_pose(skeleton, rotations, translations):
     n = np.linalg.norm(rot, axis=-1, keepdims=True)
     if np.any(n < 1e-12):
         raise QuatrigError("rotations contain a zero quaternion")
-    rot = rot / n
+    if np.any(np.abs(n - 1.0) > 2e-12):  # unit input is kept bit for bit (untouched joints stay identical)
+        rot = rot / n
     trans = None
     lead = rot.shape[:-2]
     if translations is not None:

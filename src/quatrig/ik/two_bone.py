@@ -182,7 +182,7 @@ def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, sof
     g = 0.5 * (d * d - l1 * l1 - l2 * l2)
     cosv = np.clip((g - k) / np.where(amp > 1e-300, amp, 1.0), -1.0, 1.0)
     phi0 = np.arctan2(big_b, big_a)
-    spread = np.arccos(cosv)
+    spread = np.where(d >= length, 0.0, np.arccos(cosv))  # full extension: exactly straight
     cands = _wrap(np.stack([phi0 + spread, phi0 - spread], axis=-1))
     if hinged:
         frame_d = m.qmul(m.qconj(lim.rest[mj]), r_mid)
