@@ -7,13 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
-from support import corpus_files
 
 import quatrig
 from quatrig import ik
 from quatrig.errors import QuatrigError, SkeletonError
 from quatrig.figures import humanoid
 from quatrig.skeleton import Skeleton
+from support import corpus_files
 
 
 def chain3():

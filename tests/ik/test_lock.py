@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from support import corpus_files
 
 import quatrig
 from quatrig import anim, ik
 from quatrig.figures import humanoid
+from support import corpus_files
 
 
 def sliding_walk():
@@ -62,15 +62,18 @@ def test_corpus_walk(pattern):
     feet = ik.lock._default_feet(clip.skeleton)
     con = anim.contacts(clip, [clip.skeleton.names[j] for j in feet])
     before = anim.skating(clip, con)
-    locked = ik.lock_feet(clip, contacts=anim.contacts(clip, anim.foot_joints(clip.skeleton)))
+    every = anim.contacts(clip, anim.foot_joints(clip.skeleton))
+    locked = ik.lock_feet(clip, contacts=every)
     after = anim.skating(locked, con)
     assert np.all(after < 0.25 * before), (before, after)
-    # away from contacts (beyond the blend) the feet do not move
+    # away from contacts of the foot and its toe (beyond the blend) the feet do not move
     sk = clip.skeleton
     p0, p1 = clip.world_positions(), locked.world_positions()
     t = clip.frame_times
-    for k, j in enumerate(feet):
-        times_in = t[con.mask[:, k]]
+    for j in feet:
+        mine = [sk.names[j]] + [sk.names[c] for c in sk.children(j)]
+        mask = np.any([every.mask[:, every.joints.index(n)] for n in mine if n in every.joints], axis=0)
+        times_in = t[mask]
         if not len(times_in):
             continue
         far = np.array([np.min(np.abs(times_in - x)) > 0.1 + 1e-9 for x in t])
