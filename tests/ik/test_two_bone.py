@@ -135,3 +135,25 @@ def test_random_limbs_reach_or_straighten(seed):
     assert np.allclose(err[far], d[far] - (l1 + l2), atol=1e-8)
     assert np.allclose(np.linalg.norm(p[:, 1] - p[:, 0], axis=1), l1)
     assert np.allclose(np.linalg.norm(p[:, 2] - p[:, 1], axis=1), l2)
+
+
+def test_numba_and_numpy_paths_agree():
+    import quatrig
+
+    if not quatrig._kernels.numba_enabled():
+        pytest.skip("numba not available")
+    from quatrig.ik.two_bone import solve_two_bone
+
+    sk = humanoid()
+    rng = np.random.default_rng(7)
+    n = 600
+    rot = ik._math.qnormalize(rng.normal(size=(n, len(sk), 4)) * [1, 0.3, 0.3, 0.3])
+    tg = rng.normal(size=(n, 3)) * 0.5 + [0.1, 0.3, 0]
+    wr, wp = sk.fk(rot)
+    e = sk.index("LeftFoot")
+    for pole in (None, rng.normal(size=(n, 3))):
+        for lim in (None, sk.limits):
+            a = solve_two_bone(sk, rot, wr, wp, 0, e - 1, e, tg, pole, lim, 0.1, 0.2, numba=True)
+            b = solve_two_bone(sk, rot, wr, wp, 0, e - 1, e, tg, pole, lim, 0.1, 0.2, numba=False)
+            for x, y in zip(a, b, strict=True):
+                assert np.allclose(np.abs(np.sum(x * y, axis=-1)), 1.0, atol=1e-12)

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import _kernels as K
 
-__all__ = ["fabrik_chain", "fabrik_chain_np", "use_numba"]
+__all__ = ["fabrik_chain", "fabrik_chain_np", "fabrik_chain_rotations", "use_numba"]
 
 _CHUNK = 256  # frames per scheduling chunk
 _built: dict = {}
@@ -28,6 +28,65 @@ def _numba():
     return K._state["numba"]
 
 
+def _frame_builder(nb):
+    """The per-frame FABRIK loop, shared by both kernels (compiled into each)."""
+
+    @nb.njit(inline="always")
+    def fabrik_frame(pos, f, lengths, bx, by, bz, tx, ty, tz, tol, max_iter):
+        nj = pos.shape[1]
+        total = 0.0
+        for i in range(nj - 1):
+            total += lengths[i]
+        dx, dy, dz = tx - bx, ty - by, tz - bz
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if dist >= total:
+            # unreachable: straight toward the target
+            if dist > 1e-300:
+                ux, uy, uz = dx / dist, dy / dist, dz / dist
+            else:
+                ux, uy, uz = 0.0, 0.0, 0.0
+            acc = 0.0
+            pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
+            for i in range(nj - 1):
+                acc += lengths[i]
+                pos[f, i + 1, 0] = bx + ux * acc
+                pos[f, i + 1, 1] = by + uy * acc
+                pos[f, i + 1, 2] = bz + uz * acc
+            return 1
+        k = 0
+        ex, ey, ez = pos[f, nj - 1, 0] - tx, pos[f, nj - 1, 1] - ty, pos[f, nj - 1, 2] - tz
+        err = math.sqrt(ex * ex + ey * ey + ez * ez)
+        while err > tol and k < max_iter:
+            # backward: from the target to the base
+            pos[f, nj - 1, 0], pos[f, nj - 1, 1], pos[f, nj - 1, 2] = tx, ty, tz
+            for i in range(nj - 2, -1, -1):
+                vx = pos[f, i, 0] - pos[f, i + 1, 0]
+                vy = pos[f, i, 1] - pos[f, i + 1, 1]
+                vz = pos[f, i, 2] - pos[f, i + 1, 2]
+                d = math.sqrt(vx * vx + vy * vy + vz * vz)
+                s = lengths[i] / d if d > 1e-300 else 0.0
+                pos[f, i, 0] = pos[f, i + 1, 0] + vx * s
+                pos[f, i, 1] = pos[f, i + 1, 1] + vy * s
+                pos[f, i, 2] = pos[f, i + 1, 2] + vz * s
+            # forward: from the base to the effector
+            pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
+            for i in range(nj - 1):
+                vx = pos[f, i + 1, 0] - pos[f, i, 0]
+                vy = pos[f, i + 1, 1] - pos[f, i, 1]
+                vz = pos[f, i + 1, 2] - pos[f, i, 2]
+                d = math.sqrt(vx * vx + vy * vy + vz * vz)
+                s = lengths[i] / d if d > 1e-300 else 0.0
+                pos[f, i + 1, 0] = pos[f, i, 0] + vx * s
+                pos[f, i + 1, 1] = pos[f, i, 1] + vy * s
+                pos[f, i + 1, 2] = pos[f, i, 2] + vz * s
+            k += 1
+            ex, ey, ez = pos[f, nj - 1, 0] - tx, pos[f, nj - 1, 1] - ty, pos[f, nj - 1, 2] - tz
+            err = math.sqrt(ex * ex + ey * ey + ez * ez)
+        return k
+
+    return fabrik_frame
+
+
 def _build_fabrik(nb):
     t = nb.types
     f8, i8 = t.float64, t.int64
@@ -35,65 +94,112 @@ def _build_fabrik(nb):
     w3 = t.Array(f8, 3, "A")
     i1 = t.Array(i8, 1, "A")
     sig = t.void(w3, r2, r2, r2, f8, i8, i1)
+    fabrik_frame = _frame_builder(nb)
 
     @nb.njit(sig, parallel=True, cache=True, nogil=True)
     def fabrik_nb(pos, target, lengths, base, tol, max_iter, iters):
-        n, nj = pos.shape[0], pos.shape[1]
-        for f in nb.prange(n):
-            tx, ty, tz = target[f, 0], target[f, 1], target[f, 2]
-            bx, by, bz = base[f, 0], base[f, 1], base[f, 2]
-            total = 0.0
-            for i in range(nj - 1):
-                total += lengths[f, i]
-            dx, dy, dz = tx - bx, ty - by, tz - bz
-            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if dist >= total:
-                # unreachable: straight toward the target
-                if dist > 1e-300:
-                    ux, uy, uz = dx / dist, dy / dist, dz / dist
-                else:
-                    ux, uy, uz = 0.0, 0.0, 0.0
-                acc = 0.0
-                pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
-                for i in range(nj - 1):
-                    acc += lengths[f, i]
-                    pos[f, i + 1, 0] = bx + ux * acc
-                    pos[f, i + 1, 1] = by + uy * acc
-                    pos[f, i + 1, 2] = bz + uz * acc
-                iters[f] = 1
-                continue
-            k = 0
-            ex, ey, ez = pos[f, nj - 1, 0] - tx, pos[f, nj - 1, 1] - ty, pos[f, nj - 1, 2] - tz
-            err = math.sqrt(ex * ex + ey * ey + ez * ez)
-            while err > tol and k < max_iter:
-                # backward: from the target to the base
-                pos[f, nj - 1, 0], pos[f, nj - 1, 1], pos[f, nj - 1, 2] = tx, ty, tz
-                for i in range(nj - 2, -1, -1):
-                    vx = pos[f, i, 0] - pos[f, i + 1, 0]
-                    vy = pos[f, i, 1] - pos[f, i + 1, 1]
-                    vz = pos[f, i, 2] - pos[f, i + 1, 2]
-                    d = math.sqrt(vx * vx + vy * vy + vz * vz)
-                    s = lengths[f, i] / d if d > 1e-300 else 0.0
-                    pos[f, i, 0] = pos[f, i + 1, 0] + vx * s
-                    pos[f, i, 1] = pos[f, i + 1, 1] + vy * s
-                    pos[f, i, 2] = pos[f, i + 1, 2] + vz * s
-                # forward: from the base to the effector
-                pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
-                for i in range(nj - 1):
-                    vx = pos[f, i + 1, 0] - pos[f, i, 0]
-                    vy = pos[f, i + 1, 1] - pos[f, i, 1]
-                    vz = pos[f, i + 1, 2] - pos[f, i, 2]
-                    d = math.sqrt(vx * vx + vy * vy + vz * vz)
-                    s = lengths[f, i] / d if d > 1e-300 else 0.0
-                    pos[f, i + 1, 0] = pos[f, i, 0] + vx * s
-                    pos[f, i + 1, 1] = pos[f, i, 1] + vy * s
-                    pos[f, i + 1, 2] = pos[f, i, 2] + vz * s
-                k += 1
-                ex, ey, ez = pos[f, nj - 1, 0] - tx, pos[f, nj - 1, 1] - ty, pos[f, nj - 1, 2] - tz
-                err = math.sqrt(ex * ex + ey * ey + ez * ez)
-            iters[f] = k
+        for f in nb.prange(pos.shape[0]):
+            iters[f] = fabrik_frame(pos, f, lengths[f], base[f, 0], base[f, 1], base[f, 2], target[f, 0],
+                                    target[f, 1], target[f, 2], tol, max_iter)  # fmt: skip
 
     return fabrik_nb
+
+
+def _build_fabrik_rot(nb):
+    """Fused single-chain FABRIK on rotations: chain FK, position FABRIK, then each joint aimed at the
+    new positions (shortest arc), as :func:`fabrik_chain_rotations_np`."""
+    t = nb.types
+    f8, i8 = t.float64, t.int64
+    r3 = t.Array(f8, 3, "A", readonly=True)
+    r2 = t.Array(f8, 2, "A", readonly=True)
+    w3 = t.Array(f8, 3, "A")
+    i1 = t.Array(i8, 1, "A")
+    sig = t.void(w3, r3, r2, r2, r2, f8, i8, i1, w3)
+    fabrik_frame = _frame_builder(nb)
+
+    @nb.njit(inline="always")
+    def qmul(aw, ax, ay, az, bw, bx, by, bz):
+        return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
+
+    @nb.njit(inline="always")
+    def qrot(w, x, y, z, vx, vy, vz):
+        cx = 2.0 * (y * vz - z * vy)
+        cy = 2.0 * (z * vx - x * vz)
+        cz = 2.0 * (x * vy - y * vx)
+        return vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)
+
+    @nb.njit(inline="always")
+    def between(ux, uy, uz, vx, vy, vz):
+        nu = math.sqrt(ux * ux + uy * uy + uz * uz)
+        nv = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if nu < 1e-12 or nv < 1e-12:
+            return 1.0, 0.0, 0.0, 0.0
+        ux, uy, uz = ux / nu, uy / nu, uz / nu
+        vx, vy, vz = vx / nv, vy / nv, vz / nv
+        w = 1.0 + (ux * vx + uy * vy + uz * vz)
+        x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        if w < 1e-12:
+            ax, ay, az = abs(ux), abs(uy), abs(uz)
+            if ax <= ay and ax <= az:
+                bx, by, bz = 1.0, 0.0, 0.0
+            elif ay <= az:
+                bx, by, bz = 0.0, 1.0, 0.0
+            else:
+                bx, by, bz = 0.0, 0.0, 1.0
+            x, y, z = uy * bz - uz * by, uz * bx - ux * bz, ux * by - uy * bx
+            n = math.sqrt(x * x + y * y + z * z)
+            if n < 1e-12:
+                x, y, z = 1.0, 0.0, 0.0
+            else:
+                x, y, z = x / n, y / n, z / n
+            w = 0.0
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        return w / n, x / n, y / n, z / n
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def fabrik_rot_nb(local, offs, base_pos, base_pw, target, tol, max_iter, iters, pos):
+        n, nj = local.shape[0], local.shape[1]
+        for f in nb.prange(n):
+            lengths = np.empty(nj - 1)
+            for i in range(nj - 1):
+                ox, oy, oz = offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2]
+                lengths[i] = math.sqrt(ox * ox + oy * oy + oz * oz)
+            # chain FK
+            pw0, pw1, pw2, pw3 = base_pw[f, 0], base_pw[f, 1], base_pw[f, 2], base_pw[f, 3]
+            px, py, pz = base_pos[f, 0], base_pos[f, 1], base_pos[f, 2]
+            ww, wx, wy, wz = pw0, pw1, pw2, pw3
+            for i in range(nj):
+                if i > 0:
+                    dx, dy, dz = qrot(ww, wx, wy, wz, offs[f, i, 0], offs[f, i, 1], offs[f, i, 2])
+                    px, py, pz = px + dx, py + dy, pz + dz
+                pos[f, i, 0], pos[f, i, 1], pos[f, i, 2] = px, py, pz
+                ww, wx, wy, wz = qmul(ww, wx, wy, wz, local[f, i, 0], local[f, i, 1], local[f, i, 2], local[f, i, 3])
+            iters[f] = fabrik_frame(pos, f, lengths, base_pos[f, 0], base_pos[f, 1], base_pos[f, 2], target[f, 0],
+                                    target[f, 1], target[f, 2], tol, max_iter)  # fmt: skip
+            # aim each joint at the new positions
+            pww, pwx, pwy, pwz = base_pw[f, 0], base_pw[f, 1], base_pw[f, 2], base_pw[f, 3]
+            px, py, pz = base_pos[f, 0], base_pos[f, 1], base_pos[f, 2]
+            for i in range(nj - 1):
+                wiw, wix, wiy, wiz = qmul(pww, pwx, pwy, pwz, local[f, i, 0], local[f, i, 1], local[f, i, 2],
+                                          local[f, i, 3])  # fmt: skip
+                cx, cy, cz = qrot(wiw, wix, wiy, wiz, offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2])
+                qw, qx, qy, qz = between(cx, cy, cz, pos[f, i + 1, 0] - px, pos[f, i + 1, 1] - py,
+                                         pos[f, i + 1, 2] - pz)  # fmt: skip
+                nw, nx, ny, nz = qmul(qw, qx, qy, qz, wiw, wix, wiy, wiz)
+                lw, lx, ly, lz = qmul(pww, -pwx, -pwy, -pwz, nw, nx, ny, nz)
+                ln = math.sqrt(lw * lw + lx * lx + ly * ly + lz * lz)
+                if ln < 1e-12:
+                    lw, lx, ly, lz = 1.0, 0.0, 0.0, 0.0
+                else:
+                    lw, lx, ly, lz = lw / ln, lx / ln, ly / ln, lz / ln
+                local[f, i, 0], local[f, i, 1], local[f, i, 2], local[f, i, 3] = lw, lx, ly, lz
+                pww, pwx, pwy, pwz = qmul(pww, pwx, pwy, pwz, lw, lx, ly, lz)
+                dx, dy, dz = qrot(pww, pwx, pwy, pwz, offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2])
+                px, py, pz = px + dx, py + dy, pz + dz
+                pos[f, i + 1, 0], pos[f, i + 1, 1], pos[f, i + 1, 2] = px, py, pz
+
+    return fabrik_rot_nb
 
 
 def _kernel():
@@ -144,6 +250,27 @@ def fabrik_chain_np(pos, target, lengths, base, tol: float, max_iter: int, iters
         act = act[err > tol]
 
 
+def _kernel_rot():
+    k = _built.get("fabrik_rot")
+    if k is None:
+        k = _built["fabrik_rot"] = _build_fabrik_rot(_numba())
+    return k
+
+
+def fabrik_chain_rotations(local, offs, base_pos, base_pw, target, tol, max_iter, iters, pos) -> None:
+    """Fused numba path of single-chain FABRIK on rotations, in place: ``local`` (N, n, 4) local rotations
+    of the chain's joints, ``offs`` (N, n, 3) their local translations, ``base_pos`` (N, 3), ``base_pw``
+    (N, 4) the base's parent world rotation, ``target`` (N, 3); writes ``iters`` (N,) and ``pos`` (N, n, 3)
+    (final world positions).  Same answers as position FABRIK followed by ``fabrik.forward_pass``."""
+    nb = _numba()
+    old = nb.set_parallel_chunksize(_CHUNK)
+    try:
+        ro = [np.broadcast_to(x, x.shape) for x in (offs, base_pos, base_pw, target)]
+        _kernel_rot()(local, ro[0], ro[1], ro[2], ro[3], float(tol), int(max_iter), iters, pos)
+    finally:
+        nb.set_parallel_chunksize(old)
+
+
 def fabrik_chain(pos, target, lengths, base, tol: float, max_iter: int, iters, numba: bool | None = None) -> None:
     """:func:`fabrik_chain_np`, through the numba kernel for large batches (``numba`` forces either)."""
     n = pos.shape[0]
@@ -159,3 +286,230 @@ def fabrik_chain(pos, target, lengths, base, tol: float, max_iter: int, iters, n
             nb.set_parallel_chunksize(old)
     else:
         fabrik_chain_np(pos, target, lengths, base, tol, max_iter, iters)
+
+
+def _build_two_bone(nb):
+    """Two-bone IK per frame, the same steps as :func:`quatrig.ik.two_bone.solve_two_bone`'s numpy path."""
+    t = nb.types
+    f8, b1 = t.float64, t.boolean
+    r1 = t.Array(f8, 1, "A", readonly=True)
+    r2 = t.Array(f8, 2, "A", readonly=True)
+    w2 = t.Array(f8, 2, "A")
+    sig = t.void(r2, r2, r2, r2, r2, r2, r2, r2, r2, r2, b1, b1, r1, r1, f8, f8, f8, f8, w2, w2)
+
+    @nb.njit(inline="always")
+    def qmul(aw, ax, ay, az, bw, bx, by, bz):
+        return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
+
+    @nb.njit(inline="always")
+    def qrot(w, x, y, z, vx, vy, vz):
+        cx = 2.0 * (y * vz - z * vy)
+        cy = 2.0 * (z * vx - x * vz)
+        cz = 2.0 * (x * vy - y * vx)
+        return vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)
+
+    @nb.njit(inline="always")
+    def perp(ux, uy, uz):
+        ax, ay, az = abs(ux), abs(uy), abs(uz)
+        if ax <= ay and ax <= az:
+            bx, by, bz = 1.0, 0.0, 0.0
+        elif ay <= az:
+            bx, by, bz = 0.0, 1.0, 0.0
+        else:
+            bx, by, bz = 0.0, 0.0, 1.0
+        x, y, z = uy * bz - uz * by, uz * bx - ux * bz, ux * by - uy * bx
+        n = math.sqrt(x * x + y * y + z * z)
+        if n < 1e-12:
+            return 1.0, 0.0, 0.0
+        return x / n, y / n, z / n
+
+    @nb.njit(inline="always")
+    def between(ux, uy, uz, vx, vy, vz):
+        nu = math.sqrt(ux * ux + uy * uy + uz * uz)
+        nv = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if nu < 1e-12 or nv < 1e-12:
+            return 1.0, 0.0, 0.0, 0.0
+        ux, uy, uz = ux / nu, uy / nu, uz / nu
+        vx, vy, vz = vx / nv, vy / nv, vz / nv
+        w = 1.0 + (ux * vx + uy * vy + uz * vz)
+        x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        if w < 1e-12:
+            x, y, z = perp(ux, uy, uz)
+            w = 0.0
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        return w / n, x / n, y / n, z / n
+
+    @nb.njit(inline="always")
+    def wrap(x):
+        return (x + math.pi) % (2 * math.pi) - math.pi
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def two_bone_nb(w_pr, w_r, w_pm, w_m, r_mid, pa, pb, pc, tgt, pole, has_pole, hinged, rest_m, axis_m,
+                    lo, hi, soft, twist, out_root, out_mid):  # fmt: skip
+        n = out_root.shape[0]
+        for f in nb.prange(n):
+            ax_, ay_, az_ = pa[f, 0], pa[f, 1], pa[f, 2]
+            bx_, by_, bz_ = pb[f, 0], pb[f, 1], pb[f, 2]
+            cx_, cy_, cz_ = pc[f, 0], pc[f, 1], pc[f, 2]
+            mw, mx, my, mz = w_m[f, 0], w_m[f, 1], w_m[f, 2], w_m[f, 3]
+            pmw, pmx, pmy, pmz = w_pm[f, 0], w_pm[f, 1], w_pm[f, 2], w_pm[f, 3]
+            theta = 0.0
+            hx, hy, hz = 0.0, 0.0, 0.0
+            if hinged:
+                # project the mid onto its hinge: d = rest⁻¹ r, twist angle about the axis, clamped
+                dw, dx, dy, dz = qmul(rest_m[0], -rest_m[1], -rest_m[2], -rest_m[3], r_mid[f, 0], r_mid[f, 1],
+                                      r_mid[f, 2], r_mid[f, 3])  # fmt: skip
+                if dw < 0:
+                    dw, dx, dy, dz = -dw, -dx, -dy, -dz
+                tau = 2.0 * math.atan2(dx * axis_m[0] + dy * axis_m[1] + dz * axis_m[2], dw)
+                if hi - lo < 2 * math.pi - 1e-12:
+                    if tau < lo - 1e-9 or tau > hi + 1e-9:
+                        dlo = abs(wrap(tau - lo))
+                        dhi = abs(wrap(tau - hi))
+                        tau = lo if dlo <= dhi else hi
+                    else:
+                        tau = min(max(tau, lo), hi)
+                s, c = math.sin(0.5 * tau), math.cos(0.5 * tau)
+                rw, rx, ry, rz = qmul(rest_m[0], rest_m[1], rest_m[2], rest_m[3], c, axis_m[0] * s, axis_m[1] * s,
+                                      axis_m[2] * s)  # fmt: skip
+                m2w, m2x, m2y, m2z = qmul(pmw, pmx, pmy, pmz, rw, rx, ry, rz)
+                lx, ly, lz = qrot(mw, -mx, -my, -mz, cx_ - bx_, cy_ - by_, cz_ - bz_)
+                ex, ey, ez = qrot(m2w, m2x, m2y, m2z, lx, ly, lz)
+                cx_, cy_, cz_ = bx_ + ex, by_ + ey, bz_ + ez
+                mw, mx, my, mz = m2w, m2x, m2y, m2z
+                fw, fx, fy, fz = qmul(pmw, pmx, pmy, pmz, rest_m[0], rest_m[1], rest_m[2], rest_m[3])
+                hx, hy, hz = qrot(fw, fx, fy, fz, axis_m[0], axis_m[1], axis_m[2])
+                hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+                if hn < 1e-12:
+                    hx, hy, hz = 0.0, 0.0, 0.0
+                else:
+                    hx, hy, hz = hx / hn, hy / hn, hz / hn
+                theta = tau
+            xx, xy, xz = bx_ - ax_, by_ - ay_, bz_ - az_
+            yx, yy, yz = cx_ - bx_, cy_ - by_, cz_ - bz_
+            l1 = math.sqrt(xx * xx + xy * xy + xz * xz)
+            l2 = math.sqrt(yx * yx + yy * yy + yz * yz)
+            if not hinged:
+                hx, hy, hz = xy * yz - xz * yy, xz * yx - xx * yz, xx * yy - xy * yx
+                hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+                if hn < 1e-12:
+                    fx, fy, fz = 0.0, 0.0, 0.0
+                    if has_pole:
+                        qx, qy, qz = pole[f, 0] - ax_, pole[f, 1] - ay_, pole[f, 2] - az_
+                        fx, fy, fz = xy * qz - xz * qy, xz * qx - xx * qz, xx * qy - xy * qx
+                    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+                    if fn < 1e-12:
+                        if l1 < 1e-12:
+                            fx, fy, fz = perp(0.0, 1.0, 0.0)
+                        else:
+                            fx, fy, fz = perp(xx / l1, xy / l1, xz / l1)
+                    else:
+                        fx, fy, fz = fx / fn, fy / fn, fz / fn
+                    hx, hy, hz = fx, fy, fz
+                else:
+                    hx, hy, hz = hx / hn, hy / hn, hz / hn
+            tx, ty, tz = tgt[f, 0] - ax_, tgt[f, 1] - ay_, tgt[f, 2] - az_
+            dist = math.sqrt(tx * tx + ty * ty + tz * tz)
+            length = l1 + l2
+            if soft > 0:
+                ds = soft * length
+                da = length - ds
+                if dist > da and ds > 0:
+                    dist = da + ds * (1.0 - math.exp(-(dist - da) / ds))
+            d = min(max(dist, abs(l1 - l2)), length)
+            yh = yx * hx + yy * hy + yz * hz
+            px_, py_, pz_ = yx - yh * hx, yy - yh * hy, yz - yh * hz
+            k = (xx * hx + xy * hy + xz * hz) * yh
+            big_a = xx * px_ + xy * py_ + xz * pz_
+            cx2, cy2, cz2 = hy * pz_ - hz * py_, hz * px_ - hx * pz_, hx * py_ - hy * px_
+            big_b = xx * cx2 + xy * cy2 + xz * cz2
+            amp = math.sqrt(big_a * big_a + big_b * big_b)
+            g = 0.5 * (d * d - l1 * l1 - l2 * l2)
+            cosv = min(max((g - k) / (amp if amp > 1e-300 else 1.0), -1.0), 1.0)
+            phi0 = math.atan2(big_b, big_a)
+            spread = 0.0 if d >= length else math.acos(cosv)
+            c1 = wrap(phi0 + spread)
+            c2 = wrap(phi0 - spread)
+            if hinged:
+                c1 = min(max(theta + c1, lo), hi) - theta
+                c2 = min(max(theta + c2, lo), hi) - theta
+            r1 = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c1) + big_b * math.sin(c1))
+            r2_ = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c2) + big_b * math.sin(c2))
+            s1 = abs(math.sqrt(max(r1, 0.0)) - d) + 1e-9 * abs(c1)
+            s2 = abs(math.sqrt(max(r2_, 0.0)) - d) + 1e-9 * abs(c2)
+            phi = c1 if s1 <= s2 else c2
+            if not amp > 1e-12 * max(l1 * l2, 1e-300):
+                phi = 0.0
+            sp, cp = math.sin(0.5 * phi), math.cos(0.5 * phi)
+            bw, bx, by, bz = cp, hx * sp, hy * sp, hz * sp
+            nw, nx, ny, nz = qmul(bw, bx, by, bz, mw, mx, my, mz)
+            nw, nx, ny, nz = qmul(pmw, -pmx, -pmy, -pmz, nw, nx, ny, nz)
+            nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+            out_mid[f, 0], out_mid[f, 1], out_mid[f, 2], out_mid[f, 3] = nw / nn, nx / nn, ny / nn, nz / nn
+            ryx, ryy, ryz = qrot(bw, bx, by, bz, yx, yy, yz)
+            ex, ey, ez = bx_ + ryx - ax_, by_ + ryy - ay_, bz_ + ryz - az_
+            en = math.sqrt(ex * ex + ey * ey + ez * ez)
+            if en < 1e-12:
+                if l1 < 1e-12:
+                    edx, edy, edz = 0.0, 1.0, 0.0
+                else:
+                    edx, edy, edz = xx / l1, xy / l1, xz / l1
+            else:
+                edx, edy, edz = ex / en, ey / en, ez / en
+            if dist < 1e-12 and math.sqrt(tx * tx + ty * ty + tz * tz) < 1e-12:
+                ux, uy, uz = edx, edy, edz
+            else:
+                tn = math.sqrt(tx * tx + ty * ty + tz * tz)
+                if tn < 1e-12:
+                    ux, uy, uz = edx, edy, edz
+                else:
+                    ux, uy, uz = tx / tn, ty / tn, tz / tn
+            qw, qx, qy, qz = between(ex, ey, ez, ux, uy, uz)
+            psi = twist
+            if has_pole:
+                b1x, b1y, b1z = qrot(qw, qx, qy, qz, xx, xy, xz)
+                bd = b1x * ux + b1y * uy + b1z * uz
+                mpx, mpy, mpz = b1x - bd * ux, b1y - bd * uy, b1z - bd * uz
+                ppx, ppy, ppz = pole[f, 0] - ax_, pole[f, 1] - ay_, pole[f, 2] - az_
+                pd = ppx * ux + ppy * uy + ppz * uz
+                ppx, ppy, ppz = ppx - pd * ux, ppy - pd * uy, ppz - pd * uz
+                mpn = math.sqrt(mpx * mpx + mpy * mpy + mpz * mpz)
+                ppn = math.sqrt(ppx * ppx + ppy * ppy + ppz * ppz)
+                if mpn > 1e-9 * max(l1, 1e-300) and ppn > 1e-12:
+                    crx, cry, crz = mpy * ppz - mpz * ppy, mpz * ppx - mpx * ppz, mpx * ppy - mpy * ppx
+                    psi += math.atan2(ux * crx + uy * cry + uz * crz, mpx * ppx + mpy * ppy + mpz * ppz)
+            sp, cp = math.sin(0.5 * psi), math.cos(0.5 * psi)
+            big_w, big_x, big_y, big_z = qmul(cp, ux * sp, uy * sp, uz * sp, qw, qx, qy, qz)
+            nw, nx, ny, nz = qmul(big_w, big_x, big_y, big_z, w_r[f, 0], w_r[f, 1], w_r[f, 2], w_r[f, 3])
+            nw, nx, ny, nz = qmul(w_pr[f, 0], -w_pr[f, 1], -w_pr[f, 2], -w_pr[f, 3], nw, nx, ny, nz)
+            nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+            out_root[f, 0], out_root[f, 1], out_root[f, 2], out_root[f, 3] = nw / nn, nx / nn, ny / nn, nz / nn
+
+    return two_bone_nb
+
+
+def two_bone_rows(w_pr, w_r, w_pm, w_m, r_mid, a, b, c, tgt, pole, hinge, soft: float, twist: float):
+    """Two-bone IK of N rows through the numba kernel: (new root, new mid) local rotations (N, 4) each.
+
+    ``hinge`` is None or (rest (4,), axis (3,), lo, hi) of the mid joint's hinge limit."""
+    k = _built.get("two_bone")
+    if k is None:
+        k = _built["two_bone"] = _build_two_bone(_numba())
+    n = w_r.shape[0]
+    out_root, out_mid = np.empty((n, 4)), np.empty((n, 4))
+    ro = [np.broadcast_to(x, x.shape) for x in (w_pr, w_r, w_pm, w_m, r_mid, a, b, c, tgt)]
+    has_pole = pole is not None
+    pole_ro = np.broadcast_to(pole if has_pole else np.zeros(3), (n, 3))
+    if hinge is None:
+        rest, axis, lo, hi = np.array([1.0, 0, 0, 0]), np.array([1.0, 0, 0]), -math.pi, math.pi
+    else:
+        rest, axis, lo, hi = hinge
+    nb = _numba()
+    old = nb.set_parallel_chunksize(4096)
+    try:
+        k(*ro, pole_ro, has_pole, hinge is not None, np.broadcast_to(rest, (4,)), np.broadcast_to(axis, (3,)),
+          float(lo), float(hi), float(soft), float(twist), out_root, out_mid)  # fmt: skip
+    finally:
+        nb.set_parallel_chunksize(old)
+    return out_root, out_mid

@@ -32,6 +32,18 @@ def _best_rotation(cur: np.ndarray, want: np.ndarray) -> np.ndarray:
     return from_matrix(r)
 
 
+def chain_fk(cs, local, offs, base_pos, base_pw):
+    """World rotations (N, n, 4) and positions (N, n, 3) of the solve's joints from their local pose."""
+    world = np.empty(local.shape)
+    pos = np.empty(offs.shape[:1] + (cs.n, 3))
+    for i in range(cs.n):
+        p = cs.parent[i]
+        pw = base_pw if p < 0 else world[:, p]
+        pos[:, i] = base_pos if p < 0 else pos[:, p] + m.rot(pw, offs[:, i])
+        world[:, i] = m.qmul(pw, local[:, i])
+    return world, pos
+
+
 def forward_pass(cs, want, local, offs, base_pos, base_pw, lim, lim_mask):
     """Turn the joints of the solve toward the positions ``want`` (N, n, 3), base first.
 
@@ -41,7 +53,7 @@ def forward_pass(cs, want, local, offs, base_pos, base_pw, lim, lim_mask):
     """
     n = cs.n
     world = np.empty(local.shape)
-    pos = np.empty(offs.shape)
+    pos = np.empty(local.shape[:-1] + (3,))
     for i in range(n):
         p = cs.parent[i]
         pw = base_pw if p < 0 else world[:, p]

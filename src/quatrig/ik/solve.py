@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import QuatrigError
-from . import _chains, ccd, fabrik
+from . import _chains, _kernels, ccd, fabrik
 from . import _math as m
 from ._kernels import fabrik_chain
 from ._pose import check_points, check_pose, resolve_limits
@@ -145,25 +145,37 @@ def solve(
     trans_b = sk.offsets if trans is None else trans
     trans_n = np.broadcast_to(trans_b, lead + (len(sk), 3)).reshape(n, len(sk), 3)
     tg = np.stack([np.broadcast_to(p, lead + (3,)).reshape(n, 3) for p in tpos], axis=1)
-    world_rot, world_pos = sk.fk(rot_n, trans_n)
     js = cs.joints
-    offs = trans_n[:, js]
     base = js[0]
-    base_pos = world_pos[:, base]
-    base_pw = _chains.parent_world(sk, world_rot, base)
+    offs = trans_n[:, js]
     local = rot_n[:, js].copy()
-    lengths = m.norm(offs)
+    lengths = m.norm(offs[:1]) if trans is None else m.norm(offs)
     if tolerance is None:
         tolerance = 1e-4 * float(np.max(np.sum(lengths[:, 1:], axis=1)) if n else 0.0)
         tolerance = tolerance if tolerance > 0 else 1e-12
     tolerance = float(tolerance)
     lim_mask = np.zeros(cs.n, dtype=bool) if lim is None else (lim.kind[js] != 0)
     iters = np.zeros(n, dtype=np.int64)
-    pos_s = world_pos[:, js].copy()
-    wr_s = world_rot[:, js].copy()
-
     fast = method == "fabrik" and cs.single and not lim_mask[:-1].any()
-    if fast:
+    fused = fast and all(q is None for q in trot) and _kernels.use_numba(n)
+    if sk.parents[base] < 0:  # the base is a root: no FK needed for its frame
+        base_pos = trans_n[:, base]
+        base_pw = np.broadcast_to(m.IDENTITY, (n, 4))
+    else:
+        world_rot, world_pos = sk.fk(rot_n, trans_n)
+        base_pos = world_pos[:, base]
+        base_pw = _chains.parent_world(sk, world_rot, base)
+    if fused:
+        pos_s = np.empty((n, cs.n, 3))
+        _kernels.fabrik_chain_rotations(local, offs, base_pos, base_pw, tg[:, 0], tolerance, max_iterations,
+                                        iters, pos_s)  # fmt: skip
+        wr_s = None
+    else:
+        wr_s, pos_s = fabrik.chain_fk(cs, local, offs, base_pos, base_pw)
+    if fused:
+        pass
+    elif fast:
+        lengths = np.broadcast_to(lengths, (n, cs.n))
         fabrik_chain(pos_s, np.ascontiguousarray(tg[:, 0]), np.ascontiguousarray(lengths[:, 1:]),
                      np.ascontiguousarray(base_pos), tolerance, max_iterations, iters)  # fmt: skip
         wr_s, pos_s = fabrik.forward_pass(cs, pos_s, local, offs, base_pos, base_pw, lim, lim_mask)

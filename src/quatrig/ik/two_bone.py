@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import QuatrigError
+from . import _kernels
 from . import _math as m
 from ._pose import check_points, check_pose, resolve_limits
 from .limits import HINGE
@@ -135,8 +138,9 @@ def _clamp_pair(lim, both, rj, mj):
     return c[..., 0, :], c[..., 1, :]
 
 
-def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, soft, twist):
-    """New local rotations of root and mid, (..., 4) each (trusted, broadcast input)."""
+def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, soft, twist, numba=None):
+    """New local rotations of root and mid, (..., 4) each (trusted, broadcast input); through the numba
+    kernel for large batches (same answers to rounding)."""
     pm = int(sk.parents[mj])
     pr = int(sk.parents[rj])
     w_r, w_m, w_pm = world_rot[..., rj, :], world_rot[..., mj, :], world_rot[..., pm, :]
@@ -144,6 +148,19 @@ def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, sof
     a, b, c = world_pos[..., rj, :], world_pos[..., mj, :], world_pos[..., e, :]
     r_mid = rot[..., mj, :]
     hinged = lim is not None and lim.kind[mj] == HINGE
+    lead = tgt.shape[:-1]
+    n = math.prod(lead)
+    if numba or (numba is None and _kernels.use_numba(n)):
+
+        def rows(x, w):
+            return np.broadcast_to(x, lead + (w,)).reshape(n, w)
+
+        hinge = (lim.rest[mj], lim.axis[mj], lim.twist[mj, 0], lim.twist[mj, 1]) if hinged else None
+        new_root, new_mid = _kernels.two_bone_rows(
+            rows(w_pr, 4), rows(w_r, 4), rows(w_pm, 4), rows(w_m, 4), rows(r_mid, 4), rows(a, 3), rows(b, 3),
+            rows(c, 3), rows(tgt, 3), None if pole is None else rows(pole, 3), hinge, soft, twist,
+        )  # fmt: skip
+        return new_root.reshape(lead + (4,)), new_mid.reshape(lead + (4,))
     if hinged:
         # start from the hinge's own rotation (project the mid onto its hinge)
         r_mid2 = lim.clamp_joints(r_mid[..., None, :], np.array([mj]))[..., 0, :]
