@@ -28,63 +28,119 @@ def _numba():
     return K._state["numba"]
 
 
-def _frame_builder(nb):
-    """The per-frame FABRIK loop, shared by both kernels (compiled into each)."""
+# ----------------------------------------------------------------------------- per-element helpers
+# Plain functions, jitted (inline) once into module globals by _jit_helpers: kernels reach them as
+# globals, which keeps numba's on-disk cache valid across processes (closures over dispatchers do not).
+def _py_qmul(aw, ax, ay, az, bw, bx, by, bz):
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
 
-    @nb.njit(inline="always")
-    def fabrik_frame(pos, f, lengths, bx, by, bz, tx, ty, tz, tol, max_iter):
-        nj = pos.shape[1]
-        total = 0.0
+
+def _py_qrot(w, x, y, z, vx, vy, vz):
+    cx = 2.0 * (y * vz - z * vy)
+    cy = 2.0 * (z * vx - x * vz)
+    cz = 2.0 * (x * vy - y * vx)
+    return vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)
+
+
+def _py_perp(ux, uy, uz):
+    ax, ay, az = abs(ux), abs(uy), abs(uz)
+    if ax <= ay and ax <= az:
+        bx, by, bz = 1.0, 0.0, 0.0
+    elif ay <= az:
+        bx, by, bz = 0.0, 1.0, 0.0
+    else:
+        bx, by, bz = 0.0, 0.0, 1.0
+    x, y, z = uy * bz - uz * by, uz * bx - ux * bz, ux * by - uy * bx
+    n = math.sqrt(x * x + y * y + z * z)
+    if n < 1e-12:
+        return 1.0, 0.0, 0.0
+    return x / n, y / n, z / n
+
+
+def _py_between(ux, uy, uz, vx, vy, vz):
+    nu = math.sqrt(ux * ux + uy * uy + uz * uz)
+    nv = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if nu < 1e-12 or nv < 1e-12:
+        return 1.0, 0.0, 0.0, 0.0
+    ux, uy, uz = ux / nu, uy / nu, uz / nu
+    vx, vy, vz = vx / nv, vy / nv, vz / nv
+    w = 1.0 + (ux * vx + uy * vy + uz * vz)
+    x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    if w < 1e-12:
+        x, y, z = _j_perp(ux, uy, uz)
+        w = 0.0
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    return w / n, x / n, y / n, z / n
+
+
+def _py_wrap(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def _py_fabrik_frame(pos, f, lengths, bx, by, bz, tx, ty, tz, tol, max_iter):
+    nj = pos.shape[1]
+    total = 0.0
+    for i in range(nj - 1):
+        total += lengths[i]
+    dx, dy, dz = tx - bx, ty - by, tz - bz
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if dist >= total:
+        # unreachable: straight toward the target
+        if dist > 1e-300:
+            ux, uy, uz = dx / dist, dy / dist, dz / dist
+        else:
+            ux, uy, uz = 0.0, 0.0, 0.0
+        acc = 0.0
+        pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
         for i in range(nj - 1):
-            total += lengths[i]
-        dx, dy, dz = tx - bx, ty - by, tz - bz
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if dist >= total:
-            # unreachable: straight toward the target
-            if dist > 1e-300:
-                ux, uy, uz = dx / dist, dy / dist, dz / dist
-            else:
-                ux, uy, uz = 0.0, 0.0, 0.0
-            acc = 0.0
-            pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
-            for i in range(nj - 1):
-                acc += lengths[i]
-                pos[f, i + 1, 0] = bx + ux * acc
-                pos[f, i + 1, 1] = by + uy * acc
-                pos[f, i + 1, 2] = bz + uz * acc
-            return 1
-        k = 0
+            acc += lengths[i]
+            pos[f, i + 1, 0] = bx + ux * acc
+            pos[f, i + 1, 1] = by + uy * acc
+            pos[f, i + 1, 2] = bz + uz * acc
+        return 1
+    k = 0
+    ex, ey, ez = pos[f, nj - 1, 0] - tx, pos[f, nj - 1, 1] - ty, pos[f, nj - 1, 2] - tz
+    err = math.sqrt(ex * ex + ey * ey + ez * ez)
+    while err > tol and k < max_iter:
+        # backward: from the target to the base
+        pos[f, nj - 1, 0], pos[f, nj - 1, 1], pos[f, nj - 1, 2] = tx, ty, tz
+        for i in range(nj - 2, -1, -1):
+            vx = pos[f, i, 0] - pos[f, i + 1, 0]
+            vy = pos[f, i, 1] - pos[f, i + 1, 1]
+            vz = pos[f, i, 2] - pos[f, i + 1, 2]
+            d = math.sqrt(vx * vx + vy * vy + vz * vz)
+            s = lengths[i] / d if d > 1e-300 else 0.0
+            pos[f, i, 0] = pos[f, i + 1, 0] + vx * s
+            pos[f, i, 1] = pos[f, i + 1, 1] + vy * s
+            pos[f, i, 2] = pos[f, i + 1, 2] + vz * s
+        # forward: from the base to the effector
+        pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
+        for i in range(nj - 1):
+            vx = pos[f, i + 1, 0] - pos[f, i, 0]
+            vy = pos[f, i + 1, 1] - pos[f, i, 1]
+            vz = pos[f, i + 1, 2] - pos[f, i, 2]
+            d = math.sqrt(vx * vx + vy * vy + vz * vz)
+            s = lengths[i] / d if d > 1e-300 else 0.0
+            pos[f, i + 1, 0] = pos[f, i, 0] + vx * s
+            pos[f, i + 1, 1] = pos[f, i, 1] + vy * s
+            pos[f, i + 1, 2] = pos[f, i, 2] + vz * s
+        k += 1
         ex, ey, ez = pos[f, nj - 1, 0] - tx, pos[f, nj - 1, 1] - ty, pos[f, nj - 1, 2] - tz
         err = math.sqrt(ex * ex + ey * ey + ez * ez)
-        while err > tol and k < max_iter:
-            # backward: from the target to the base
-            pos[f, nj - 1, 0], pos[f, nj - 1, 1], pos[f, nj - 1, 2] = tx, ty, tz
-            for i in range(nj - 2, -1, -1):
-                vx = pos[f, i, 0] - pos[f, i + 1, 0]
-                vy = pos[f, i, 1] - pos[f, i + 1, 1]
-                vz = pos[f, i, 2] - pos[f, i + 1, 2]
-                d = math.sqrt(vx * vx + vy * vy + vz * vz)
-                s = lengths[i] / d if d > 1e-300 else 0.0
-                pos[f, i, 0] = pos[f, i + 1, 0] + vx * s
-                pos[f, i, 1] = pos[f, i + 1, 1] + vy * s
-                pos[f, i, 2] = pos[f, i + 1, 2] + vz * s
-            # forward: from the base to the effector
-            pos[f, 0, 0], pos[f, 0, 1], pos[f, 0, 2] = bx, by, bz
-            for i in range(nj - 1):
-                vx = pos[f, i + 1, 0] - pos[f, i, 0]
-                vy = pos[f, i + 1, 1] - pos[f, i, 1]
-                vz = pos[f, i + 1, 2] - pos[f, i, 2]
-                d = math.sqrt(vx * vx + vy * vy + vz * vz)
-                s = lengths[i] / d if d > 1e-300 else 0.0
-                pos[f, i + 1, 0] = pos[f, i, 0] + vx * s
-                pos[f, i + 1, 1] = pos[f, i, 1] + vy * s
-                pos[f, i + 1, 2] = pos[f, i, 2] + vz * s
-            k += 1
-            ex, ey, ez = pos[f, nj - 1, 0] - tx, pos[f, nj - 1, 1] - ty, pos[f, nj - 1, 2] - tz
-            err = math.sqrt(ex * ex + ey * ey + ez * ez)
-        return k
+    return k
 
-    return fabrik_frame
+
+# the jitted helpers (set by _jit_helpers before any kernel compiles)
+_j_qmul = _j_qrot = _j_perp = _j_between = _j_wrap = _j_fabrik_frame = None
+
+
+def _jit_helpers(nb) -> None:
+    g = globals()
+    if g["_j_qmul"] is not None:
+        return
+    for name in ("qmul", "qrot", "perp", "between", "wrap", "fabrik_frame"):
+        g["_j_" + name] = nb.njit(inline="always", cache=True)(g["_py_" + name])
 
 
 def _build_fabrik(nb):
@@ -94,12 +150,12 @@ def _build_fabrik(nb):
     w3 = t.Array(f8, 3, "A")
     i1 = t.Array(i8, 1, "A")
     sig = t.void(w3, r2, r2, r2, f8, i8, i1)
-    fabrik_frame = _frame_builder(nb)
+    _jit_helpers(nb)
 
     @nb.njit(sig, parallel=True, cache=True, nogil=True)
     def fabrik_nb(pos, target, lengths, base, tol, max_iter, iters):
         for f in nb.prange(pos.shape[0]):
-            iters[f] = fabrik_frame(pos, f, lengths[f], base[f, 0], base[f, 1], base[f, 2], target[f, 0],
+            iters[f] = _j_fabrik_frame(pos, f, lengths[f], base[f, 0], base[f, 1], base[f, 2], target[f, 0],
                                     target[f, 1], target[f, 2], tol, max_iter)  # fmt: skip
 
     return fabrik_nb
@@ -115,47 +171,7 @@ def _build_fabrik_rot(nb):
     w3 = t.Array(f8, 3, "A")
     i1 = t.Array(i8, 1, "A")
     sig = t.void(w3, r3, r2, r2, r2, f8, i8, i1, w3)
-    fabrik_frame = _frame_builder(nb)
-
-    @nb.njit(inline="always")
-    def qmul(aw, ax, ay, az, bw, bx, by, bz):
-        return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
-
-    @nb.njit(inline="always")
-    def qrot(w, x, y, z, vx, vy, vz):
-        cx = 2.0 * (y * vz - z * vy)
-        cy = 2.0 * (z * vx - x * vz)
-        cz = 2.0 * (x * vy - y * vx)
-        return vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)
-
-    @nb.njit(inline="always")
-    def between(ux, uy, uz, vx, vy, vz):
-        nu = math.sqrt(ux * ux + uy * uy + uz * uz)
-        nv = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if nu < 1e-12 or nv < 1e-12:
-            return 1.0, 0.0, 0.0, 0.0
-        ux, uy, uz = ux / nu, uy / nu, uz / nu
-        vx, vy, vz = vx / nv, vy / nv, vz / nv
-        w = 1.0 + (ux * vx + uy * vy + uz * vz)
-        x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-        if w < 1e-12:
-            ax, ay, az = abs(ux), abs(uy), abs(uz)
-            if ax <= ay and ax <= az:
-                bx, by, bz = 1.0, 0.0, 0.0
-            elif ay <= az:
-                bx, by, bz = 0.0, 1.0, 0.0
-            else:
-                bx, by, bz = 0.0, 0.0, 1.0
-            x, y, z = uy * bz - uz * by, uz * bx - ux * bz, ux * by - uy * bx
-            n = math.sqrt(x * x + y * y + z * z)
-            if n < 1e-12:
-                x, y, z = 1.0, 0.0, 0.0
-            else:
-                x, y, z = x / n, y / n, z / n
-            w = 0.0
-        n = math.sqrt(w * w + x * x + y * y + z * z)
-        return w / n, x / n, y / n, z / n
+    _jit_helpers(nb)
 
     @nb.njit(sig, parallel=True, cache=True, nogil=True)
     def fabrik_rot_nb(local, offs, base_pos, base_pw, target, tol, max_iter, iters, pos):
@@ -171,31 +187,31 @@ def _build_fabrik_rot(nb):
             ww, wx, wy, wz = pw0, pw1, pw2, pw3
             for i in range(nj):
                 if i > 0:
-                    dx, dy, dz = qrot(ww, wx, wy, wz, offs[f, i, 0], offs[f, i, 1], offs[f, i, 2])
+                    dx, dy, dz = _j_qrot(ww, wx, wy, wz, offs[f, i, 0], offs[f, i, 1], offs[f, i, 2])
                     px, py, pz = px + dx, py + dy, pz + dz
                 pos[f, i, 0], pos[f, i, 1], pos[f, i, 2] = px, py, pz
-                ww, wx, wy, wz = qmul(ww, wx, wy, wz, local[f, i, 0], local[f, i, 1], local[f, i, 2], local[f, i, 3])
-            iters[f] = fabrik_frame(pos, f, lengths, base_pos[f, 0], base_pos[f, 1], base_pos[f, 2], target[f, 0],
+                ww, wx, wy, wz = _j_qmul(ww, wx, wy, wz, local[f, i, 0], local[f, i, 1], local[f, i, 2], local[f, i, 3])
+            iters[f] = _j_fabrik_frame(pos, f, lengths, base_pos[f, 0], base_pos[f, 1], base_pos[f, 2], target[f, 0],
                                     target[f, 1], target[f, 2], tol, max_iter)  # fmt: skip
             # aim each joint at the new positions
             pww, pwx, pwy, pwz = base_pw[f, 0], base_pw[f, 1], base_pw[f, 2], base_pw[f, 3]
             px, py, pz = base_pos[f, 0], base_pos[f, 1], base_pos[f, 2]
             for i in range(nj - 1):
-                wiw, wix, wiy, wiz = qmul(pww, pwx, pwy, pwz, local[f, i, 0], local[f, i, 1], local[f, i, 2],
+                wiw, wix, wiy, wiz = _j_qmul(pww, pwx, pwy, pwz, local[f, i, 0], local[f, i, 1], local[f, i, 2],
                                           local[f, i, 3])  # fmt: skip
-                cx, cy, cz = qrot(wiw, wix, wiy, wiz, offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2])
-                qw, qx, qy, qz = between(cx, cy, cz, pos[f, i + 1, 0] - px, pos[f, i + 1, 1] - py,
+                cx, cy, cz = _j_qrot(wiw, wix, wiy, wiz, offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2])
+                qw, qx, qy, qz = _j_between(cx, cy, cz, pos[f, i + 1, 0] - px, pos[f, i + 1, 1] - py,
                                          pos[f, i + 1, 2] - pz)  # fmt: skip
-                nw, nx, ny, nz = qmul(qw, qx, qy, qz, wiw, wix, wiy, wiz)
-                lw, lx, ly, lz = qmul(pww, -pwx, -pwy, -pwz, nw, nx, ny, nz)
+                nw, nx, ny, nz = _j_qmul(qw, qx, qy, qz, wiw, wix, wiy, wiz)
+                lw, lx, ly, lz = _j_qmul(pww, -pwx, -pwy, -pwz, nw, nx, ny, nz)
                 ln = math.sqrt(lw * lw + lx * lx + ly * ly + lz * lz)
                 if ln < 1e-12:
                     lw, lx, ly, lz = 1.0, 0.0, 0.0, 0.0
                 else:
                     lw, lx, ly, lz = lw / ln, lx / ln, ly / ln, lz / ln
                 local[f, i, 0], local[f, i, 1], local[f, i, 2], local[f, i, 3] = lw, lx, ly, lz
-                pww, pwx, pwy, pwz = qmul(pww, pwx, pwy, pwz, lw, lx, ly, lz)
-                dx, dy, dz = qrot(pww, pwx, pwy, pwz, offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2])
+                pww, pwx, pwy, pwz = _j_qmul(pww, pwx, pwy, pwz, lw, lx, ly, lz)
+                dx, dy, dz = _j_qrot(pww, pwx, pwy, pwz, offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2])
                 px, py, pz = px + dx, py + dy, pz + dz
                 pos[f, i + 1, 0], pos[f, i + 1, 1], pos[f, i + 1, 2] = px, py, pz
 
@@ -296,53 +312,7 @@ def _build_two_bone(nb):
     r2 = t.Array(f8, 2, "A", readonly=True)
     w2 = t.Array(f8, 2, "A")
     sig = t.void(r2, r2, r2, r2, r2, r2, r2, r2, r2, r2, b1, b1, r1, r1, f8, f8, f8, f8, w2, w2)
-
-    @nb.njit(inline="always")
-    def qmul(aw, ax, ay, az, bw, bx, by, bz):
-        return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
-
-    @nb.njit(inline="always")
-    def qrot(w, x, y, z, vx, vy, vz):
-        cx = 2.0 * (y * vz - z * vy)
-        cy = 2.0 * (z * vx - x * vz)
-        cz = 2.0 * (x * vy - y * vx)
-        return vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)
-
-    @nb.njit(inline="always")
-    def perp(ux, uy, uz):
-        ax, ay, az = abs(ux), abs(uy), abs(uz)
-        if ax <= ay and ax <= az:
-            bx, by, bz = 1.0, 0.0, 0.0
-        elif ay <= az:
-            bx, by, bz = 0.0, 1.0, 0.0
-        else:
-            bx, by, bz = 0.0, 0.0, 1.0
-        x, y, z = uy * bz - uz * by, uz * bx - ux * bz, ux * by - uy * bx
-        n = math.sqrt(x * x + y * y + z * z)
-        if n < 1e-12:
-            return 1.0, 0.0, 0.0
-        return x / n, y / n, z / n
-
-    @nb.njit(inline="always")
-    def between(ux, uy, uz, vx, vy, vz):
-        nu = math.sqrt(ux * ux + uy * uy + uz * uz)
-        nv = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if nu < 1e-12 or nv < 1e-12:
-            return 1.0, 0.0, 0.0, 0.0
-        ux, uy, uz = ux / nu, uy / nu, uz / nu
-        vx, vy, vz = vx / nv, vy / nv, vz / nv
-        w = 1.0 + (ux * vx + uy * vy + uz * vz)
-        x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-        if w < 1e-12:
-            x, y, z = perp(ux, uy, uz)
-            w = 0.0
-        n = math.sqrt(w * w + x * x + y * y + z * z)
-        return w / n, x / n, y / n, z / n
-
-    @nb.njit(inline="always")
-    def wrap(x):
-        return (x + math.pi) % (2 * math.pi) - math.pi
+    _jit_helpers(nb)
 
     @nb.njit(sig, parallel=True, cache=True, nogil=True)
     def two_bone_nb(w_pr, w_r, w_pm, w_m, r_mid, pa, pb, pc, tgt, pole, has_pole, hinged, rest_m, axis_m,
@@ -358,28 +328,28 @@ def _build_two_bone(nb):
             hx, hy, hz = 0.0, 0.0, 0.0
             if hinged:
                 # project the mid onto its hinge: d = rest⁻¹ r, twist angle about the axis, clamped
-                dw, dx, dy, dz = qmul(rest_m[0], -rest_m[1], -rest_m[2], -rest_m[3], r_mid[f, 0], r_mid[f, 1],
+                dw, dx, dy, dz = _j_qmul(rest_m[0], -rest_m[1], -rest_m[2], -rest_m[3], r_mid[f, 0], r_mid[f, 1],
                                       r_mid[f, 2], r_mid[f, 3])  # fmt: skip
                 if dw < 0:
                     dw, dx, dy, dz = -dw, -dx, -dy, -dz
                 tau = 2.0 * math.atan2(dx * axis_m[0] + dy * axis_m[1] + dz * axis_m[2], dw)
                 if hi - lo < 2 * math.pi - 1e-12:
                     if tau < lo - 1e-9 or tau > hi + 1e-9:
-                        dlo = abs(wrap(tau - lo))
-                        dhi = abs(wrap(tau - hi))
+                        dlo = abs(_j_wrap(tau - lo))
+                        dhi = abs(_j_wrap(tau - hi))
                         tau = lo if dlo <= dhi else hi
                     else:
                         tau = min(max(tau, lo), hi)
                 s, c = math.sin(0.5 * tau), math.cos(0.5 * tau)
-                rw, rx, ry, rz = qmul(rest_m[0], rest_m[1], rest_m[2], rest_m[3], c, axis_m[0] * s, axis_m[1] * s,
+                rw, rx, ry, rz = _j_qmul(rest_m[0], rest_m[1], rest_m[2], rest_m[3], c, axis_m[0] * s, axis_m[1] * s,
                                       axis_m[2] * s)  # fmt: skip
-                m2w, m2x, m2y, m2z = qmul(pmw, pmx, pmy, pmz, rw, rx, ry, rz)
-                lx, ly, lz = qrot(mw, -mx, -my, -mz, cx_ - bx_, cy_ - by_, cz_ - bz_)
-                ex, ey, ez = qrot(m2w, m2x, m2y, m2z, lx, ly, lz)
+                m2w, m2x, m2y, m2z = _j_qmul(pmw, pmx, pmy, pmz, rw, rx, ry, rz)
+                lx, ly, lz = _j_qrot(mw, -mx, -my, -mz, cx_ - bx_, cy_ - by_, cz_ - bz_)
+                ex, ey, ez = _j_qrot(m2w, m2x, m2y, m2z, lx, ly, lz)
                 cx_, cy_, cz_ = bx_ + ex, by_ + ey, bz_ + ez
                 mw, mx, my, mz = m2w, m2x, m2y, m2z
-                fw, fx, fy, fz = qmul(pmw, pmx, pmy, pmz, rest_m[0], rest_m[1], rest_m[2], rest_m[3])
-                hx, hy, hz = qrot(fw, fx, fy, fz, axis_m[0], axis_m[1], axis_m[2])
+                fw, fx, fy, fz = _j_qmul(pmw, pmx, pmy, pmz, rest_m[0], rest_m[1], rest_m[2], rest_m[3])
+                hx, hy, hz = _j_qrot(fw, fx, fy, fz, axis_m[0], axis_m[1], axis_m[2])
                 hn = math.sqrt(hx * hx + hy * hy + hz * hz)
                 if hn < 1e-12:
                     hx, hy, hz = 0.0, 0.0, 0.0
@@ -401,9 +371,9 @@ def _build_two_bone(nb):
                     fn = math.sqrt(fx * fx + fy * fy + fz * fz)
                     if fn < 1e-12:
                         if l1 < 1e-12:
-                            fx, fy, fz = perp(0.0, 1.0, 0.0)
+                            fx, fy, fz = _j_perp(0.0, 1.0, 0.0)
                         else:
-                            fx, fy, fz = perp(xx / l1, xy / l1, xz / l1)
+                            fx, fy, fz = _j_perp(xx / l1, xy / l1, xz / l1)
                     else:
                         fx, fy, fz = fx / fn, fy / fn, fz / fn
                     hx, hy, hz = fx, fy, fz
@@ -429,8 +399,8 @@ def _build_two_bone(nb):
             cosv = min(max((g - k) / (amp if amp > 1e-300 else 1.0), -1.0), 1.0)
             phi0 = math.atan2(big_b, big_a)
             spread = 0.0 if d >= length else math.acos(cosv)
-            c1 = wrap(phi0 + spread)
-            c2 = wrap(phi0 - spread)
+            c1 = _j_wrap(phi0 + spread)
+            c2 = _j_wrap(phi0 - spread)
             if hinged:
                 c1 = min(max(theta + c1, lo), hi) - theta
                 c2 = min(max(theta + c2, lo), hi) - theta
@@ -443,11 +413,11 @@ def _build_two_bone(nb):
                 phi = 0.0
             sp, cp = math.sin(0.5 * phi), math.cos(0.5 * phi)
             bw, bx, by, bz = cp, hx * sp, hy * sp, hz * sp
-            nw, nx, ny, nz = qmul(bw, bx, by, bz, mw, mx, my, mz)
-            nw, nx, ny, nz = qmul(pmw, -pmx, -pmy, -pmz, nw, nx, ny, nz)
+            nw, nx, ny, nz = _j_qmul(bw, bx, by, bz, mw, mx, my, mz)
+            nw, nx, ny, nz = _j_qmul(pmw, -pmx, -pmy, -pmz, nw, nx, ny, nz)
             nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
             out_mid[f, 0], out_mid[f, 1], out_mid[f, 2], out_mid[f, 3] = nw / nn, nx / nn, ny / nn, nz / nn
-            ryx, ryy, ryz = qrot(bw, bx, by, bz, yx, yy, yz)
+            ryx, ryy, ryz = _j_qrot(bw, bx, by, bz, yx, yy, yz)
             ex, ey, ez = bx_ + ryx - ax_, by_ + ryy - ay_, bz_ + ryz - az_
             en = math.sqrt(ex * ex + ey * ey + ez * ez)
             if en < 1e-12:
@@ -465,10 +435,10 @@ def _build_two_bone(nb):
                     ux, uy, uz = edx, edy, edz
                 else:
                     ux, uy, uz = tx / tn, ty / tn, tz / tn
-            qw, qx, qy, qz = between(ex, ey, ez, ux, uy, uz)
+            qw, qx, qy, qz = _j_between(ex, ey, ez, ux, uy, uz)
             psi = twist
             if has_pole:
-                b1x, b1y, b1z = qrot(qw, qx, qy, qz, xx, xy, xz)
+                b1x, b1y, b1z = _j_qrot(qw, qx, qy, qz, xx, xy, xz)
                 bd = b1x * ux + b1y * uy + b1z * uz
                 mpx, mpy, mpz = b1x - bd * ux, b1y - bd * uy, b1z - bd * uz
                 ppx, ppy, ppz = pole[f, 0] - ax_, pole[f, 1] - ay_, pole[f, 2] - az_
@@ -480,9 +450,9 @@ def _build_two_bone(nb):
                     crx, cry, crz = mpy * ppz - mpz * ppy, mpz * ppx - mpx * ppz, mpx * ppy - mpy * ppx
                     psi += math.atan2(ux * crx + uy * cry + uz * crz, mpx * ppx + mpy * ppy + mpz * ppz)
             sp, cp = math.sin(0.5 * psi), math.cos(0.5 * psi)
-            big_w, big_x, big_y, big_z = qmul(cp, ux * sp, uy * sp, uz * sp, qw, qx, qy, qz)
-            nw, nx, ny, nz = qmul(big_w, big_x, big_y, big_z, w_r[f, 0], w_r[f, 1], w_r[f, 2], w_r[f, 3])
-            nw, nx, ny, nz = qmul(w_pr[f, 0], -w_pr[f, 1], -w_pr[f, 2], -w_pr[f, 3], nw, nx, ny, nz)
+            big_w, big_x, big_y, big_z = _j_qmul(cp, ux * sp, uy * sp, uz * sp, qw, qx, qy, qz)
+            nw, nx, ny, nz = _j_qmul(big_w, big_x, big_y, big_z, w_r[f, 0], w_r[f, 1], w_r[f, 2], w_r[f, 3])
+            nw, nx, ny, nz = _j_qmul(w_pr[f, 0], -w_pr[f, 1], -w_pr[f, 2], -w_pr[f, 3], nw, nx, ny, nz)
             nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
             out_root[f, 0], out_root[f, 1], out_root[f, 2], out_root[f, 3] = nw / nn, nx / nn, ny / nn, nz / nn
 
