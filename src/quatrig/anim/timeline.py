@@ -214,6 +214,10 @@ class Timeline:
     fps : float
         Frame rate of :meth:`to_clip`.
     name : str
+    constraints : sequence, optional
+        Post-passes applied after the moves, in order, on every sampled batch: objects with
+        ``apply(skeleton, times (T,), rotations (T, J, 4), translations (T, J, 3)) -> rotations`` and an
+        ``end`` (seconds); e.g. :class:`quatrig.ik.Reach` and :class:`quatrig.ik.LookAt` (IK targets).
 
     Examples
     --------
@@ -236,6 +240,7 @@ class Timeline:
         duration: float | None = None,
         fps: float = 30.0,
         name: str = "",
+        constraints: Sequence = (),
     ) -> None:
         if not isinstance(skeleton, Skeleton):
             raise QuatrigError(f"expected a Skeleton, got {type(skeleton).__name__}")
@@ -257,6 +262,16 @@ class Timeline:
             raise QuatrigError(f"fps must be a positive number, got {fps}")
         self.fps = fps
         self.name = name
+        self.constraints: list = []
+        for c in constraints:
+            self.constrain(c)
+
+    def constrain(self, constraint) -> Timeline:
+        """Add a post-pass (see ``constraints``; e.g. ``quatrig.ik.Reach``); returns self."""
+        if not callable(getattr(constraint, "apply", None)):
+            raise QuatrigError(f"expected a constraint with an apply() method, got {type(constraint).__name__}")
+        self.constraints.append(constraint)
+        return self
 
     def _bone(self, bone) -> int:
         try:
@@ -285,7 +300,8 @@ class Timeline:
         """Length in seconds: ``duration`` if given, else when the last move ends."""
         if self.duration is not None:
             return self.duration
-        return max((m.end for m in self.moves), default=0.0)
+        return max([m.end for m in self.moves] + [float(getattr(c, "end", 0.0)) for c in self.constraints],
+                   default=0.0)  # fmt: skip
 
     def bone_moves(self) -> dict[int, list[Move]]:
         """Joint index → its moves in start order."""
@@ -326,6 +342,8 @@ class Timeline:
                 if np.any(sel):
                     rot[sel, j] = m.evaluate(origin[k], t[sel])
         trans = np.broadcast_to(self.skeleton.offsets, rot.shape[:2] + (3,)).copy()
+        for c in self.constraints:  # IK targets and the like, on the whole batch of times
+            rot = c.apply(self.skeleton, t, rot, trans)
         j = len(self.skeleton)
         return Pose(rot.reshape(shape + (j, 4)), trans.reshape(shape + (j, 3)))
 
@@ -351,7 +369,8 @@ class Timeline:
         return timeline_from_dict(data)
 
     def __repr__(self) -> str:
-        return f"Timeline({self.name!r}, {len(self.moves)} moves, {self.end:g} s, {len(self.skeleton)} joints)"
+        extra = f", {len(self.constraints)} constraints" if self.constraints else ""
+        return f"Timeline({self.name!r}, {len(self.moves)} moves{extra}, {self.end:g} s, {len(self.skeleton)} joints)"
 
 
 # ---------------------------------------------------------------------------- the file schema, as plain data
@@ -366,6 +385,13 @@ class TimelineSpecError(QuatrigError):
 
 
 _TOP_KEYS = {"name", "fps", "duration", "degrees", "skeleton", "initial", "move", "description"}
+
+#: Extensions of the schema from layers above anim (``quatrig.ik`` registers ``reach`` / ``look_at`` moves
+#: and a ``[limits]`` table when it is imported; :mod:`quatrig.io.timeline` imports it).
+#: MOVE_KINDS: key → (allowed keys, builder(move dict, keys, skeleton, degrees) → constraint);
+#: SECTIONS: key → builder(value, keys, skeleton, degrees) → skeleton.
+MOVE_KINDS: dict = {}
+SECTIONS: dict = {}
 _MOVE_KEYS = {"bone", "start", "duration", "relative", "easing", "repeat", "alternate"}
 _ROT_KEYS = {"quat", "axis", "angle", "euler", "order", "rotvec", "degrees"}
 _BONE_KEYS = {"name", "parent", "direction", "length", "start", "attach"}
@@ -526,13 +552,16 @@ def timeline_from_dict(data) -> Timeline:
     TimelineSpecError
         With ``keys``, the path to the bad entry.
     """
-    _check_keys(data, _TOP_KEYS, (), "the timeline")
+    _check_keys(data, _TOP_KEYS | set(SECTIONS), (), "the timeline")
     degrees = data.get("degrees", True)
     if not isinstance(degrees, bool):
         raise TimelineSpecError(f"expected true or false, found {_typename(degrees)} {degrees!r}", ("degrees",))
     if "skeleton" not in data:
         raise TimelineSpecError('missing [skeleton] (figure = "humanoid" or a list of bones)')
     sk = skeleton_from_spec(data["skeleton"])
+    for key, build in SECTIONS.items():
+        if key in data:
+            sk = build(data[key], (key,), sk, degrees)
     name = data.get("name", "")
     if not isinstance(name, str):
         raise TimelineSpecError(f"expected a string, found {_typename(name)}", ("name",))
@@ -559,9 +588,14 @@ def timeline_from_dict(data) -> Timeline:
     moves_data = data.get("move", [])
     if not isinstance(moves_data, list):
         raise TimelineSpecError(f"expected a list of moves ([[move]] tables), found {_typename(moves_data)}", ("move",))
-    moves = []
+    moves, constraints = [], []
     for k, m in enumerate(moves_data):
         mk = ("move", k)
+        kind = next((key for key in MOVE_KINDS if isinstance(m, dict) and key in m), None)
+        if kind is not None:
+            _check_keys(m, MOVE_KINDS[kind][0], mk, f"a {kind} move")
+            constraints.append(MOVE_KINDS[kind][1](m, mk, sk, degrees))
+            continue
         _check_keys(m, _MOVE_KEYS | _ROT_KEYS, mk, "a move")
         if "bone" not in m:
             raise TimelineSpecError("missing key 'bone'", mk)
@@ -593,4 +627,4 @@ def timeline_from_dict(data) -> Timeline:
             raise TimelineSpecError(f"expected true or false, found {_typename(alternate)}", mk + ("alternate",))
         q = rotation_from_spec({k2: v for k2, v in m.items() if k2 in _ROT_KEYS}, mk, degrees)
         moves.append(Move(bone, start, dur, q, rel, easing, repeat, alternate))
-    return Timeline(sk, moves, initial=initial, duration=duration, fps=fps, name=name)
+    return Timeline(sk, moves, initial=initial, duration=duration, fps=fps, name=name, constraints=constraints)

@@ -7,6 +7,7 @@ every solver is vectorized over frames.  Limits live on the skeleton (``skeleton
 from .human import human_limits, limb_roles
 from .limits import JointLimit, Limits, cone, fixed, hinge
 from .lock import lock_feet
+from .reach import LookAt, Reach, limits_from_spec
 from .solve import IKResult, solve
 from .two_bone import two_bone
 
@@ -22,4 +23,7 @@ __all__ = [
     "lock_feet",
     "solve",
     "IKResult",
+    "Reach",
+    "LookAt",
+    "limits_from_spec",
 ]

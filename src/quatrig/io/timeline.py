@@ -16,6 +16,7 @@ import json
 import os
 import re
 
+from .. import ik  # noqa: F401  (registers the reach / look_at moves and the [limits] table)
 from ..anim.timeline import Timeline, TimelineSpecError, timeline_from_dict
 from ..errors import FormatError, QuatrigError
 
