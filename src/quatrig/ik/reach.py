@@ -10,6 +10,7 @@ They are also the ``reach = [x, y, z]`` and ``look_at = [x, y, z]`` moves of tim
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from ..errors import QuatrigError
