@@ -13,7 +13,7 @@ from .render import add_output_options, add_view_options
 def demo_names() -> list[str]:
     from ..anim.demos import DEMOS
 
-    return sorted(DEMOS) + ["gimbal"]
+    return sorted(DEMOS) + ["gimbal", "reach"]
 
 
 def register(sub) -> None:
@@ -22,7 +22,8 @@ def register(sub) -> None:
         help="show a built-in demo (window, or quatrig-demo.mp4 with no display)",
         description="Play a built-in demo in a window. Names: the choreographies of quatrig.anim.demos "
         "(e.g. wave) and 'gimbal' (one limb moved between the same two orientations by Euler-angle "
-        "interpolation and by slerp, side by side, with their tip paths and a plot of the angle curves). "
+        "interpolation and by slerp, side by side, with their tip paths and a plot of the angle curves), 'reach' (the "
+        "humanoid's hand following a moving target by IK, joint limits on next to limits off). "
         "With no display and no --out the demo is rendered to quatrig-demo.mp4 (quatrig-demo-NAME.mp4) in the "
         "current folder, or to the next free name (quatrig-demo-2.mp4, ...) when that exists. An explicit --out "
         "is never replaced without --force (nor quatrig-demo.mp4: --force without --out replaces it).",
@@ -50,6 +51,10 @@ def build(name: str, args):
         scene, data = gimbal_scene()
         scene.show_axes, scene.show_names, scene.show_grid = args.axes, args.names, args.grid
         return scene, data
+    if name == "reach":  # IK: the humanoid reaching for a moving target, limits on | limits off
+        from ..render.ik_targets import reach_scene
+
+        return reach_scene(args.axes, args.names, args.grid)[0], None
     if name not in DEMOS:
         raise QuatrigError(f"no demo {name!r}; demos: {', '.join(demo_names())}")
     return build_scene([DEMOS[name]()], args), None
