@@ -29,8 +29,10 @@ def effectors(skeleton) -> list[int]:
 class TargetDrag:
     """Draggable IK targets over a scene's characters (the viewer's ``I`` mode).
 
-    ``targets`` maps (character index, joint) → world position (with the character's offset);
-    :meth:`pose` returns a character's local rotations with every dragged target solved.
+    ``targets`` maps (character index, joint) → world position (the character's offset and scale
+    included).  While enabled, each character draws its clip's pose with every target solved (two-bone
+    IK on the joint's parent and grandparent, within the skeleton's limits): the character's ``raw_at`` is
+    wrapped, nothing else of the scene or the renderer changes.  Targets are drawn as ``+`` labels.
     """
 
     def __init__(self, scene: Scene) -> None:
@@ -39,22 +41,42 @@ class TargetDrag:
         self.targets: dict[tuple[int, int], np.ndarray] = {}
         self.active: tuple[int, int] | None = None
         self._depth = 0.0
+        self._labels: dict[tuple[int, int], Label] = {}
 
     def toggle(self, time: float) -> bool:
-        """Show or hide the targets (placed on the joints at ``time``); returns the new state."""
+        """Show the targets (placed on the joints at ``time``) or hide them and restore the clips' own
+        poses; returns the new state."""
         self.enabled = not self.enabled
-        self.targets.clear()
         self.active = None
-        if self.enabled:
-            for c, ch in enumerate(self.scene.characters):
+        for lab in self._labels.values():
+            if lab in self.scene.labels:
+                self.scene.labels.remove(lab)
+        self.targets.clear()
+        self._labels.clear()
+        for c, ch in enumerate(self.scene.characters):
+            ch.__dict__.pop("raw_at", None)  # back to the class's method
+            if self.enabled:
                 _, pos = ch.world_at(np.array([time]))
                 for j in effectors(ch.clip.skeleton):
                     self.targets[(c, j)] = np.array(pos[0, j], dtype=np.float64)
+                    self._labels[(c, j)] = Label(self.targets[(c, j)].copy(), "+", "#6fd3ff", 22)
+                ch.raw_at = self._solver(c, ch)
+        self.scene.labels.extend(self._labels.values())
         return self.enabled
 
-    def markers(self) -> list[Label]:
-        """A label per target (drawn on top): ``+`` marks, the active one highlighted."""
-        return [Label(p, "+", "#ffd24a" if k == self.active else "#6fd3ff", 22) for k, p in self.targets.items()]
+    def _solver(self, c: int, ch):
+        cls_raw_at = type(ch).raw_at
+
+        def raw_at(times):
+            moved = [(j, p) for (cc, j), p in self.targets.items() if cc == c]
+            if not moved:
+                return cls_raw_at(ch, times)
+            pose = ch.clip.sample(ch.wrap(times))
+            rot = self.solve(c, pose.rotations, pose.translations)
+            wp = ch.clip.skeleton.fk(rot, pose.translations)
+            return wp.rotations, wp.positions
+
+        return raw_at
 
     def pick(self, camera, x: float, y: float, width: int, height: int, radius_px: float = 14.0) -> bool:
         """Start dragging the target nearest the pixel (x, y) (top-left origin), if within ``radius_px``."""
@@ -65,31 +87,34 @@ class TargetDrag:
             if depth > 0 and d < best_d:
                 best, best_d, self._depth = key, d, depth
         self.active = best
+        for key, lab in self._labels.items():
+            lab.color = "#ffd24a" if key == best else "#6fd3ff"
         return best is not None
 
     def drag(self, camera, x: float, y: float, width: int, height: int) -> None:
         """Move the active target under the pixel (x, y), at its depth from the camera."""
         if self.active is None:
             return
-        self.targets[self.active] = _unproject(camera, x, y, self._depth, width, height)
+        p = _unproject(camera, x, y, self._depth, width, height)
+        self.targets[self.active] = p
+        self._labels[self.active].position = p.copy()
 
     def release(self) -> None:
         self.active = None
+        for lab in self._labels.values():
+            lab.color = "#6fd3ff"
 
-    def pose(self, c: int, rotations: np.ndarray, translations: np.ndarray) -> np.ndarray:
-        """Local rotations (J, 4) of character ``c`` with its targets solved (two-bone IK, limits on)."""
+    def solve(self, c: int, rotations: np.ndarray, translations: np.ndarray) -> np.ndarray:
+        """Local rotations (T, J, 4) of character ``c`` with its targets solved (two-bone IK, limits on)."""
         from ..ik import two_bone
 
-        if not self.enabled:
-            return rotations
         ch = self.scene.characters[c]
         scale = float(getattr(ch, "scale", 1.0) or 1.0)
         rot = rotations
         for (cc, j), p in self.targets.items():
-            if cc != c:
-                continue
-            local_target = (p - ch.offset) / scale
-            rot = two_bone(ch.clip.skeleton, rot, j, local_target, translations=translations)
+            if cc == c:
+                goal = np.broadcast_to((p - ch.offset) / scale, rot.shape[:-2] + (3,))
+                rot = two_bone(ch.clip.skeleton, rot, j, goal, translations=translations)
         return rot
 
 

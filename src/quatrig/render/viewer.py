@@ -1,7 +1,8 @@
 """The interactive window (glfw + moderngl): orbit/pan/zoom, playback keys, a timeline bar and a HUD.
 
 Keys: space play/pause, ←/→ step a frame, [ ] or -/+ speed, Home restart, L loop, A axes, N names,
-G grid, F frame the figure, S screenshot (PNG in the current folder), Esc or Q quit.
+G grid, F frame the figure, I IK targets (drag a hand or foot target; the limb follows), S screenshot
+(PNG in the current folder), Esc or Q quit.
 Mouse: left-drag orbit, right/middle-drag pan, wheel zoom, click/drag the timeline bar to scrub.
 Playback follows the wall clock (the clip's own timing), whatever the render rate.
 """
@@ -22,7 +23,9 @@ from .scene import Scene
 
 __all__ = ["Viewer", "play", "HELP"]
 
-HELP = "space play  <- -> step  [ ] speed  Home restart  L loop  A axes  N names  G grid  F frame  S shot  Esc quit"
+HELP = (
+    "space play  <- -> step  [ ] speed  Home restart  L loop  A axes  N names  G grid  F frame  I IK  S shot  Esc quit"
+)
 _BAR_H = 26  # timeline bar height in pixels
 
 
@@ -107,6 +110,7 @@ class Viewer:
         self._last_mouse = (0.0, 0.0)
         self._render_fps = 0.0
         self._want_shot = False
+        self.ik = None  # draggable IK targets (I key): a render.ik_targets.TargetDrag once used
         glfw.set_key_callback(self.window, self._on_key)
         glfw.set_char_callback(self.window, self._on_char)
         glfw.set_mouse_button_callback(self.window, self._on_button)
@@ -162,6 +166,11 @@ class Viewer:
                                                 pitch=self.camera.pitch)  # fmt: skip
         elif key == glfw.KEY_S:
             self._want_shot = True
+        elif key == glfw.KEY_I:
+            from .ik_targets import TargetDrag
+
+            self.ik = self.ik or TargetDrag(self.scene)
+            self.ik.toggle(p.time)
         elif key in (glfw.KEY_KP_ADD, glfw.KEY_KP_SUBTRACT):
             p.faster() if key == glfw.KEY_KP_ADD else p.slower()
 
@@ -179,12 +188,21 @@ class Viewer:
             if button == glfw.MOUSE_BUTTON_LEFT and self._in_bar(y):
                 self._drag = "scrub"
                 self._seek_to(x)
+            elif (
+                button == glfw.MOUSE_BUTTON_LEFT
+                and self.ik
+                and self.ik.enabled
+                and self.ik.pick(self.camera, x, y, *glfw.get_window_size(window))
+            ):
+                self._drag = "ik"
             elif button == glfw.MOUSE_BUTTON_LEFT:
                 self._drag = "orbit"
             else:
                 self._drag = "pan"
             self._last_mouse = (x, y)
         elif action == glfw.RELEASE:
+            if self._drag == "ik":
+                self.ik.release()
             self._drag = None
 
     def _on_move(self, window, x, y) -> None:
@@ -195,6 +213,8 @@ class Viewer:
         _, h = self.glfw.get_window_size(window)
         if self._drag == "scrub":
             self._seek_to(x)
+        elif self._drag == "ik":
+            self.ik.drag(self.camera, x, y, *self.glfw.get_window_size(window))
         elif self._drag == "orbit":
             self.camera.orbit(-dx * 0.008, dy * 0.008)
         else:
