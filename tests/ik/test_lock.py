@@ -66,6 +66,8 @@ def test_corpus_walk(pattern):
     locked = ik.lock_feet(clip, contacts=every)
     after = anim.skating(locked, con)
     assert np.all(after < 0.25 * before), (before, after)
+    # the toes slide less too (pinned through the foot's turn about the ankle)
+    assert np.all(anim.skating(locked, every) < 0.5 * anim.skating(clip, every))
     # away from contacts of the foot and its toe (beyond the blend) the feet do not move
     sk = clip.skeleton
     p0, p1 = clip.world_positions(), locked.world_positions()

@@ -76,6 +76,7 @@ def lock_feet(
     vertical: bool = False,
     limits=None,
     keep_orientation: bool = True,
+    toe_pin: bool = True,
 ):
     """Remove foot sliding: pin each foot during its ground contacts with two-bone IK (thigh and knee).
 
@@ -98,6 +99,9 @@ def lock_feet(
         As in :func:`quatrig.ik.two_bone` (None: the skeleton's own).
     keep_orientation : bool
         Keep each pinned foot's world orientation (the foot stays flat on the ground).
+    toe_pin : bool
+        Where the toe is planted too, turn the foot about the ankle so that the toe also stays on its pin
+        (horizontally; the foot then leaves its original orientation by that turn).
 
     Returns
     -------
@@ -154,6 +158,7 @@ def lock_feet(
         world_rot, world_pos = sk.fk(rot, trans)
         tgt, w = lock_targets(world_pos[:, j], mask, times, blend, vertical)
         toe = toes.get(j)
+        toe_w = None
         if toe is not None and sk.names[toe] in contacts.joints:
             toe_mask = contacts.mask[:, contacts.joints.index(sk.names[toe])]
             toe_tgt, toe_w = lock_targets(world_pos[:, toe], toe_mask, times, blend, vertical)
@@ -176,5 +181,20 @@ def lock_feet(
             # the foot keeps its world rotation: local = (new parent world)⁻¹ · old world
             new_world = sk.fk(rot[act], trans[act]).rotations
             rot[act, j] = m.qmul(m.qconj(new_world[:, mj]), wr[:, j])
+        if toe_w is not None and toe_pin:
+            # a planted toe stays on its pin: the foot turns about the ankle (shortest arc) toward it
+            on = np.flatnonzero(toe_w > 0)
+            if len(on):
+                nw, npos = sk.fk(rot[on], trans[on])
+                ankle, cur = npos[:, j], npos[:, toe]
+                want = cur + toe_w[on, None] * (toe_tgt[on] - cur)
+                if not vertical:  # the toe's height is free: put it where the foot's length lands it on the pin
+                    length2 = np.sum((cur - ankle) ** 2, axis=1)
+                    dh2 = (want[:, 0] - ankle[:, 0]) ** 2 + (want[:, 2] - ankle[:, 2]) ** 2
+                    side = np.where(cur[:, 1] >= ankle[:, 1], 1.0, -1.0)
+                    want[:, 1] = np.where(dh2 <= length2, ankle[:, 1] + side * np.sqrt(np.maximum(length2 - dh2, 0.0)),
+                                          cur[:, 1])  # fmt: skip
+                q = m.between(cur - ankle, want - ankle)
+                rot[on, j] = m.qnormalize(m.qmul(m.qconj(nw[:, mj]), m.qmul(q, nw[:, j])))
     return FrameClip(sk, rot, trans, fps=frames.fps, start=frames.start, name=frames.name,
                      metadata=dict(frames.metadata), interpolation=frames.interpolation)  # fmt: skip
