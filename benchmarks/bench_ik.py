@@ -17,13 +17,16 @@ import time
 import numpy as np
 
 
-def _best(fn, repeat: int = 3) -> float:
-    best = np.inf
+def _best(fn, repeat: int = 3) -> tuple[float, float]:
+    """(best wall seconds, CPU seconds of that run: all threads of the process)."""
+    best, cpu = np.inf, np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall, c = time.perf_counter() - t0, time.process_time() - c0
+        if wall < best:
+            best, cpu = wall, c
+    return best, cpu
 
 
 def _numpy_only(fn):
@@ -123,35 +126,39 @@ def main(quick: bool = False) -> None:
     d = np.linalg.norm(tg, axis=1)
     ok = (d <= 0.87) & (d >= 0.03)
     assert np.allclose(leg.world_positions(r)[ok, 2], tg[ok], atol=1e-9)
-    sec = _best(lambda: ik.two_bone(leg, rot, "foot", tg, pole))
-    sec_np = _best(_numpy_only(lambda: ik.two_bone(leg, rot, "foot", tg, pole)), 1)
-    rows += [("two-bone, quatrig (numba)", n2, n2 / sec), ("two-bone, quatrig (numpy path)", n2, n2 / sec_np)]
+
+    def two(numpy: bool = False):
+        run = lambda: ik.two_bone(leg, rot, "foot", tg, pole)  # noqa: E731
+        return _best(_numpy_only(run), 1) if numpy else _best(run)
+
+    tb = [("two-bone, quatrig (numba)", n2, *two()), ("two-bone, quatrig (numpy path)", n2, *two(numpy=True))]
 
     # -------------------------------------------------------------- FABRIK / CCD on 10 joints
     sk = snake(10)
     nf = 2_000 if quick else 10_000
     tg = pose_targets(sk, nf, 1)
     res = ik.solve(sk, None, {"j10": tg})  # compile / load
-    sec = _best(lambda: ik.solve(sk, None, {"j10": tg}))
-    rows.append(("FABRIK 10 joints, quatrig (numba)", nf, nf / sec))
+    rows.append(("FABRIK 10 joints, quatrig (numba)", nf, *_best(lambda: ik.solve(sk, None, {"j10": tg}))))
     conv = float(res.converged.mean())
-    sec = _best(_numpy_only(lambda: ik.solve(sk, None, {"j10": tg})), 1)
-    rows.append(("FABRIK 10 joints, quatrig (numpy path)", nf, nf / sec))
+    rows.append(("FABRIK 10 joints, quatrig (numpy path)", nf,
+                 *_best(_numpy_only(lambda: ik.solve(sk, None, {"j10": tg})), 1)))  # fmt: skip
     nc = nf // 5
-    sec = _best(lambda: ik.solve(sk, None, {"j10": tg[:nc]}, method="ccd"), 1)
-    rows.append(("CCD 10 joints, quatrig (numpy)", nc, nc / sec))
+    rows.append(
+        ("CCD 10 joints, quatrig (numpy)", nc, *_best(lambda: ik.solve(sk, None, {"j10": tg[:nc]}, method="ccd"), 1))
+    )
     pts = sk.world_positions()
     lengths = np.linalg.norm(sk.offsets[1:], axis=1)
     tol = 1e-4 * lengths.sum()
     k_plain = 100 if quick else 300
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for t in tg[:k_plain]:
         plain_fabrik(pts, lengths, t, tol)
-    rows.append(("FABRIK 10 joints, plain numpy one target at a time", k_plain, k_plain / (time.perf_counter() - t0)))
+    rows.append(("FABRIK 10 joints, plain numpy one target at a time", k_plain, time.perf_counter() - t0,
+                 time.process_time() - c0))  # fmt: skip
     try:
         chain = ikpy_chain(sk)
         k_ikpy = 3 if quick else 8
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         errs = []
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -159,16 +166,21 @@ def main(quick: bool = False) -> None:
                 q = chain.inverse_kinematics(t)
                 errs.append(np.linalg.norm(chain.forward_kinematics(q)[:3, 3] - t))
         rows.append((f"ikpy {getattr(sys.modules.get('ikpy'), '__version__', '')} (median error {np.median(errs):.1e})",
-                     k_ikpy, k_ikpy / (time.perf_counter() - t0)))  # fmt: skip
+                     k_ikpy, time.perf_counter() - t0, time.process_time() - c0))  # fmt: skip
     except ImportError:
-        rows.append(("ikpy (not installed)", 0, float("nan")))
+        rows.append(("ikpy (not installed)", 0, float("nan"), float("nan")))
 
-    ref = rows[2][2]
-    print(f"\nsolves per second (FABRIK converged {conv:.1%} of random-pose targets to 1e-4 of the chain's length)")
-    print(f"{'solver':58s} {'targets':>8s} {'solves/s':>12s} {'vs quatrig FABRIK':>18s}")
-    for name, n, rate in rows:
-        ratio = ref / rate if rate == rate and rate > 0 else float("nan")
-        print(f"{name:58s} {n:8d} {rate:12,.0f} {ratio:17.1f}x")
+    def table(title, rows):
+        ref = rows[0][1] / rows[0][2]
+        print(f"\n{title}")
+        print(f"{'solver':56s} {'targets':>8s} {'solves/s':>11s} {'per CPU-s':>11s} {'quatrig numba is':>17s}")
+        for name, n, wall, cpu in rows:
+            rate, per_cpu = n / wall, n / cpu if cpu > 0 else float("nan")
+            print(f"{name:56s} {n:8d} {rate:11,.0f} {per_cpu:11,.0f} {ref / rate:15.1f}x")
+
+    table("two-bone IK, 100,000 targets (a 2-bone leg with a pole)", tb)
+    table(f"10-joint chain to 1e-4 of its length (FABRIK converged {conv:.1%} of random-pose targets)", rows)
+    print("(per CPU-s: solves per second of CPU time, all threads: what one idle core would do)")
 
     # -------------------------------------------------------------- iterations to tolerance
     print("\niterations to 1e-4 of the chain's length (10-joint chain, straight start, at most 100)")

@@ -397,22 +397,46 @@ def _build_two_bone(nb):
             amp = math.sqrt(big_a * big_a + big_b * big_b)
             g = 0.5 * (d * d - l1 * l1 - l2 * l2)
             cosv = min(max((g - k) / (amp if amp > 1e-300 else 1.0), -1.0), 1.0)
-            phi0 = math.atan2(big_b, big_a)
-            spread = 0.0 if d >= length else math.acos(cosv)
-            c1 = _j_wrap(phi0 + spread)
-            c2 = _j_wrap(phi0 - spread)
+            bendable = amp > 1e-12 * max(l1 * l2, 1e-300)
             if hinged:
-                c1 = min(max(theta + c1, lo), hi) - theta
-                c2 = min(max(theta + c2, lo), hi) - theta
-            r1 = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c1) + big_b * math.sin(c1))
-            r2_ = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c2) + big_b * math.sin(c2))
-            s1 = abs(math.sqrt(max(r1, 0.0)) - d) + 1e-9 * abs(c1)
-            s2 = abs(math.sqrt(max(r2_, 0.0)) - d) + 1e-9 * abs(c2)
-            phi = c1 if s1 <= s2 else c2
-            if not amp > 1e-12 * max(l1 * l2, 1e-300):
-                phi = 0.0
-            sp, cp = math.sin(0.5 * phi), math.cos(0.5 * phi)
-            bw, bx, by, bz = cp, hx * sp, hy * sp, hz * sp
+                phi0 = math.atan2(big_b, big_a)
+                spread = 0.0 if d >= length else math.acos(cosv)
+                c1 = min(max(theta + _j_wrap(phi0 + spread), lo), hi) - theta
+                c2 = min(max(theta + _j_wrap(phi0 - spread), lo), hi) - theta
+                r1 = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c1) + big_b * math.sin(c1))
+                r2_ = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c2) + big_b * math.sin(c2))
+                s1 = abs(math.sqrt(max(r1, 0.0)) - d) + 1e-9 * abs(c1)
+                s2 = abs(math.sqrt(max(r2_, 0.0)) - d) + 1e-9 * abs(c2)
+                phi = c1 if s1 <= s2 else c2
+                if not bendable:
+                    phi = 0.0
+                sp, cp = math.sin(0.5 * phi), math.cos(0.5 * phi)
+                bw, bx, by, bz = cp, hx * sp, hy * sp, hz * sp
+            else:
+                inv = 1.0 / (amp if amp > 1e-300 else 1.0)
+                c0, s0 = big_a * inv, big_b * inv
+                if d >= length:
+                    cs, ss = 1.0, 0.0
+                else:
+                    cs, ss = cosv, math.sqrt(max(1.0 - cosv * cosv, 0.0))
+                cos1, sin1 = c0 * cs - s0 * ss, s0 * cs + c0 * ss
+                cos2, sin2 = c0 * cs + s0 * ss, s0 * cs - c0 * ss
+                if not bendable:
+                    cphi, sphi = 1.0, 0.0
+                elif cos1 >= cos2:
+                    cphi, sphi = cos1, sin1
+                else:
+                    cphi, sphi = cos2, sin2
+                bw = 1.0 + cphi
+                if bw < 1e-12:
+                    bw, bx, by, bz = 0.0, hx, hy, hz
+                else:
+                    bx, by, bz = sphi * hx, sphi * hy, sphi * hz
+                bn = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
+                if bn < 1e-12:
+                    bw, bx, by, bz = 1.0, 0.0, 0.0, 0.0
+                else:
+                    bw, bx, by, bz = bw / bn, bx / bn, by / bn, bz / bn
             nw, nx, ny, nz = _j_qmul(bw, bx, by, bz, mw, mx, my, mz)
             nw, nx, ny, nz = _j_qmul(pmw, -pmx, -pmy, -pmz, nw, nx, ny, nz)
             nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
@@ -436,7 +460,7 @@ def _build_two_bone(nb):
                 else:
                     ux, uy, uz = tx / tn, ty / tn, tz / tn
             qw, qx, qy, qz = _j_between(ex, ey, ez, ux, uy, uz)
-            psi = twist
+            sw_w, sw_x, sw_y, sw_z = 1.0, 0.0, 0.0, 0.0
             if has_pole:
                 b1x, b1y, b1z = _j_qrot(qw, qx, qy, qz, xx, xy, xz)
                 bd = b1x * ux + b1y * uy + b1z * uz
@@ -448,9 +472,21 @@ def _build_two_bone(nb):
                 ppn = math.sqrt(ppx * ppx + ppy * ppy + ppz * ppz)
                 if mpn > 1e-9 * max(l1, 1e-300) and ppn > 1e-12:
                     crx, cry, crz = mpy * ppz - mpz * ppy, mpz * ppx - mpx * ppz, mpx * ppy - mpy * ppx
-                    psi += math.atan2(ux * crx + uy * cry + uz * crz, mpx * ppx + mpy * ppy + mpz * ppz)
-            sp, cp = math.sin(0.5 * psi), math.cos(0.5 * psi)
-            big_w, big_x, big_y, big_z = _j_qmul(cp, ux * sp, uy * sp, uz * sp, qw, qx, qy, qz)
+                    w = mpn * ppn + (mpx * ppx + mpy * ppy + mpz * ppz)
+                    if w <= 1e-12 * max(mpn * ppn, 1e-300):
+                        sw_w, ap = 0.0, 1.0
+                    else:
+                        sw_w, ap = w, ux * crx + uy * cry + uz * crz
+                    sw_x, sw_y, sw_z = ap * ux, ap * uy, ap * uz
+                    sn = math.sqrt(sw_w * sw_w + sw_x * sw_x + sw_y * sw_y + sw_z * sw_z)
+                    if sn < 1e-12:
+                        sw_w, sw_x, sw_y, sw_z = 1.0, 0.0, 0.0, 0.0
+                    else:
+                        sw_w, sw_x, sw_y, sw_z = sw_w / sn, sw_x / sn, sw_y / sn, sw_z / sn
+            if twist != 0.0:
+                sp, cp = math.sin(0.5 * twist), math.cos(0.5 * twist)
+                sw_w, sw_x, sw_y, sw_z = _j_qmul(cp, ux * sp, uy * sp, uz * sp, sw_w, sw_x, sw_y, sw_z)
+            big_w, big_x, big_y, big_z = _j_qmul(sw_w, sw_x, sw_y, sw_z, qw, qx, qy, qz)
             nw, nx, ny, nz = _j_qmul(big_w, big_x, big_y, big_z, w_r[f, 0], w_r[f, 1], w_r[f, 2], w_r[f, 3])
             nw, nx, ny, nz = _j_qmul(w_pr[f, 0], -w_pr[f, 1], -w_pr[f, 2], -w_pr[f, 3], nw, nx, ny, nz)
             nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)

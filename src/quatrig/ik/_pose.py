@@ -20,13 +20,14 @@ def check_pose(skeleton, rotations, translations):
         raise QuatrigError("expected rotations as numbers of shape (..., J, 4)") from None
     if rot.ndim < 2 or rot.shape[-2:] != (nj, 4):
         raise QuatrigError(f"expected rotations of shape (..., {nj}, 4) for {nj} joints, got {rot.shape}")
-    if not np.all(np.isfinite(rot)):
+    n2 = np.einsum("...i,...i->...", rot, rot)  # one pass: NaN/inf propagate, zeros show as 0
+    lo, hi = (float(n2.min()), float(n2.max())) if n2.size else (1.0, 1.0)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
         raise QuatrigError("rotations contain NaN or infinity")
-    n = np.linalg.norm(rot, axis=-1, keepdims=True)
-    if np.any(n < 1e-12):
+    if lo < 1e-24:
         raise QuatrigError("rotations contain a zero quaternion")
-    if np.any(np.abs(n - 1.0) > 2e-12):  # unit input is kept bit for bit (untouched joints stay identical)
-        rot = rot / n
+    if lo < 1.0 - 4e-12 or hi > 1.0 + 4e-12:  # unit input is kept bit for bit (untouched joints stay identical)
+        rot = rot / np.sqrt(n2)[..., None]
     trans = None
     lead = rot.shape[:-2]
     if translations is not None:

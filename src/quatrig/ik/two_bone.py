@@ -198,45 +198,76 @@ def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, sof
     amp = np.sqrt(big_a * big_a + big_b * big_b)
     g = 0.5 * (d * d - l1 * l1 - l2 * l2)
     cosv = np.clip((g - k) / np.where(amp > 1e-300, amp, 1.0), -1.0, 1.0)
-    phi0 = np.arctan2(big_b, big_a)
-    spread = np.where(d >= length, 0.0, np.arccos(cosv))  # full extension: exactly straight
-    cands = _wrap(np.stack([phi0 + spread, phi0 - spread], axis=-1))
+    bendable = amp > 1e-12 * np.maximum(l1 * l2, 1e-300)
     if hinged:
+        # in angles: the two solutions φ0 ± acos(cosv), each clamped to the hinge's range; the one that
+        # reaches d best (the smaller change when both do)
+        phi0 = np.arctan2(big_b, big_a)
+        spread = np.where(d >= length, 0.0, np.arccos(cosv))  # full extension: exactly straight
+        cands = _wrap(np.stack([phi0 + spread, phi0 - spread], axis=-1))
         frame_d = m.qmul(m.qconj(lim.rest[mj]), r_mid)
         frame_d = np.where(frame_d[..., :1] < 0, -frame_d, frame_d)
         theta = 2.0 * np.arctan2(m.dot(frame_d[..., 1:], lim.axis[mj]), frame_d[..., 0])
         lo, hi = lim.twist[mj]
-        new_theta = np.clip(theta[..., None] + cands, lo, hi)
-        cands = new_theta - theta[..., None]
-    reach2 = (
-        l1[..., None] ** 2
-        + l2[..., None] ** 2
-        + 2 * (k[..., None] + big_a[..., None] * np.cos(cands) + big_b[..., None] * np.sin(cands))
-    )
-    err = np.abs(np.sqrt(np.maximum(reach2, 0.0)) - d[..., None])
-    score = err + 1e-9 * np.abs(cands)  # equal reach: the smaller change
-    pick = np.argmin(score, axis=-1)
-    phi = np.take_along_axis(cands, pick[..., None], axis=-1)[..., 0]
-    phi = np.where(amp > 1e-12 * np.maximum(l1 * l2, 1e-300), phi, 0.0)
-    bend = m.axis_angle(h, phi)
+        cands = np.clip(theta[..., None] + cands, lo, hi) - theta[..., None]
+        reach2 = (
+            l1[..., None] ** 2
+            + l2[..., None] ** 2
+            + 2 * (k[..., None] + big_a[..., None] * np.cos(cands) + big_b[..., None] * np.sin(cands))
+        )
+        err = np.abs(np.sqrt(np.maximum(reach2, 0.0)) - d[..., None])
+        score = err + 1e-9 * np.abs(cands)
+        pick = np.argmin(score, axis=-1)
+        phi = np.where(bendable, np.take_along_axis(cands, pick[..., None], axis=-1)[..., 0], 0.0)
+        bend = m.axis_angle(h, phi)
+    else:
+        # no trigonometry: cos/sin of φ0 ± s from cos φ0 = A/amp, sin φ0 = B/amp, cos s = cosv; both solutions
+        # reach d, so take the smaller turn (the larger cosine; the first on a tie)
+        inv = 1.0 / np.where(amp > 1e-300, amp, 1.0)
+        c0, s0 = big_a * inv, big_b * inv
+        full = d >= length
+        cs = np.where(full, 1.0, cosv)
+        ss = np.where(full, 0.0, np.sqrt(np.maximum(1.0 - cosv * cosv, 0.0)))
+        cos1, sin1 = c0 * cs - s0 * ss, s0 * cs + c0 * ss
+        cos2, sin2 = c0 * cs + s0 * ss, s0 * cs - c0 * ss
+        first = cos1 >= cos2
+        cphi = np.where(bendable, np.where(first, cos1, cos2), 1.0)
+        sphi = np.where(bendable, np.where(first, sin1, sin2), 0.0)
+        bend = _half_turn_quat(h, cphi, sphi)
     new_mid = m.qmul(m.qconj(w_pm), m.qmul(bend, w_m))
     c1 = b + m.rot(bend, y)
     # turn the root: end onto the target direction
     end_dir = m.unit(c1 - a, m.unit(x, np.array([0.0, 1.0, 0.0])))
     tdir = m.unit(to_t, end_dir)
     q = m.between(c1 - a, tdir)
-    # swivel about the root→target axis: the mid toward the pole, then the extra twist
-    psi = np.full(tdir.shape[:-1], float(twist))
+    # swivel about the root→target axis: the mid toward the pole (the turn about tdir taking the mid's
+    # offset onto the pole's, both ⊥ tdir), then the extra twist
+    swivel = np.broadcast_to(m.IDENTITY, q.shape)
     if pole is not None:
         b1 = m.rot(q, x)
         mp = b1 - m.dot(b1, tdir)[..., None] * tdir
         pp = (pole - a) - m.dot(pole - a, tdir)[..., None] * tdir
-        ok = (m.norm(mp) > 1e-9 * np.maximum(l1, 1e-300)) & (m.norm(pp) > 1e-12)
-        ang = np.arctan2(m.dot(tdir, m.cross(mp, pp)), m.dot(mp, pp))
-        psi = psi + np.where(ok, ang, 0.0)
-    big_q = m.qmul(m.axis_angle(tdir, psi), q)
+        nm, npp = m.norm(mp), m.norm(pp)
+        ok = (nm > 1e-9 * np.maximum(l1, 1e-300)) & (npp > 1e-12)
+        w = nm * npp + m.dot(mp, pp)
+        axis_part = m.dot(tdir, m.cross(mp, pp))
+        opposite = w <= 1e-12 * np.maximum(nm * npp, 1e-300)
+        sw = np.concatenate([np.where(opposite, 0.0, w)[..., None],
+                             np.where(opposite, 1.0, axis_part)[..., None] * tdir], axis=-1)  # fmt: skip
+        swivel = np.where(ok[..., None], m.qnormalize(sw), m.IDENTITY)
+    if twist:
+        swivel = m.qmul(m.axis_angle(tdir, np.full(tdir.shape[:-1], float(twist))), swivel)
+    big_q = m.qmul(swivel, q)
     new_root = m.qmul(m.qconj(w_pr), m.qmul(big_q, w_r))
     return m.qnormalize(new_root), m.qnormalize(new_mid)
+
+
+def _half_turn_quat(h, cphi, sphi):
+    """Rotation by φ about the unit h from cos φ and sin φ: normalize(1 + cos φ, sin φ h); (0, h) at φ = π."""
+    w = 1.0 + cphi
+    half = w < 1e-12
+    q = np.concatenate([np.where(half, 0.0, w)[..., None], np.where(half, 1.0, sphi)[..., None] * h], axis=-1)
+    return m.qnormalize(q)
 
 
 def _wrap(x):
