@@ -15,5 +15,5 @@ ruff = shutil.which("ruff")
 @pytest.mark.skipif(ruff is None, reason="ruff is not installed (pip install -e '.[test]')")
 @pytest.mark.parametrize("args", [["check"], ["format", "--check"]])
 def test_ruff(args):
-    out = subprocess.run([ruff, *args, "src", "tests", "benchmarks"], cwd=ROOT, capture_output=True, text=True)
+    out = subprocess.run([ruff, *args, "src", "tests", "benchmarks", "tools"], cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-1000:]

@@ -54,17 +54,64 @@ _state: dict = {}
 
 
 def numba_enabled() -> bool:
-    """True when numba kernels may be used: numba importable and ``QUATRIG_NUMBA`` is not ``0``."""
+    """True when numba kernels may be used: numba importable and ``QUATRIG_NUMBA`` is not ``0``.
+
+    The first call imports numba and prepares its threading layer (see :func:`_choose_threading_layer`),
+    so every module gates its numba code on this function before it runs a parallel kernel.
+    """
     if os.environ.get("QUATRIG_NUMBA", "1") == "0":
         return False
     if "ok" not in _state:
         try:
-            import numba  # noqa: F401
+            import numba
 
+            _choose_threading_layer(numba)
             _state["ok"] = True
         except Exception:  # pragma: no cover - numba missing or broken
             _state["ok"] = False
     return _state["ok"]
+
+
+def _tbb_library() -> str | None:
+    """Path of the TBB runtime shipped by the ``tbb`` wheel (``libtbb.so.12``, ``libtbb.12.dylib``,
+    ``tbb12.dll``), or None when that distribution is not installed."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("tbb")
+    except metadata.PackageNotFoundError:
+        return None
+    wanted = {"libtbb.so.12", "libtbb.12.dylib", "tbb12.dll"}
+    for f in dist.files or ():
+        if f.name in wanted:
+            path = os.path.realpath(dist.locate_file(f))
+            if os.path.isfile(path):
+                return path
+    return None
+
+
+def _load_tbb() -> str | None:
+    """Load the ``tbb`` wheel's runtime into the process (RTLD_GLOBAL) so numba's TBB layer finds it.
+
+    pip puts ``libtbb.so.12`` in ``<venv>/lib``, which the dynamic loader does not search, so without
+    this numba cannot load its TBB layer.  Once a library of that soname is loaded, numba's ``tbbpool``
+    extension binds to it.  Returns the path loaded, or None.
+    """
+    path = _tbb_library()
+    if path is None:
+        return None
+    import ctypes
+
+    try:
+        if os.name == "nt":  # pragma: no cover - Windows: numba's extension resolves DLLs from added dirs
+            os.add_dll_directory(os.path.dirname(path))
+            ctypes.CDLL(path)
+        else:
+            ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+    except OSError:  # pragma: no cover - a broken wheel: numba falls back to workqueue
+        return None
+    _state["tbb_path"] = path
+    return path
 
 
 # ----------------------------------------------------------------------------- numba kernels
@@ -286,21 +333,29 @@ def run(name: str, *args):
 
 
 def _choose_threading_layer(numba) -> None:
-    """Prefer numba's TBB threading layer (then OpenMP, then workqueue), unless the user chose one.
+    """Make numba's threading layer fork-safe: TBB (loaded from the ``tbb`` wheel), else workqueue.
 
-    TBB is both thread-safe and fork-safe: quatrig is used inside PyTorch DataLoader workers and
-    multiprocessing pools, and GNU OpenMP (the OpenMP numba finds on Linux) aborts any child forked
-    after a parallel region ("fork() called from a process already using GNU OpenMP").  The ``tbb``
-    wheel is a dependency where PyPI has one.  If OpenMP is chosen after all, idle threads wait
-    passively (``OMP_WAIT_POLICY=PASSIVE``, set only if unset): spinning threads collapse on a busy
-    machine (an 8192-quaternion product took 10 ms instead of 0.15 ms).  Both settings only take
-    effect if no parallel numba code has run in the process yet.
+    quatrig runs inside PyTorch DataLoader workers and multiprocessing pools, and GNU OpenMP (the
+    OpenMP numba finds on Linux) aborts any child forked after a parallel region ("fork() called from
+    a process already using GNU OpenMP").  TBB is thread- and fork-safe; the ``tbb`` wheel is a
+    dependency on x86-64 and is loaded from wherever pip put it (:func:`_load_tbb`).  Where there is
+    no TBB (macOS arm64, aarch64, a broken wheel) numba's own ``workqueue`` layer is used: fork-safe
+    too, but it runs one parallel region at a time.  OpenMP is never chosen by quatrig; a user who
+    sets ``NUMBA_THREADING_LAYER`` (or ``..._PRIORITY``) keeps that choice, and then idle OpenMP
+    threads wait passively (``OMP_WAIT_POLICY=PASSIVE`` if unset: spinning threads collapse on a busy
+    machine).  Takes effect only before the first parallel numba region of the process runs.
     """
+    if _state.get("layer_chosen"):
+        return
+    _state["layer_chosen"] = True
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     if "NUMBA_THREADING_LAYER" in os.environ or "NUMBA_THREADING_LAYER_PRIORITY" in os.environ:
         return
     if numba.config.THREADING_LAYER == "default":
-        numba.config.THREADING_LAYER_PRIORITY = ["tbb", "omp", "workqueue"]
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+        _load_tbb()
+        # numba's "forksafe" request: TBB when it loads, else workqueue (on Linux it never takes GNU
+        # OpenMP; on macOS/Windows it may take their OpenMP runtimes, which are fork-safe)
+        numba.config.THREADING_LAYER = "forksafe"
 
 
 def kernel(name: str):
@@ -314,9 +369,9 @@ def kernel(name: str):
         import numba
 
         if "types" not in _state:
+            _choose_threading_layer(numba)
             _state["types"] = _types(numba)
             _state["numba"] = numba
-            _choose_threading_layer(numba)
         k = _state[name] = _BUILDERS[name](numba, _state["types"])
     return k
 
