@@ -205,3 +205,12 @@ def test_gimbal_legends_sit_below_the_curves():
             assert not t.get_window_extent(r).overlaps(leg)
     lo, hi = fig.axes[0].get_ylim()
     assert lo < -180 and hi > 180  # the wrapping curves do not run into the frame
+
+
+@pytest.mark.parametrize("size", [1, 3, 5, 15])
+def test_median_filter_equals_scipy(size, rng):
+    from scipy.ndimage import median_filter
+
+    x = rng.normal(size=(40, 3, 4))
+    want = median_filter(x, size=(size, 1, 1), mode="nearest")
+    np.testing.assert_array_equal(plot.median_filter_frames(x, size), want)

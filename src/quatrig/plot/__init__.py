@@ -51,6 +51,27 @@ def _minor(names, parents) -> np.ndarray:
     return minor
 
 
+def median_filter_frames(x: np.ndarray, size: int) -> np.ndarray:
+    """Running median of ``x`` (F, ...) over ``size`` (odd) frames along axis 0, edges repeated.
+
+    y[f] = median(x[f - size//2 : f + size//2 + 1]), indices clamped to [0, F-1] (scipy's
+    ``median_filter(x, size=(size, 1, ...), mode="nearest")``).
+
+    Examples
+    --------
+    >>> median_filter_frames(np.array([0.0, 9.0, 1.0, 2.0, 3.0]), 3)
+    array([0., 1., 2., 2., 3.])
+    >>> median_filter_frames(np.zeros((4, 2, 3)), 3).shape
+    (4, 2, 3)
+    """
+    if size < 1 or size % 2 == 0:
+        raise ValueError(f"expected an odd size ≥ 1, got {size}")
+    h = size // 2
+    padded = np.concatenate([np.repeat(x[:1], h, axis=0), x, np.repeat(x[-1:], h, axis=0)], axis=0)
+    windows = np.lib.stride_tricks.sliding_window_view(padded, size, axis=0)
+    return np.median(windows, axis=-1)
+
+
 def choose_joints(clip: Clip, n: int = 4) -> list[int]:
     """Up to ``n`` joints that move most: largest rotation travel of the median-filtered local rotations.
 
@@ -65,8 +86,6 @@ def choose_joints(clip: Clip, n: int = 4) -> list[int]:
     >>> [clip.skeleton.names[j] for j in choose_joints(clip, 2)]
     ['LeftLowerArm', 'RightLowerArm']
     """
-    from scipy.ndimage import median_filter
-
     from ..quat import angle, normalize, unroll
 
     t = _frames(clip, 600)
@@ -74,7 +93,7 @@ def choose_joints(clip: Clip, n: int = 4) -> list[int]:
     if len(t) > 2:
         rate = (len(t) - 1) / max(float(t[-1] - t[0]), 1e-9)
         k = int(max(3, min(2 * (int(0.05 * rate) // 1) + 1, 15)))
-        q = normalize(median_filter(unroll(rot, axis=0), size=(k, 1, 1), mode="nearest"))
+        q = normalize(median_filter_frames(unroll(rot, axis=0), k))
         travel = np.sum(angle(q[:-1], q[1:]), axis=0)
     else:
         travel = np.zeros(rot.shape[1])
