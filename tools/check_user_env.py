@@ -38,6 +38,8 @@ def main() -> int:
     # 1. every module imports
     n = 0
     for mod in pkgutil.walk_packages(quatrig.__path__, "quatrig."):
+        if mod.name.endswith("__main__"):  # runs the CLI
+            continue
         try:
             importlib.import_module(mod.name)
             n += 1
