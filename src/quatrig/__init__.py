@@ -15,8 +15,18 @@ from .skeleton import Pose, Skeleton, WorldPose
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """``quatrig.ik`` (joint limits and inverse kinematics) imports on first use."""
+    if name == "ik":
+        import importlib
+
+        return importlib.import_module(".ik", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
-    "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
+    "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__", "ik",
 ]  # fmt: skip

@@ -96,7 +96,7 @@ def test_limits_never_violated_and_untouched_joints_identical():
         inside -= {sk.index("LeftHand"), sk.index("RightHand")}
         outside = [j for j in range(len(sk)) if j not in inside]
         assert np.array_equal(res.rotations[:, outside], start[:, outside])
-        assert np.median(res.error) < 0.03, (method, np.median(res.error))  # limits: approximate (docs)
+        assert np.median(res.error) < 0.005, (method, np.median(res.error))
 
 
 def test_sub_bases_two_hands_and_head():

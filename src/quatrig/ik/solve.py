@@ -95,8 +95,9 @@ def solve(
 
     Notes
     -----
-    FABRIK's backward pass knows no limits; where its iterations stall short of a target with limits on,
-    the remaining iterations are CCD sweeps (which apply the limits joint by joint).  A single chain
+    FABRIK's backward pass knows no limits: with limits on, FABRIK runs at most half of ``max_iterations``
+    (an iteration that makes a pose worse is undone, and a pose stops when its error improves by less than
+    2 %), and the rest are CCD sweeps, which apply the limits joint by joint.  A single chain
     whose target is out of reach is laid straight toward it (bone lengths never change); a target on the
     base gives a defined pose.  Poses stop iterating when they converge or the error stops improving.
 
@@ -232,6 +233,9 @@ def _iterate_fabrik(cs, local, world, offs, base_pos, base_pw, pos, tg, lim, lim
         total = np.sum(m.norm(offs)[:, 1:], axis=1)
         far = m.norm(tg[:, 0] - base_pos) >= total
     k = 0
+    limited = bool(lim_mask.any())
+    if limited:  # with limits FABRIK converges slowly or not at all: leave at least half to the CCD finish
+        max_iter = max(1, max_iter // 2)
     while len(act) and k < max_iter:
         want = fabrik.backward_pass(cs, pos[act], offs[act], tg[act])
         if cs.single:
@@ -240,11 +244,19 @@ def _iterate_fabrik(cs, local, world, offs, base_pos, base_pw, pos, tg, lim, lim
                 want[f] = fabrik.straight(cs, base_pos[act][f], offs[act][f], tg[act][f, 0])
         loc = local[act]
         w, p = fabrik.forward_pass(cs, want, loc, offs[act], base_pos[act], base_pw[act], lim, lim_mask)
-        local[act], world[act], pos[act] = loc, w, p
         k += 1
-        iters[act] = k
         new_err = np.max(m.norm(p[:, cs.effectors] - tg[act]), axis=1)
-        stalled = (err[act] - new_err) <= 1e-6 * tol
+        better = new_err <= err[act]
+        if limited:  # an iteration that made things worse is undone (the poses that stop keep their best)
+            sel = act[better]
+            local[sel], world[sel], pos[sel] = loc[better], w[better], p[better]
+            iters[act] = k
+            stalled = (err[act] - new_err) <= np.maximum(1e-6 * tol, 0.02 * new_err)
+            new_err = np.minimum(new_err, err[act])
+        else:
+            local[act], world[act], pos[act] = loc, w, p
+            iters[act] = k
+            stalled = (err[act] - new_err) <= 1e-6 * tol
         err[act] = new_err
         keep = (new_err > tol) & ~stalled
         if cs.single:
