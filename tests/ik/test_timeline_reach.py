@@ -93,3 +93,19 @@ def test_file_errors_name_the_key(tmp_path, extra, key):
     with pytest.raises(FormatError) as e:
         quatrig.load(p)
     assert key in str(e.value) and e.value.line is not None
+
+
+def test_json_file_and_pickle(tmp_path):
+    import json
+    import pickle
+
+    data = {"fps": 10, "duration": 1, "skeleton": {"figure": "humanoid"},
+            "limits": {"preset": "none", "LeftLowerArm": {"hinge": [0, -1, 0], "range": [0, 90]}},
+            "move": [{"bone": "LeftHand", "reach": [0.4, 1.2, 0.3], "start": 0, "duration": 1}]}  # fmt: skip
+    p = tmp_path / "r.json"
+    p.write_text(json.dumps(data))
+    clip = quatrig.load(p)
+    lim = clip.skeleton.limits
+    assert list(lim.specs) == ["LeftLowerArm"] and lim["LeftLowerArm"].twist[1] == pytest.approx(np.pi / 2)
+    sk = pickle.loads(pickle.dumps(humanoid()))
+    assert sk.limits == humanoid().limits and sk == humanoid()
