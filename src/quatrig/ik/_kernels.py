@@ -176,8 +176,9 @@ def _build_fabrik_rot(nb):
     @nb.njit(sig, parallel=True, cache=True, nogil=True)
     def fabrik_rot_nb(local, offs, base_pos, base_pw, target, tol, max_iter, iters, pos):
         n, nj = local.shape[0], local.shape[1]
+        scratch = np.empty((n, nj - 1))  # bone lengths, one row per frame (one allocation)
         for f in nb.prange(n):
-            lengths = np.empty(nj - 1)
+            lengths = scratch[f]
             for i in range(nj - 1):
                 ox, oy, oz = offs[f, i + 1, 0], offs[f, i + 1, 1], offs[f, i + 1, 2]
                 lengths[i] = math.sqrt(ox * ox + oy * oy + oz * oz)

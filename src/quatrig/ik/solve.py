@@ -148,8 +148,12 @@ def solve(
     tg = np.stack([np.broadcast_to(p, lead + (3,)).reshape(n, 3) for p in tpos], axis=1)
     js = cs.joints
     base = js[0]
-    offs = trans_n[:, js]
-    local = rot_n[:, js].copy()
+    offs = np.broadcast_to(sk.offsets[js], (n, cs.n, 3)) if trans is None else trans_n[:, js]
+    # the output, with the solved joints' rotations as a view into it when they are contiguous (a chain)
+    out = np.empty((n, len(sk), 4))
+    out[...] = rot_n
+    contiguous = int(js[-1] - js[0]) + 1 == len(js)
+    local = out[:, js[0] : js[-1] + 1] if contiguous else out[:, js].copy()
     lengths = m.norm(offs[:1]) if trans is None else m.norm(offs)
     if tolerance is None:
         tolerance = 1e-4 * float(np.max(np.sum(lengths[:, 1:], axis=1)) if n else 0.0)
@@ -197,8 +201,8 @@ def solve(
         wr_s, pos_s, iters = _iterate_ccd(cs, local, wr_s, pos_s, base_pw, tg, lim, lim_mask, tolerance,
                                           max_iterations)  # fmt: skip
 
-    out = rot_n.copy()
-    out[:, js] = local
+    if not contiguous:
+        out[:, js] = local
     # effector orientations
     for k, q in enumerate(trot):
         if q is None:
