@@ -148,7 +148,6 @@ def test_human_knee_and_elbow_bend_the_right_way():
     [
         ("bvh11_cmu_131_01.bvh", "LeftKnee", "LeftElbow"),
         ("fairmotion_cmu_01_01.bvh", "LeftLeg", "LeftForeArm"),
-        ("bandainamco_dataset-2_walk_elderly_004.bvh", "LowerLeg_L", "LowerArm_L"),
         ("games105_labS_mixamo_motion.bvh", "mixamorig:LeftLeg", "mixamorig:LeftForeArm"),
         ("games105_lab1_walk60.bvh", "lKnee", "lElbow"),
     ],
@@ -165,3 +164,29 @@ def test_name_patterns_on_corpus_rigs(pattern, knee, elbow):
     k = clip.skeleton.index(knee)
     v = lim.violations(rot)[:, k]
     assert np.median(v) < math.radians(10), np.degrees(np.median(v))
+
+
+def test_hinge_axes_fitted_to_recorded_motion():
+    files = corpus_files("bvh", "fairmotion_cmu_01_01.bvh")
+    if not files:
+        pytest.skip("corpus absent")
+    clip = quatrig.load(files[0])
+    sk = clip.skeleton
+    e = sk.index("LeftForeArm")
+    guessed = ik.human_limits(sk).violations(clip.rotations)[:, e]
+    fitted = ik.human_limits(sk, motion=clip).violations(clip.rotations)[:, e]
+    # CMU's elbows flex about an axis ~30° off the anatomical guess: the fit finds it
+    assert np.percentile(guessed, 90) > np.radians(30) and np.percentile(fitted, 90) < np.radians(2)
+
+
+def test_rest_pose_not_standing_needs_a_pose():
+    files = corpus_files("bvh", "bandainamco_dataset-2_walk_elderly_004.bvh")
+    if not files:
+        pytest.skip("corpus absent")
+    clip = quatrig.load(files[0])
+    with pytest.raises(QuatrigError, match="not standing"):
+        ik.human_limits(clip.skeleton)  # every Bandai-Namco bone points along +X at rest
+    lim = ik.human_limits(clip.skeleton, pose=clip.rotations[0], motion=clip)
+    assert np.array_equal(lim.rest, clip.rotations[0] / np.linalg.norm(clip.rotations[0], axis=1, keepdims=True))
+    knee = clip.skeleton.index("LowerLeg_L")
+    assert np.percentile(lim.violations(clip.rotations)[:, knee], 90) < np.radians(5)

@@ -42,6 +42,7 @@ import re
 
 import numpy as np
 
+from ..errors import QuatrigError
 from .limits import JointLimit, Limits, cone, hinge
 
 __all__ = ["human_limits", "limb_roles"]
@@ -166,10 +167,10 @@ def limb_roles(skeleton) -> dict[int, tuple[str, int]]:
     return roles
 
 
-def _frame(sk, roles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(up, left, forward) world directions of the figure at rest."""
+def _frame(sk, roles, pose=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(up, left, forward) world directions of the figure at rest (or in ``pose``)."""
     up = np.array([0.0, 1.0, 0.0])
-    pos = sk.world_positions()
+    pos = sk.world_positions(pose)
     left = None
     for role in ("hip", "shoulder", "knee", "elbow"):
         ls = [j for j, (r, s) in roles.items() if r == role and s > 0]
@@ -242,8 +243,26 @@ def _signed_twist(a, ref_from, ref_to, positive_name_ext, negative_ext):
     return (-negative_ext, positive_name_ext) if s >= 0 else (-positive_name_ext, negative_ext)
 
 
-def human_limits(skeleton) -> Limits:
+def human_limits(skeleton, pose=None, motion=None) -> Limits:
     """Human ranges of motion on a humanoid skeleton, found from its joint names (see the module text).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    pose : (J, 4) array_like, optional
+        Local rotations of a standing pose (T-pose or A-pose) the ranges are measured from (the limits'
+        ``reference``); default the skeleton's rest.  Needed when the rest pose is not standing (Bandai-Namco
+        BVH rigs put every bone along +X): pass e.g. a frame where the figure stands.
+    motion : Clip or (F, J, 4) array_like, optional
+        Recorded local rotations to fit the hinges' axes to (knees, elbows, toes): each hinge turns about
+        the principal axis of that joint's recorded rotations (frames bent by more than 10°), when it lies
+        within 60° of the anatomical guess (CMU's elbows, for one, flex about an axis tilted ~30° from the
+        frontal-plane normal).  The ranges stay the anatomical ones.
+
+    Raises
+    ------
+    QuatrigError
+        When the reference pose is not standing (thighs not pointing down, or the spine not up, within 45°).
 
     Examples
     --------
@@ -254,25 +273,44 @@ def human_limits(skeleton) -> Limits:
     """
     sk = skeleton
     roles = limb_roles(sk)
-    up, left, fwd = _frame(sk, roles)
-    wp = sk.fk(None)
+    if pose is not None:
+        pose = np.asarray(pose, dtype=np.float64)
+        if pose.shape != (len(sk), 4):
+            raise QuatrigError(f"human_limits: expected pose of shape ({len(sk)}, 4), got {pose.shape}")
+        pose = pose / np.linalg.norm(pose, axis=1, keepdims=True)
+    up, left, fwd = _frame(sk, roles, pose)
+    wp = sk.fk(pose)
     wr, pos = wp.rotations, wp.positions
+    _check_standing(sk, roles, pos, up, pose is None)
+    recorded = None
+    if motion is not None:
+        recorded = np.asarray(getattr(motion, "rotations", motion), dtype=np.float64)
+        if recorded.ndim != 3 or recorded.shape[1:] != (len(sk), 4):
+            raise QuatrigError(
+                f"human_limits: expected motion rotations of shape (F, {len(sk)}, 4), got {recorded.shape}"
+            )
+    ref = sk.rest_rotations if pose is None else pose
     n_spine = max(1, sum(1 for r, _ in roles.values() if r == "spine"))
     n_neck = max(1, sum(1 for r, _ in roles.values() if r in ("neck", "head")))
     out: dict[int, JointLimit] = {}
+
+    def hinge_axis(j, guess_world):
+        guess = _to_local(wr[j], guess_world)
+        return guess if recorded is None else _fit_axis(recorded[:, j], ref[j], guess)
+
     for j, (role, side) in roles.items():
         a = _bone_dir(sk, wr, pos, j)
         out_dir = left * (side if side else 1)
         w = wr[j]
         if role == "knee":
             h = np.cross(a, -fwd)  # positive flexion moves the shin backward
-            out[j] = hinge(_to_local(w, _perp(h, a)), math.radians(-5), math.radians(135))
+            out[j] = hinge(hinge_axis(j, _perp(h, a)), math.radians(-5), math.radians(135))
         elif role == "elbow":
             h = np.cross(a, fwd)  # positive flexion moves the forearm forward
-            out[j] = hinge(_to_local(w, _perp(h, a)), math.radians(-5), math.radians(150))
+            out[j] = hinge(hinge_axis(j, _perp(h, a)), math.radians(-5), math.radians(150))
         elif role == "toe":
             h = np.cross(a, up)  # positive: toes up (extension)
-            out[j] = hinge(_to_local(w, _perp(h, a)), math.radians(-40), math.radians(70))
+            out[j] = hinge(hinge_axis(j, _perp(h, a)), math.radians(-40), math.radians(70))
         elif role == "hip":
             tw = _signed_twist(a, fwd, out_dir, 45, 45)
             out[j] = _directional_cone(a, w, fwd, (120, 30), out_dir, (45, 30), tw)
@@ -296,4 +334,36 @@ def human_limits(skeleton) -> Limits:
         elif role in ("neck", "head"):
             k = n_neck
             out[j] = _directional_cone(a, w, fwd, (50 / k, 60 / k), left, (45 / k, 45 / k), (-70 / k, 70 / k))
-    return Limits(sk, {sk.names[j]: lim for j, lim in sorted(out.items())})
+    return Limits(sk, {sk.names[j]: lim for j, lim in sorted(out.items())}, reference=pose)
+
+
+def _fit_axis(rot: np.ndarray, ref: np.ndarray, guess: np.ndarray) -> np.ndarray:
+    """The principal rotation axis of one joint's recorded rotations (F, 4) relative to ``ref``, signed like
+    ``guess`` (joint frame); ``guess`` itself when too few frames bend or the fit is far from it."""
+    from ._math import logmap, qconj, qmul
+
+    rv = logmap(qmul(qconj(ref), rot))
+    ang = np.linalg.norm(rv, axis=1)
+    big = ang > math.radians(10)
+    if big.sum() < 20:
+        return guess
+    _, _, vt = np.linalg.svd(rv[big], full_matrices=False)
+    axis = vt[0] / np.linalg.norm(vt[0])
+    axis = axis if np.dot(axis, guess) >= 0 else -axis
+    return axis if np.dot(axis, guess) >= math.cos(math.radians(60)) else guess
+
+
+def _check_standing(sk, roles, pos, up, at_rest: bool) -> None:
+    cos45 = math.cos(math.radians(45))
+    for j, (role, _) in roles.items():
+        if role not in ("hip", "spine"):
+            continue
+        d = _bone_dir(sk, None, pos, j)
+        want = -up if role == "hip" else up
+        if float(np.dot(d, want)) < cos45:
+            where = "rest pose" if at_rest else "pose given"
+            raise QuatrigError(
+                f"human_limits: the {where} is not standing ({sk.names[j]!r} points {np.round(d, 2).tolist()}, "
+                f"not {'down' if role == 'hip' else 'up'}); pass pose= the local rotations of a standing frame "
+                "(e.g. clip.rotations[0])"
+            )

@@ -225,6 +225,10 @@ class Limits:
     skeleton : Skeleton
     joints : mapping of joint name (or index) → :class:`JointLimit`
         Joints not named are free.
+    reference : (J, 4) array_like, optional
+        The local rotations the limits are measured from (d = reference⁻¹ · r); default the skeleton's rest
+        rotations.  For rigs whose rest pose is not a natural one (Bandai-Namco BVH puts every bone along +X),
+        a standing pose.
 
     Attributes
     ----------
@@ -248,10 +252,16 @@ class Limits:
     0.0
     """
 
-    def __init__(self, skeleton, joints: Mapping | None = None) -> None:
+    def __init__(self, skeleton, joints: Mapping | None = None, *, reference=None) -> None:
         self.names: tuple[str, ...] = tuple(skeleton.names)
         nj = len(self.names)
-        self.rest = np.array(skeleton.rest_rotations, dtype=np.float64)
+        if reference is None:
+            self.rest = np.array(skeleton.rest_rotations, dtype=np.float64)
+        else:
+            ref = np.asarray(reference, dtype=np.float64)
+            if ref.shape != (nj, 4) or not np.all(np.isfinite(ref)) or np.any(np.linalg.norm(ref, axis=1) < 1e-12):
+                raise QuatrigError(f"Limits: expected reference rotations of shape ({nj}, 4), finite and non-zero")
+            self.rest = ref / np.linalg.norm(ref, axis=1, keepdims=True)
         self.kind = np.zeros(nj, dtype=np.int8)
         self.axis = np.tile([0.0, 1.0, 0.0], (nj, 1))
         self.u = np.tile([1.0, 0.0, 0.0], (nj, 1))
@@ -313,12 +323,12 @@ class Limits:
 
     def rebind(self, skeleton) -> Limits:
         """The same limits on another skeleton with the same joint names (axes kept as resolved)."""
-        return Limits(skeleton, self.specs)
+        return Limits(skeleton, self.specs, reference=self.rest)
 
     def restricted(self, joints) -> Limits:
         """Only the limits of ``joints`` (names); the others become free."""
         keep = set(joints)
-        out = object.__new__(Limits)
+        out = object.__new__(Limits)  # same arrays (read-only), fewer limited joints
         out.__dict__.update(self.__dict__)
         out.specs = {k: s for k, s in self.specs.items() if k in keep}
         kind = np.array(self.kind)
