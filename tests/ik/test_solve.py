@@ -152,3 +152,17 @@ def test_random_chains(seed, n, method):
     err = np.linalg.norm(pos[:, -1] - tg, axis=1)
     assert np.all(err[res.converged] <= res.tolerance * (1 + 1e-9))
     assert np.mean(res.converged) >= 0.75
+
+
+@pytest.mark.parametrize("method", ["fabrik", "ccd"])
+def test_root_motion_through_translations(method):
+    sk = humanoid()
+    f = 5
+    trans = np.broadcast_to(sk.offsets, (f, len(sk), 3)).copy()
+    trans[:, 0] = [[x, 0.95, 0.5 * x] for x in np.linspace(0, 2, f)]  # the hips walk away
+    hips = trans[:, 0]
+    tg = hips + [0.45, 0.25, 0.35]
+    res = ik.solve(sk, None, {"LeftHand": tg}, root="LeftShoulder", translations=trans, method=method,
+                   limits=False, max_iterations=200)  # fmt: skip
+    hand = sk.world_positions(res.rotations, trans)[:, sk.index("LeftHand")]
+    assert np.all(res.converged) and np.allclose(hand, tg, atol=res.tolerance * 1.001)
