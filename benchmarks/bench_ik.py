@@ -142,10 +142,11 @@ def main(quick: bool = False) -> None:
     conv = float(res.converged.mean())
     rows.append(("FABRIK 10 joints, quatrig (numpy path)", nf,
                  *_best(_numpy_only(lambda: ik.solve(sk, None, {"j10": tg})), 1)))  # fmt: skip
+    ik.solve(sk, None, {"j10": tg}, method="ccd")  # compile / load
+    rows.append(("CCD 10 joints, quatrig (numba)", nf, *_best(lambda: ik.solve(sk, None, {"j10": tg}, method="ccd"))))
     nc = nf // 5
-    rows.append(
-        ("CCD 10 joints, quatrig (numpy)", nc, *_best(lambda: ik.solve(sk, None, {"j10": tg[:nc]}, method="ccd"), 1))
-    )
+    ccd_np = _numpy_only(lambda: ik.solve(sk, None, {"j10": tg[:nc]}, method="ccd"))
+    rows.append(("CCD 10 joints, quatrig (numpy path)", nc, *_best(ccd_np, 1)))
     pts = sk.world_positions()
     lengths = np.linalg.norm(sk.offsets[1:], axis=1)
     tol = 1e-4 * lengths.sum()

@@ -166,3 +166,17 @@ def test_root_motion_through_translations(method):
                    limits=False, max_iterations=200)  # fmt: skip
     hand = sk.world_positions(res.rotations, trans)[:, sk.index("LeftHand")]
     assert np.all(res.converged) and np.allclose(hand, tg, atol=res.tolerance * 1.001)
+
+
+def test_numba_and_numpy_ccd_agree(monkeypatch):
+    if not quatrig._kernels.numba_enabled():
+        pytest.skip("numba not available")
+    sk = snake(8, 3)
+    tg = reachable_targets(sk, 400, seed=9)
+    tg[:10] *= 20  # unreachable: stalls
+    a = ik.solve(sk, None, {"j8": tg}, method="ccd", max_iterations=40)
+    monkeypatch.setenv("QUATRIG_NUMBA", "0")
+    b = ik.solve(sk, None, {"j8": tg}, method="ccd", max_iterations=40)
+    assert np.array_equal(a.iterations, b.iterations)
+    assert np.allclose(np.abs(np.sum(a.rotations * b.rotations, axis=-1)), 1.0, atol=1e-9)
+    assert np.allclose(a.error, b.error, atol=1e-9)

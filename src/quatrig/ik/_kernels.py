@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import _kernels as K
 
-__all__ = ["fabrik_chain", "fabrik_chain_np", "fabrik_chain_rotations", "use_numba"]
+__all__ = ["fabrik_chain", "fabrik_chain_np", "fabrik_chain_rotations", "ccd_chain_rotations", "use_numba"]
 
 _CHUNK = 256  # frames per scheduling chunk
 _built: dict = {}
@@ -520,3 +520,99 @@ def two_bone_rows(w_pr, w_r, w_pm, w_m, r_mid, a, b, c, tgt, pole, hinge, soft: 
     finally:
         nb.set_parallel_chunksize(old)
     return out_root, out_mid
+
+
+def _build_ccd(nb):
+    """Single-chain CCD without limits per frame, the same steps as ``solve``'s numpy CCD."""
+    t = nb.types
+    f8, i8 = t.float64, t.int64
+    r3 = t.Array(f8, 3, "A", readonly=True)
+    r2 = t.Array(f8, 2, "A", readonly=True)
+    w3 = t.Array(f8, 3, "A")
+    i1 = t.Array(i8, 1, "A")
+    sig = t.void(w3, r3, r2, r2, r2, f8, i8, i1, w3, w3)
+    _jit_helpers(nb)
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def ccd_nb(local, offs, base_pos, base_pw, target, tol, max_iter, iters, pos, world):
+        n, nj = local.shape[0], local.shape[1]
+        for f in nb.prange(n):
+            ww, wx, wy, wz = base_pw[f, 0], base_pw[f, 1], base_pw[f, 2], base_pw[f, 3]
+            px, py, pz = base_pos[f, 0], base_pos[f, 1], base_pos[f, 2]
+            for i in range(nj):
+                if i > 0:
+                    dx, dy, dz = _j_qrot(ww, wx, wy, wz, offs[f, i, 0], offs[f, i, 1], offs[f, i, 2])
+                    px, py, pz = px + dx, py + dy, pz + dz
+                pos[f, i, 0], pos[f, i, 1], pos[f, i, 2] = px, py, pz
+                ww, wx, wy, wz = _j_qmul(ww, wx, wy, wz, local[f, i, 0], local[f, i, 1], local[f, i, 2], local[f, i, 3])
+                world[f, i, 0], world[f, i, 1], world[f, i, 2], world[f, i, 3] = ww, wx, wy, wz
+            tx, ty, tz = target[f, 0], target[f, 1], target[f, 2]
+            e = nj - 1
+            ex, ey, ez = pos[f, e, 0] - tx, pos[f, e, 1] - ty, pos[f, e, 2] - tz
+            err = math.sqrt(ex * ex + ey * ey + ez * ez)
+            k = 0
+            while err > tol and k < max_iter:
+                for i in range(nj - 2, -1, -1):
+                    if i == 0:
+                        pw, px_, py_, pz_ = base_pw[f, 0], base_pw[f, 1], base_pw[f, 2], base_pw[f, 3]
+                    else:
+                        pw, px_, py_, pz_ = (
+                            world[f, i - 1, 0],
+                            world[f, i - 1, 1],
+                            world[f, i - 1, 2],
+                            world[f, i - 1, 3],
+                        )
+                    cx, cy, cz = pos[f, i, 0], pos[f, i, 1], pos[f, i, 2]
+                    qw, qx, qy, qz = _j_between(pos[f, e, 0] - cx, pos[f, e, 1] - cy, pos[f, e, 2] - cz, tx - cx,
+                                                ty - cy, tz - cz)  # fmt: skip
+                    ow, ox, oy, oz = world[f, i, 0], world[f, i, 1], world[f, i, 2], world[f, i, 3]
+                    nw, nx, ny, nz = _j_qmul(qw, qx, qy, qz, ow, ox, oy, oz)
+                    lw, lx, ly, lz = _j_qmul(pw, -px_, -py_, -pz_, nw, nx, ny, nz)
+                    ln = math.sqrt(lw * lw + lx * lx + ly * ly + lz * lz)
+                    if ln < 1e-12:
+                        lw, lx, ly, lz = 1.0, 0.0, 0.0, 0.0
+                    else:
+                        lw, lx, ly, lz = lw / ln, lx / ln, ly / ln, lz / ln
+                    local[f, i, 0], local[f, i, 1], local[f, i, 2], local[f, i, 3] = lw, lx, ly, lz
+                    nw, nx, ny, nz = _j_qmul(pw, px_, py_, pz_, lw, lx, ly, lz)
+                    dw, dx, dy, dz = _j_qmul(nw, nx, ny, nz, ow, -ox, -oy, -oz)  # the turn made
+                    for c in range(i + 1, nj):
+                        rx, ry, rz = _j_qrot(dw, dx, dy, dz, pos[f, c, 0] - cx, pos[f, c, 1] - cy, pos[f, c, 2] - cz)
+                        pos[f, c, 0], pos[f, c, 1], pos[f, c, 2] = cx + rx, cy + ry, cz + rz
+                        aw, ax, ay, az = _j_qmul(dw, dx, dy, dz, world[f, c, 0], world[f, c, 1], world[f, c, 2],
+                                                 world[f, c, 3])  # fmt: skip
+                        an = math.sqrt(aw * aw + ax * ax + ay * ay + az * az)
+                        if an < 1e-12:
+                            aw, ax, ay, az, an = 1.0, 0.0, 0.0, 0.0, 1.0
+                        world[f, c, 0], world[f, c, 1], world[f, c, 2], world[f, c, 3] = (
+                            aw / an,
+                            ax / an,
+                            ay / an,
+                            az / an,
+                        )
+                    world[f, i, 0], world[f, i, 1], world[f, i, 2], world[f, i, 3] = nw, nx, ny, nz
+                k += 1
+                ex, ey, ez = pos[f, e, 0] - tx, pos[f, e, 1] - ty, pos[f, e, 2] - tz
+                new_err = math.sqrt(ex * ex + ey * ey + ez * ez)
+                stalled = (err - new_err) <= 1e-6 * tol
+                err = new_err
+                if stalled:
+                    break
+            iters[f] = k
+
+    return ccd_nb
+
+
+def ccd_chain_rotations(local, offs, base_pos, base_pw, target, tol, max_iter, iters, pos, world) -> None:
+    """Single-chain CCD without limits through numba, in place (as :func:`fabrik_chain_rotations`; also writes
+    the chain's world rotations ``world`` (N, n, 4))."""
+    k = _built.get("ccd")
+    if k is None:
+        k = _built["ccd"] = _build_ccd(_numba())
+    nb = _numba()
+    old = nb.set_parallel_chunksize(_CHUNK)
+    try:
+        ro = [np.broadcast_to(x, x.shape) for x in (offs, base_pos, base_pw, target)]
+        k(local, ro[0], ro[1], ro[2], ro[3], float(tol), int(max_iter), iters, pos, world)
+    finally:
+        nb.set_parallel_chunksize(old)

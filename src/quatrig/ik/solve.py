@@ -171,7 +171,7 @@ def solve(
         base_pos = world_pos[:, base]
         base_pw = _chains.parent_world(sk, world_rot, base)
     if fused:
-        pos_s = np.empty((n, cs.n, 3))
+        pos_s = np.empty((n, cs.n, 3))  # the kernel's output
         _kernels.fabrik_chain_rotations(local, offs, base_pos, base_pw, tg[:, 0], tolerance, max_iterations,
                                         iters, pos_s)  # fmt: skip
         wr_s = None
@@ -197,6 +197,10 @@ def solve(
                                     tolerance, int(rest_iter[redo].min()))  # fmt: skip
             local[redo], wr_s[redo], pos_s[redo] = loc, w, p
             iters[redo] += it
+    elif cs.single and not lim_mask[:-1].any() and all(q is None for q in trot) and _kernels.use_numba(n):
+        iters = np.zeros(n, dtype=np.int64)
+        _kernels.ccd_chain_rotations(local, offs, base_pos, base_pw, tg[:, 0], tolerance, max_iterations, iters,
+                                     pos_s, wr_s)  # fmt: skip
     else:
         wr_s, pos_s, iters = _iterate_ccd(cs, local, wr_s, pos_s, base_pw, tg, lim, lim_mask, tolerance,
                                           max_iterations)  # fmt: skip
