@@ -157,3 +157,15 @@ def test_numba_and_numpy_paths_agree():
             b = solve_two_bone(sk, rot, wr, wp, 0, e - 1, e, tg, pole, lim, 0.1, 0.2, numba=False)
             for x, y in zip(a, b, strict=True):
                 assert np.allclose(np.abs(np.sum(x * y, axis=-1)), 1.0, atol=1e-12)
+
+
+def test_named_mid_and_root_with_a_twist_bone_between():
+    sk = Skeleton(["root", "twist", "mid", "end"], [-1, 0, 1, 2], [[0, 0, 0], [0, -0.2, 0], [0, -0.2, 0], [0, -0.3, 0]])
+    rot = sk.rest_pose().rotations
+    rot[1] = [np.cos(0.3), 0, np.sin(0.3), 0]  # the twist bone turns about the limb
+    target = [0.2, -0.4, 0.25]
+    r = ik.two_bone(sk, rot, "end", target, mid="mid", root="root")
+    assert np.allclose(sk.world_positions(r)[3], target, atol=1e-12)
+    assert np.array_equal(r[1], rot[1]) and np.array_equal(r[3], rot[3])
+    with pytest.raises(QuatrigError, match="above"):
+        ik.two_bone(sk, rot, "end", target, mid="root", root="mid")
