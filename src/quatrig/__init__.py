@@ -15,8 +15,23 @@ from .skeleton import Pose, Skeleton, WorldPose
 
 __version__ = "0.1.0"
 
+#: Public names imported on first use (``quatrig.retarget`` is a callable package).
+_LAZY = {"retarget": ".retarget", "mirror": ".retarget.mirror", "split_root": ".retarget.root",
+         "join_root": ".retarget.root", "align": ".retarget.root"}  # fmt: skip
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        mod = importlib.import_module(_LAZY[name], __name__)
+        return mod if name == "retarget" else getattr(mod, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
+    "retarget", "mirror", "split_root", "join_root", "align",
     "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
 ]  # fmt: skip

@@ -1,0 +1,99 @@
+"""numba kernel of retargeting (the numpy path in :mod:`quatrig.retarget.core` gives the same answers).
+
+One kernel, one float64 signature, ``cache=True``; numba is imported through :mod:`quatrig._kernels` (its
+threading-layer choice) on the first large call, never when ``quatrig`` is imported.  Frames run in
+parallel (``prange``, dynamic chunks of 64 frames); each frame walks the target joints parents first.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import _kernels as _base
+
+__all__ = ["retarget_rotations"]
+
+_state: dict = {}
+
+
+def _build(nb, T):
+    prange = nb.prange
+    sig = T["void"](T["R3"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"], T["R2"], T["R2"], T["I1"], T["R2"],
+                    T["W3"])  # fmt: skip
+
+    @nb.njit(inline="always")
+    def qmul(aw, ax, ay, az, bw, bx, by, bz):
+        return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def retarget_nb(S, mode, a, b, w, K, Pa, Pb, parents, rest, out):
+        nf = S.shape[0]
+        nt = out.shape[1]
+        for f in prange(nf):
+            world = np.empty((nt, 4))
+            for j in range(nt):
+                p = parents[j]
+                m = mode[j]
+                if m == 0:
+                    tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
+                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
+                    if p >= 0:
+                        tw, tx, ty, tz = qmul(world[p, 0], world[p, 1], world[p, 2], world[p, 3], tw, tx, ty, tz)
+                    world[j, 0], world[j, 1], world[j, 2], world[j, 3] = tw, tx, ty, tz
+                    continue
+                s = a[j]
+                if m == 1:
+                    tw, tx, ty, tz = qmul(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3],
+                                          K[j, 0], K[j, 1], K[j, 2], K[j, 3])  # fmt: skip
+                else:
+                    s2 = b[j]
+                    aw, ax, ay, az = qmul(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3],
+                                          Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3])  # fmt: skip
+                    bw, bx, by, bz = qmul(S[f, s2, 0], S[f, s2, 1], S[f, s2, 2], S[f, s2, 3],
+                                          Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3])  # fmt: skip
+                    # slerp on the shortest arc, as _kernels.slerp_np (atan2 of |a-b| and |a+b|)
+                    d = aw * bw + ax * bx + ay * by + az * bz
+                    if d < 0:
+                        bw, bx, by, bz = -bw, -bx, -by, -bz
+                    dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
+                    sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
+                    theta = 2 * math.atan2(math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
+                                           math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz))  # fmt: skip
+                    t = w[j]
+                    if theta < 1e-6:
+                        wa, wb = 1.0 - t, t
+                    else:
+                        st = math.sin(theta)
+                        wa, wb = math.sin((1.0 - t) * theta) / st, math.sin(t * theta) / st
+                    ow, ox, oy, oz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+                    on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
+                    tw, tx, ty, tz = qmul(ow / on, ox / on, oy / on, oz / on, K[j, 0], K[j, 1], K[j, 2], K[j, 3])
+                world[j, 0], world[j, 1], world[j, 2], world[j, 3] = tw, tx, ty, tz
+                if p >= 0:
+                    tw, tx, ty, tz = qmul(world[p, 0], -world[p, 1], -world[p, 2], -world[p, 3], tw, tx, ty, tz)
+                out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
+
+    return retarget_nb
+
+
+def _kernel():
+    k = _state.get("k")
+    if k is None:
+        _base.kernel("mul")  # imports numba the project's way (threading layer) and builds the type table
+        k = _state["k"] = _build(_base._state["numba"], _base._state["types"])
+    return k
+
+
+def retarget_rotations(S, mode, a, b, w, K, Pa, Pb, parents, rest, out) -> np.ndarray:
+    """Target local rotations ``out`` (F, Jt, 4) from source world rotations ``S`` (F, Js, 4) (numba)."""
+    k = _kernel()
+    nb = _base._state["numba"]
+    old = nb.set_parallel_chunksize(64)
+    try:
+        k(S, mode, a, b, w, K, Pa, Pb, parents, rest, out)
+    finally:
+        nb.set_parallel_chunksize(old)
+    return out
