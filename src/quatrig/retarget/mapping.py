@@ -257,7 +257,7 @@ def loads_mapping(text: str, source, target, *, path: str = "<string>", source_n
         raise err(("auto",), f"expected true or false, found {auto!r}")
     table = data.get("map", {})
     if not isinstance(table, dict):
-        raise err(("map",), "expected a table [map] of target joint = \"source joint\"")
+        raise err(("map",), 'expected a table [map] of target joint = "source joint"')
     pairs = []
     for t, s in table.items():
         if s is False or s == "":
@@ -265,7 +265,7 @@ def loads_mapping(text: str, source, target, *, path: str = "<string>", source_n
         elif isinstance(s, str):
             pairs.append((t, s))
         else:
-            raise err(("map", t), f"expected a source joint name (a string, or \"\" to unmap), found {s!r}")
+            raise err(("map", t), f'expected a source joint name (a string, or "" to unmap), found {s!r}')
 
     def where(t, msg):
         return err(("map", t), msg)

@@ -57,9 +57,7 @@ SIDE_SLOTS: tuple[str, ...] = ("shoulder", "upper_arm", "lower_arm", "hand", "up
 CHAIN_SLOTS: tuple[str, ...] = ("spine", "neck")
 #: Every slot, in the order tables list them.
 SLOTS: tuple[str, ...] = (
-    ("hips", "spine", "neck", "head")
-    + tuple(f"left_{s}" for s in SIDE_SLOTS)
-    + tuple(f"right_{s}" for s in SIDE_SLOTS)
+    ("hips", "spine", "neck", "head") + tuple(f"left_{s}" for s in SIDE_SLOTS) + tuple(f"right_{s}" for s in SIDE_SLOTS)
 )
 
 
@@ -280,25 +278,30 @@ class SlotMap:
 
 
 def _scheme(names: list[str]) -> str:
-    low = [n.lower() for n in names]
-    if any(n.startswith("mixamorig") for n in low) or {"leftupleg", "leftforearm", "spine2"} <= set(low):
-        return "mixamo" if any(n.startswith("mixamorig") for n in low) or "spine2" in low else "cmu"
-    if "lhipjoint" in low or "lowerback" in low:
+    """The naming scheme a skeleton's names look like (a label for messages; roles never depend on it)."""
+    low = {n.lower() for n in names}
+    if any(n.startswith("mixamorig") for n in low):
+        return "mixamo"
+    if "lhipjoint" in low or "lowerback" in low or "lcollar" in low:
         return "cmu"
     if "joint_root" in low or "upperleg_l" in low:
         return "bandai-namco"
-    if "pelvis" in low and ("l_hip" in low or "left_hip" in low):
+    if "pelvis" in low and ({"l_hip", "left_hip"} & low):
         return "smpl"
     if "thigh_l" in low or "upperarm_l" in low:
         return "unreal"
-    if {"leftupperleg", "leftlowerarm", "lefttoe", "chest"} <= set(low) and "hips" in low:
+    if {"leftupperleg", "leftlowerarm", "lefttoe", "chest"} <= low and "hips" in low:
         return "humanoid"
-    if {"leftupperleg", "leftlowerleg"} <= set(low):
+    if {"leftupperleg", "leftlowerleg"} <= low:
         return "unity"
     if "rootjoint" in low and "lhip" in low:
         return "games105"
     if "leftupleg" in low and "leftforearm" in low:
-        return "lafan1"
+        return "lafan1" if "spine2" in low or "lefttoe" in low else "cmu"
+    if any(n.startswith("bip01") for n in low):
+        return "biped"
+    if "thigh.l" in low or "upper_arm.l" in low:
+        return "rigify"
     return "generic"
 
 
