@@ -173,6 +173,12 @@ class Clip:
 
         return concatenate([self, *others], fps=fps)
 
+    def trim_idle(self, threshold: float | None = None, *, keep: float = 0.0, joints=None) -> FrameClip:
+        """Without the still frames at both ends; see :func:`quatrig.retarget.idle.trim_idle`."""
+        from ..retarget.idle import trim_idle
+
+        return trim_idle(self, threshold, keep=keep, joints=joints)
+
     def reduce(self, tolerance: float) -> KeyframeClip:
         """Fewer keys, every joint's world position within ``tolerance`` at every original frame.
 
