@@ -24,7 +24,8 @@ def _both(arm, leg):
     """Slot table of both sides from the left side's names (L→R by the scheme's own swap)."""
     out = _side("left", arm, leg)
     swap = [("Left", "Right"), ("_L", "_R"), ("lT", "rT"), ("lS", "rS"), ("lE", "rE"), ("lW", "rW"), ("lH", "rH"),
-            ("lK", "rK"), ("lA", "rA"), ("lToe", "rToe"), ("leg_joint_L", "leg_joint_R"), ("arm_joint_L", "arm_joint_R")]  # fmt: skip
+            ("lK", "rK"), ("lA", "rA"), ("lToe", "rToe"), ("leg_joint_L", "leg_joint_R"),
+            ("arm_joint_L", "arm_joint_R")]  # fmt: skip
 
     def right(n):
         for a, b in swap:
@@ -79,7 +80,8 @@ LAFAN_LIKE = dict(
 PYMO = dict(hips="Hips", spine=("Spine",), neck=(), head="Head",
             **_both(("LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand"),
                     ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase")))  # fmt: skip
-RIGGED = dict(hips="torso_joint_1", spine=("torso_joint_2", "torso_joint_3"), neck=("neck_joint_1",), head="neck_joint_2",
+RIGGED = dict(hips="torso_joint_1", spine=("torso_joint_2", "torso_joint_3"), neck=("neck_joint_1",),
+              head="neck_joint_2",
               **_both((None, "arm_joint_L_1", "arm_joint_L_2", "arm_joint_L_3"),
                       ("leg_joint_L_1", "leg_joint_L_2", "leg_joint_L_3", "leg_joint_L_5")))  # fmt: skip
 CESIUM = dict(RIGGED, hips="Skeleton_torso_joint_1", spine=("Skeleton_torso_joint_2", "torso_joint_3"),

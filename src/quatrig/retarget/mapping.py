@@ -154,7 +154,9 @@ def _check_names(pairs, source, target, where=None) -> None:
             if name is None:
                 continue
             if name not in sk.names:
-                close = [n for n in sk.names if name.lower() in n.lower() or n.lower() in name.lower()][:4]
+                import difflib
+
+                close = difflib.get_close_matches(name, sk.names, n=4, cutoff=0.6)
                 hint = f" (similar: {', '.join(close)})" if close else ""
                 msg = f"no joint {name!r} in the {role} skeleton{hint}"
                 if where is not None:
@@ -240,9 +242,13 @@ def loads_mapping(text: str, source, target, *, path: str = "<string>", source_n
     try:
         data = toml.loads(text)
     except toml.TOMLDecodeError as e:
-        line = getattr(e, "lineno", None)
-        msg = getattr(e, "msg", str(e))
-        raise FormatError(f"TOML syntax: {msg}", path, line=line, column=getattr(e, "colno", None)) from None
+        import re
+
+        found = re.search(r"\(at line (\d+), column (\d+)\)", str(e))
+        line = getattr(e, "lineno", None) or (int(found.group(1)) if found else None)
+        col = getattr(e, "colno", None) or (int(found.group(2)) if found else None)
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", getattr(e, "msg", str(e)))
+        raise FormatError(f"TOML syntax: {msg}", path, line=line, column=col) from None
     lines = toml_key_lines(text)
 
     def err(keys, msg):
