@@ -2,7 +2,8 @@
 
 One kernel, one float64 signature, ``cache=True``; numba is imported through :mod:`quatrig._kernels` (its
 threading-layer choice) on the first large call, never when ``quatrig`` is imported.  Frames run in
-parallel (``prange``, dynamic chunks of 64 frames); each frame walks the target joints parents first.
+parallel (``prange``, dynamic chunks of 64 frames); each frame walks the target joints parents first
+(world rotations into ``out``), then children first (local = parent world⁻¹ · world, in place): no scratch.
 """
 
 from __future__ import annotations
@@ -33,23 +34,20 @@ def _build(nb, T):
         nf = S.shape[0]
         nt = out.shape[1]
         for f in prange(nf):
-            world = np.empty((nt, 4))
+            # pass 1, parents first: the world rotation of every target joint, written into out[f]
             for j in range(nt):
                 p = parents[j]
                 m = mode[j]
                 if m == 0:
                     tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
-                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
                     if p >= 0:
-                        tw, tx, ty, tz = qmul(world[p, 0], world[p, 1], world[p, 2], world[p, 3], tw, tx, ty, tz)
-                    world[j, 0], world[j, 1], world[j, 2], world[j, 3] = tw, tx, ty, tz
-                    continue
-                s = a[j]
-                if m == 1:
+                        tw, tx, ty, tz = qmul(out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3], tw, tx, ty, tz)
+                elif m == 1:
+                    s = a[j]
                     tw, tx, ty, tz = qmul(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3],
                                           K[j, 0], K[j, 1], K[j, 2], K[j, 3])  # fmt: skip
                 else:
-                    s2 = b[j]
+                    s, s2 = a[j], b[j]
                     aw, ax, ay, az = qmul(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3],
                                           Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3])  # fmt: skip
                     bw, bx, by, bz = qmul(S[f, s2, 0], S[f, s2, 1], S[f, s2, 2], S[f, s2, 3],
@@ -71,10 +69,21 @@ def _build(nb, T):
                     ow, ox, oy, oz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
                     on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
                     tw, tx, ty, tz = qmul(ow / on, ox / on, oy / on, oz / on, K[j, 0], K[j, 1], K[j, 2], K[j, 3])
-                world[j, 0], world[j, 1], world[j, 2], world[j, 3] = tw, tx, ty, tz
-                if p >= 0:
-                    tw, tx, ty, tz = qmul(world[p, 0], -world[p, 1], -world[p, 2], -world[p, 3], tw, tx, ty, tz)
                 out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
+            # pass 2, children first: local = parent world⁻¹ · world (the parent's world is still there)
+            for j in range(nt - 1, -1, -1):
+                p = parents[j]
+                if mode[j] == 0:
+                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = (
+                        rest[j, 0],
+                        rest[j, 1],
+                        rest[j, 2],
+                        rest[j, 3],
+                    )
+                elif p >= 0:
+                    tw, tx, ty, tz = qmul(out[f, p, 0], -out[f, p, 1], -out[f, p, 2], -out[f, p, 3],
+                                          out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3])  # fmt: skip
+                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
 
     return retarget_nb
 

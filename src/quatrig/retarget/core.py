@@ -178,7 +178,7 @@ class RetargetPlan:
                     break
             if A is None:  # no bone to align (or a degenerate one): align the body frames
                 A = fb_s.T @ fb_t
-            qa = from_matrix(A)
+            qa = from_matrix(A, orthogonalize=False)
             self.align[tgt.names[j]] = qa
             C = mul(qa, T0[j])
             Pa, Pb = conj(S0[self.a[j]]), conj(S0[self.b[j]])
@@ -301,35 +301,31 @@ def _feet(sk, slots) -> list[int]:
 
 
 def _rotations_np(plan: RetargetPlan, S: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """The numpy path: a loop over target joints in parents-first order, vectorized over frames."""
+    """The numpy path: world rotations parents first into ``out``, then local rotations children first."""
+    mul_np, slerp_np = _kernels.mul_np, _kernels.slerp_np
     f, nt = S.shape[0], len(plan.target)
-    world = np.empty((f, nt, 4))
-    need_world = _needs_world(plan)
+    tmp = np.empty((f, 4))
     for j in range(nt):
-        p = plan.parents[j]
-        m = plan.mode[j]
+        p, m = plan.parents[j], plan.mode[j]
         if m == 0:
-            out[:, j] = plan.rest[j]
-            if need_world[j]:
-                world[:, j] = plan.rest[j] if p < 0 else mul(world[:, p], plan.rest[j])
-            continue
-        if m == 1:
-            tj = mul(S[:, plan.a[j]], plan.K[j])
+            if p < 0:
+                out[:, j] = plan.rest[j]
+            else:
+                mul_np(out[:, p], plan.rest[j], out[:, j])
+        elif m == 1:
+            mul_np(S[:, plan.a[j]], plan.K[j], out[:, j])
         else:
-            da = mul(S[:, plan.a[j]], plan.Pa[j])
-            db = mul(S[:, plan.b[j]], plan.Pb[j])
-            tj = mul(_kernels.slerp_np(da, db, np.full(f, plan.w[j])), plan.K[j])
-        world[:, j] = tj
-        out[:, j] = tj if p < 0 else mul(conj(world[:, p]), tj)
+            da = mul_np(S[:, plan.a[j]], plan.Pa[j], np.empty((f, 4)))
+            db = mul_np(S[:, plan.b[j]], plan.Pb[j], tmp)
+            mul_np(slerp_np(da, db, np.full(f, plan.w[j])), plan.K[j], out[:, j])
+    sign = np.array([1.0, -1.0, -1.0, -1.0])
+    for j in range(nt - 1, -1, -1):
+        p = plan.parents[j]
+        if plan.mode[j] == 0:
+            out[:, j] = plan.rest[j]
+        elif p >= 0:
+            mul_np(out[:, p] * sign, out[:, j].copy(), out[:, j])
     return out
-
-
-def _needs_world(plan) -> np.ndarray:
-    """Joints whose world rotation a later joint needs (parents of joints, any mode)."""
-    need = np.zeros(len(plan.target), dtype=bool)
-    par = plan.parents
-    need[par[par >= 0]] = True
-    return need
 
 
 def retarget(
