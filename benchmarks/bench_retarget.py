@@ -2,7 +2,8 @@
 
 Frames per second of
 
-- ``quatrig.retarget`` end to end (source FK, the retarget kernel, root and ground, building the clip),
+- ``quatrig.retarget`` end to end (finding the slots, the plan, source FK, the retarget kernel, root and
+  ground, building the clip), and ``RetargetPlan.apply`` (the same with the plan built once),
 - the retarget kernel alone (``RetargetPlan.target_rotations`` on the source's world rotations): numba,
   and the numpy path (a loop over joints vectorized over frames),
 - a plain numpy per-frame implementation of the same math (a loop over frames, numpy on each frame's
@@ -79,9 +80,30 @@ def plain_per_frame(plan, source_world: np.ndarray) -> np.ndarray:
     return out
 
 
+def _rows(tname, tgt, clip, world, n_frames, repeat):
+    from quatrig.retarget import RetargetPlan, resolve_mapping, retarget
+
+    src = clip.skeleton
+    plan = RetargetPlan(src, tgt, resolve_mapping(src, tgt, "auto"))
+    retarget(clip.frames(slice(0, 200)), tgt, verbose=False)  # compile / load the kernels once
+    plan.target_rotations(world.rotations[:200], use_numba=True)
+    k = 300
+    t_plain = _best(lambda: plain_per_frame(plan, world.rotations[:k]), 1) / k * n_frames
+    ref = plain_per_frame(plan, world.rotations[:k])
+    fast = plan.target_rotations(world.rotations[:k], use_numba=True)
+    assert np.allclose(np.abs(np.sum(fast * ref, axis=-1)), 1, atol=1e-12)
+    t_nb = _best(lambda: plan.target_rotations(world.rotations, use_numba=True), repeat)
+    t_np = _best(lambda: plan.target_rotations(world.rotations, use_numba=False), repeat)
+    t_all = _best(lambda: retarget(clip, tgt, verbose=False), max(1, repeat // 2))
+    t_apply = _best(lambda: plan.apply(clip), max(1, repeat // 2))
+    return [(tname, name, n_frames / sec, t_plain / sec) for name, sec in (
+        ("quatrig.retarget end to end", t_all), ("RetargetPlan.apply (plan reused)", t_apply),
+        ("retarget kernel, numba", t_nb), ("retarget kernel, numpy path", t_np),
+        ("plain numpy per frame", t_plain))]  # fmt: skip
+
+
 def main(n_frames: int = 10_000, repeat: int = 5) -> list[tuple[str, str, float, float]]:
     from quatrig.figures import humanoid
-    from quatrig.retarget import RetargetPlan, resolve_mapping, retarget
     from quatrig.retarget.figures import scheme_skeleton
 
     clip, label = _source(n_frames)
@@ -92,27 +114,14 @@ def main(n_frames: int = 10_000, repeat: int = 5) -> list[tuple[str, str, float,
                "Mixamo-style, cm, A-pose (27 joints)": scheme_skeleton("mixamo", a_pose=45, units=100,
                                                                        rest_rotations=True)}  # fmt: skip
     for tname, tgt in targets.items():
-        plan = RetargetPlan(src, tgt, resolve_mapping(src, tgt, "auto"))
-        retarget(clip.frames(slice(0, 200)), tgt, verbose=False)  # compile / load the kernels once
-        plan.target_rotations(world.rotations[:200], use_numba=True)
-        k = 300
-        t_plain = _best(lambda: plain_per_frame(plan, world.rotations[:k]), 1) / k * n_frames
-        ref = plain_per_frame(plan, world.rotations[:k])
-        fast = plan.target_rotations(world.rotations[:k], use_numba=True)
-        assert np.allclose(np.abs(np.sum(fast * ref, axis=-1)), 1, atol=1e-12)
-        t_nb = _best(lambda: plan.target_rotations(world.rotations, use_numba=True), repeat)
-        t_np = _best(lambda: plan.target_rotations(world.rotations, use_numba=False), repeat)
-        t_all = _best(lambda: retarget(clip, tgt, verbose=False), max(1, repeat // 2))
-        for name, sec in (("quatrig.retarget end to end", t_all), ("retarget kernel, numba", t_nb),
-                          ("retarget kernel, numpy path", t_np), ("plain numpy per frame", t_plain)):  # fmt: skip
-            rows.append((tname, name, n_frames / sec, t_plain / sec))
+        rows += _rows(tname, tgt, clip, world, n_frames, repeat)
     load = os.getloadavg()
     print(f"Retargeting {n_frames:,} frames of {label} ({len(src)} joints incl. end sites); "
           f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")  # fmt: skip
-    print(f"| {'target':38s} | {'implementation':30s} | {'frames/s':>12s} | {'× plain':>8s} |")
-    print(f"|{'-' * 40}|{'-' * 32}|{'-' * 14}|{'-' * 10}|")
+    print(f"| {'target':38s} | {'implementation':32s} | {'frames/s':>12s} | {'× plain':>8s} |")
+    print(f"|{'-' * 40}|{'-' * 34}|{'-' * 14}|{'-' * 10}|")
     for tname, name, fps, ratio in rows:
-        print(f"| {tname:38s} | {name:30s} | {fps:12,.0f} | {ratio:8.1f} |")
+        print(f"| {tname:38s} | {name:32s} | {fps:12,.0f} | {ratio:8.1f} |")
     return rows
 
 

@@ -267,6 +267,46 @@ class RetargetPlan:
             return p
         return rotate(conj(self.rest_world[par]), p - self.rest_positions[par])
 
+    def apply(self, clip, *, ground: bool = True, name: str | None = None):
+        """The clip (on the plan's source skeleton) retargeted: what :func:`retarget` returns, the plan reused.
+
+        Retargeting many clips between the same two skeletons builds the plan (slots, alignment) once.
+        """
+        from ..anim.clip import FrameClip
+
+        if clip.skeleton is not self.source and clip.skeleton != self.source:
+            raise QuatrigError("apply: the clip is not on this plan's source skeleton")
+        if not isinstance(clip, FrameClip):
+            clip = clip.to_frames()
+        src, tgt = self.source, self.target
+        world = src.fk(clip.rotations, clip.translations)
+        rot = self.target_rotations(world.rotations)
+        trans = np.empty(rot.shape[:2] + (3,))
+        trans[:] = tgt.offsets
+        shift = 0.0
+        if self.root is not None:
+            trans[:, self.root_index] = self.root_positions(world.positions[:, self.root_source])
+            if ground:
+                shift = _ground_shift(self, world.positions, rot, trans)
+                if shift:
+                    j, par = self.root_index, self.parents[self.root_index]
+                    up = np.array([0.0, shift, 0.0])
+                    trans[:, j] += up if par < 0 else rotate(conj(self.rest_world[par]), up)
+        m = self.mapping
+        meta = {
+            "source": clip.name,
+            "mapping": m.names(),
+            "drives": {t: (d.a, d.b, d.w) for t, d in m.drives.items() if d.w},
+            "scale": self.scale,
+            "scale_from": self.scale_from,
+            "ground_shift": shift,
+            "root": self.root,
+            "source_slots": dict(self.source_slots.slots) if self.source_slots else None,
+            "target_slots": dict(self.target_slots.slots) if self.target_slots else None,
+        }
+        return FrameClip(tgt, rot, trans, fps=clip.fps, start=clip.start, name=name or clip.name,
+                         metadata={"retarget": meta})  # fmt: skip
+
 
 def _count(k, children) -> int:
     n, stack = 0, [k]
@@ -376,8 +416,6 @@ def retarget(
     >>> out.metadata["retarget"]["mapping"]["LeftHand"], round(out.metadata["retarget"]["scale"], 6)
     ('LeftHand', 1.0)
     """
-    from ..anim.clip import FrameClip, KeyframeClip
-
     clip = _as_clip(clip)
     tgt, tname = _as_skeleton(target)
     src = clip.skeleton
@@ -394,37 +432,9 @@ def retarget(
     if not m.drives:
         raise QuatrigError("the mapping maps no joint: nothing to retarget (check the names, or give a mapping)")
     plan = RetargetPlan(src, tgt, m, scale=scale)
-    if isinstance(clip, KeyframeClip):
-        clip = clip.to_frames()
-    elif not isinstance(clip, FrameClip):
-        clip = clip.to_frames()
-    world = src.fk(clip.rotations, clip.translations)
-    rot = plan.target_rotations(world.rotations)
-    trans = np.empty(rot.shape[:2] + (3,))
-    trans[:] = tgt.offsets
-    shift = 0.0
-    if plan.root is not None:
-        trans[:, plan.root_index] = plan.root_positions(world.positions[:, plan.root_source])
-        if ground:
-            shift = _ground_shift(plan, world.positions, rot, trans)
-            if shift:
-                j, par = plan.root_index, plan.parents[plan.root_index]
-                up = np.array([0.0, shift, 0.0])
-                trans[:, j] += up if par < 0 else rotate(conj(plan.rest_world[par]), up)
-    meta = {
-        "source": clip.name,
-        "mapping": m.names(),
-        "drives": {t: (d.a, d.b, d.w) for t, d in m.drives.items() if d.w},
-        "scale": plan.scale,
-        "scale_from": plan.scale_from,
-        "ground_shift": shift,
-        "root": plan.root,
-        "source_slots": dict(plan.source_slots.slots) if plan.source_slots else None,
-        "target_slots": dict(plan.target_slots.slots) if plan.target_slots else None,
-    }
-    out = FrameClip(tgt, rot, trans, fps=clip.fps, start=clip.start, name=name or clip.name,
-                    metadata={"retarget": meta})  # fmt: skip
+    out = plan.apply(clip, ground=ground, name=name)
     if feet == "lock":
+        meta = out.metadata["retarget"]
         out = lock_feet(out)
         out.metadata.setdefault("retarget", meta)
     return out
