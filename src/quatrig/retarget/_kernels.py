@@ -24,11 +24,6 @@ def _build(nb, T):
     sig = T["void"](T["R3"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"], T["R2"], T["R2"], T["I1"], T["R2"],
                     T["W3"])  # fmt: skip
 
-    @nb.njit(inline="always")
-    def qmul(aw, ax, ay, az, bw, bx, by, bz):
-        return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
-
     @nb.njit(sig, parallel=True, cache=True, nogil=True)
     def retarget_nb(S, mode, a, b, w, K, Pa, Pb, parents, rest, out):
         nf = S.shape[0]
@@ -41,49 +36,81 @@ def _build(nb, T):
                 if m == 0:
                     tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
                     if p >= 0:
-                        tw, tx, ty, tz = qmul(out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3], tw, tx, ty, tz)
+                        uw, ux, uy, uz = out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3]
+                        tw, tx, ty, tz = (
+                            uw * tw - ux * tx - uy * ty - uz * tz,
+                            uw * tx + ux * tw + uy * tz - uz * ty,
+                            uw * ty - ux * tz + uy * tw + uz * tx,
+                            uw * tz + ux * ty - uy * tx + uz * tw,
+                        )
                 elif m == 1:
                     s = a[j]
-                    tw, tx, ty, tz = qmul(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3],
-                                          K[j, 0], K[j, 1], K[j, 2], K[j, 3])  # fmt: skip
+                    uw, ux, uy, uz = S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3]
+                    kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
+                    tw, tx, ty, tz = (
+                        uw * kw - ux * kx - uy * ky - uz * kz,
+                        uw * kx + ux * kw + uy * kz - uz * ky,
+                        uw * ky - ux * kz + uy * kw + uz * kx,
+                        uw * kz + ux * ky - uy * kx + uz * kw,
+                    )
                 else:
                     s, s2 = a[j], b[j]
-                    aw, ax, ay, az = qmul(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3],
-                                          Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3])  # fmt: skip
-                    bw, bx, by, bz = qmul(S[f, s2, 0], S[f, s2, 1], S[f, s2, 2], S[f, s2, 3],
-                                          Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3])  # fmt: skip
+                    uw, ux, uy, uz = S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3]
+                    kw, kx, ky, kz = Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3]
+                    aw, ax, ay, az = (
+                        uw * kw - ux * kx - uy * ky - uz * kz,
+                        uw * kx + ux * kw + uy * kz - uz * ky,
+                        uw * ky - ux * kz + uy * kw + uz * kx,
+                        uw * kz + ux * ky - uy * kx + uz * kw,
+                    )
+                    uw, ux, uy, uz = S[f, s2, 0], S[f, s2, 1], S[f, s2, 2], S[f, s2, 3]
+                    kw, kx, ky, kz = Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3]
+                    bw, bx, by, bz = (
+                        uw * kw - ux * kx - uy * ky - uz * kz,
+                        uw * kx + ux * kw + uy * kz - uz * ky,
+                        uw * ky - ux * kz + uy * kw + uz * kx,
+                        uw * kz + ux * ky - uy * kx + uz * kw,
+                    )
                     # slerp on the shortest arc, as _kernels.slerp_np (atan2 of |a-b| and |a+b|)
                     d = aw * bw + ax * bx + ay * by + az * bz
                     if d < 0:
                         bw, bx, by, bz = -bw, -bx, -by, -bz
                     dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
                     sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
-                    theta = 2 * math.atan2(math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
-                                           math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz))  # fmt: skip
+                    theta = 2 * math.atan2(
+                        math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
+                        math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz),
+                    )
                     t = w[j]
                     if theta < 1e-6:
                         wa, wb = 1.0 - t, t
                     else:
                         st = math.sin(theta)
                         wa, wb = math.sin((1.0 - t) * theta) / st, math.sin(t * theta) / st
-                    ow, ox, oy, oz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
-                    on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
-                    tw, tx, ty, tz = qmul(ow / on, ox / on, oy / on, oz / on, K[j, 0], K[j, 1], K[j, 2], K[j, 3])
+                    uw, ux, uy, uz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+                    on = math.sqrt(uw * uw + ux * ux + uy * uy + uz * uz)
+                    uw, ux, uy, uz = uw / on, ux / on, uy / on, uz / on
+                    kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
+                    tw, tx, ty, tz = (
+                        uw * kw - ux * kx - uy * ky - uz * kz,
+                        uw * kx + ux * kw + uy * kz - uz * ky,
+                        uw * ky - ux * kz + uy * kw + uz * kx,
+                        uw * kz + ux * ky - uy * kx + uz * kw,
+                    )
                 out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
             # pass 2, children first: local = parent world⁻¹ · world (the parent's world is still there)
             for j in range(nt - 1, -1, -1):
                 p = parents[j]
                 if mode[j] == 0:
-                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = (
-                        rest[j, 0],
-                        rest[j, 1],
-                        rest[j, 2],
-                        rest[j, 3],
-                    )
+                    for c in range(4):
+                        out[f, j, c] = rest[j, c]
                 elif p >= 0:
-                    tw, tx, ty, tz = qmul(out[f, p, 0], -out[f, p, 1], -out[f, p, 2], -out[f, p, 3],
-                                          out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3])  # fmt: skip
-                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
+                    uw, ux, uy, uz = out[f, p, 0], -out[f, p, 1], -out[f, p, 2], -out[f, p, 3]
+                    kw, kx, ky, kz = out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3]
+                    out[f, j, 0] = uw * kw - ux * kx - uy * ky - uz * kz
+                    out[f, j, 1] = uw * kx + ux * kw + uy * kz - uz * ky
+                    out[f, j, 2] = uw * ky - ux * kz + uy * kw + uz * kx
+                    out[f, j, 3] = uw * kz + ux * ky - uy * kx + uz * kw
 
     return retarget_nb
 
