@@ -133,9 +133,16 @@ def test_root_scaled_by_leg_length_and_feet_kept_on_the_ground():
     out = retarget(clip, tgt, verbose=False)
     k = out.metadata["retarget"]["scale"]
     assert k == pytest.approx(100 * 1.25)
-    hs = clip.world_positions()[:, 0]
-    ht = out.world_positions()[:, tgt.index("mixamorig:Hips")]
-    np.testing.assert_allclose(ht[:, [0, 2]], k * hs[:, [0, 2]], atol=1e-9)
+    # default root='legs': the point between the hip joints follows the source's, scaled (x, z)
+    ps, pt = clip.world_positions(), out.world_positions()
+    mid_s = ps[:, [src.index("LeftUpperLeg"), src.index("RightUpperLeg")]].mean(axis=1)
+    mid_t = pt[:, [tgt.index("mixamorig:LeftUpLeg"), tgt.index("mixamorig:RightUpLeg")]].mean(axis=1)
+    np.testing.assert_allclose(mid_t[:, [0, 2]], k * mid_s[:, [0, 2]], atol=1e-9)
+    # root='hips': the hips joint does
+    hips = retarget(clip, tgt, verbose=False, root="hips").world_positions()[:, tgt.index("mixamorig:Hips")]
+    np.testing.assert_allclose(hips[:, [0, 2]], k * ps[:, 0, [0, 2]], atol=1e-9)
+    with pytest.raises(QuatrigError, match="root must be"):
+        retarget(clip, tgt, verbose=False, root="feet")
     # ground: the feet's low level is the source's (scaled), whatever the different ankle height
     fs = clip.world_positions()[:, [src.index("LeftFoot"), src.index("RightFoot"), src.index("LeftToe"),
                                     src.index("RightToe")], 1].min(axis=1)  # fmt: skip

@@ -8,7 +8,7 @@ import pytest
 import quatrig
 from quatrig.anim.contacts import Contacts, contacts, skating
 from quatrig.figures import humanoid
-from quatrig.retarget import NotHumanoid, auto_slots, retarget
+from quatrig.retarget import NotHumanoid, auto_slots, leg_length, retarget
 from quatrig.retarget.figures import scheme_skeleton
 from support import CORPUS
 
@@ -212,17 +212,19 @@ def test_every_corpus_skeleton_retargets_onto_the_humanoid(name):
     assert mapped["LeftHand"] == EXPECTED[name]["left_hand"] and mapped["RightFoot"] == EXPECTED[name]["right_foot"]
 
 
-#: Walks: (file, skating ratio bound) — target skating / (source skating × leg ratio) on the source's contact
-#: frames.  Measured 2026-12-17: 131_01 0.98, pymo 1.06, walk60 1.07, walk_forward 1.03 (humanoid);
-#: the other walks exceed 10 % because the figures' proportions differ (hip width 0.76× for CMU 01_01).
+#: Walks: (file, bound on target skating / (source skating × leg ratio), on the source's contact frames).
+#: Measured 2026-12-17 (humanoid and Mixamo-style alike): CMU 131_01 0.95/0.98, PyMO 1.03/1.04, GAMES-105
+#: walk60 0.99/0.99, walk_forward 1.00/1.00, CMU 01_01 1.09/1.01, Bandai-Namco 1.13/1.08 and bvh-toolbox
+#: walk01 1.11/1.09 (their hip widths differ most from the targets'; with root='hips' CMU 01_01 was 1.35).
 WALKS = [("bvh11_cmu_131_01.bvh", 1.10), ("pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh", 1.10),
          ("games105_lab1_walk60.bvh", 1.10), ("games105_lab2_walk_forward_100fps.bvh", 1.10),
-         ("bandainamco_dataset-2_walk_elderly_004.bvh", 1.35), ("fairmotion_cmu_01_01.bvh", 1.45)]  # fmt: skip
+         ("fairmotion_cmu_01_01.bvh", 1.10), ("bandainamco_dataset-2_walk_elderly_004.bvh", 1.15),
+         ("bvhtoolbox_walk01.bvh", 1.15)]  # fmt: skip
 
 
 @pytest.mark.parametrize("name,bound,target", [w + ("humanoid",) for w in WALKS] + [WALKS[0] + ("mixamo",),
-                                                                                     WALKS[2] + ("mixamo",)],
-                         ids=[w[0][:24] for w in WALKS] + ["131_01 mixamo", "walk60 mixamo"])  # fmt: skip
+                                                                                     WALKS[4] + ("mixamo",)],
+                         ids=[w[0][:24] for w in WALKS] + ["131_01 mixamo", "01_01 mixamo"])  # fmt: skip
 def test_retargeted_walks_keep_their_feet(name, bound, target):
     clip = _load(name)
     tgt = humanoid() if target == "humanoid" else scheme_skeleton("mixamo", a_pose=45, units=100)
@@ -231,10 +233,11 @@ def test_retargeted_walks_keep_their_feet(name, bound, target):
     ss, ts = auto_slots(clip.skeleton), auto_slots(tgt)
     fs = tuple(ss.joint(f"{s}_foot") for s in ("left", "right"))
     ft = tuple(ts.joint(f"{s}_foot") for s in ("left", "right"))
-    cs = contacts(clip, fs)
+    # thresholds from the legs (figure_height reads the rest pose, flat in Bandai-Namco files), scaled alike
+    h = leg_length(clip.skeleton, ss) / 0.49
+    cs = contacts(clip, fs, height=0.06 * h, speed=0.35 * h)
     src = skating(clip, cs) * k
     dst = skating(out, Contacts(ft, cs.times, cs.mask, cs.ground))
     assert np.all(dst <= bound * src), (dst / src).round(3)
-    if bound <= 1.10:  # the step count, detected on each clip with its own thresholds
-        ct = contacts(out, ft)
-        assert np.abs(ct.count() - cs.count()).max() <= (3 if name.startswith("bvh11") else 0), (cs.count(), ct.count())
+    ct = contacts(out, ft, height=0.06 * h * k, speed=0.35 * h * k)  # steps, detected on each clip
+    assert ct.count().tolist() == cs.count().tolist()

@@ -216,6 +216,20 @@ class RetargetPlan:
         self.rest_positions = Xt
         self.source_feet = _feet(src, ss)
         self.target_feet = _feet(tgt, ts)
+        self.source_ankles = _feet(src, ss, ("left_foot", "right_foot"))
+        # figure heights from the legs (rest poses may be flat, as Bandai-Namco's): legs are ~0.49 of the height
+        self.source_height = ls / 0.49 if ls else _height(src)
+        self.target_height = lt / 0.49 if lt else _height(tgt)
+        # the legs' anchor: source upper legs (averaged) and the target's mean hip joint in its hips' frame
+        self.legs_anchor, self.legs_offset = None, None
+        if root is not None and ss is not None and ts is not None:
+            sl = [ss.joint(f"{s}_upper_leg") for s in ("left", "right")]
+            tl = [ts.joint(f"{s}_upper_leg") for s in ("left", "right")]
+            if all(sl) and all(tl) and self.root_index == tgt.index(ts.joint("hips") or tgt.names[0]):
+                self.legs_anchor = [src.index(x) for x in sl]
+                mid = Xt[[tgt.index(x) for x in tl]].mean(axis=0) - Xt[self.root_index]
+                self.legs_offset = rotate(conj(T0[self.root_index]), mid)
+        self.target_ankles = _feet(tgt, ts, ("left_foot", "right_foot"))
 
     def _primary_child(self, j, children, driven, t_slot):
         """The nearest mapped descendant on the body's main line (centre joints first, then the biggest)."""
@@ -267,7 +281,7 @@ class RetargetPlan:
             return p
         return rotate(conj(self.rest_world[par]), p - self.rest_positions[par])
 
-    def apply(self, clip, *, ground: bool = True, name: str | None = None):
+    def apply(self, clip, *, ground: bool = True, root: str = "legs", name: str | None = None):
         """The clip (on the plan's source skeleton) retargeted: what :func:`retarget` returns, the plan reused.
 
         Retargeting many clips between the same two skeletons builds the plan (slots, alignment) once.
@@ -284,14 +298,24 @@ class RetargetPlan:
         trans = np.empty(rot.shape[:2] + (3,))
         trans[:] = tgt.offsets
         shift = 0.0
+        if root not in ("legs", "hips"):
+            raise QuatrigError(f"root must be 'legs' or 'hips', got {root!r}")
         if self.root is not None:
-            trans[:, self.root_index] = self.root_positions(world.positions[:, self.root_source])
+            j, par = self.root_index, self.parents[self.root_index]
+            if root == "legs" and self.legs_anchor is not None:
+                # the hips go where the target's hip joints (between the upper legs) land on the source's, scaled
+                anchor = world.positions[:, self.legs_anchor].mean(axis=1)
+                hips_world = rot[:, j] if par < 0 else mul(self.rest_world[par], rot[:, j])
+                trans[:, j] = self.root_positions(anchor - rotate(hips_world, self.legs_offset) / self.scale)
+            else:
+                trans[:, j] = self.root_positions(world.positions[:, self.root_source])
             if ground:
                 shift = _ground_shift(self, world.positions, rot, trans)
                 if shift:
                     j, par = self.root_index, self.parents[self.root_index]
                     up = np.array([0.0, shift, 0.0])
                     trans[:, j] += up if par < 0 else rotate(conj(self.rest_world[par]), up)
+
         m = self.mapping
         meta = {
             "source": clip.name,
@@ -301,6 +325,7 @@ class RetargetPlan:
             "scale_from": self.scale_from,
             "ground_shift": shift,
             "root": self.root,
+            "root_mode": root,
             "source_slots": dict(self.source_slots.slots) if self.source_slots else None,
             "target_slots": dict(self.target_slots.slots) if self.target_slots else None,
         }
@@ -329,9 +354,9 @@ def _try_slots(sk):
         return None
 
 
-def _feet(sk, slots) -> list[int]:
+def _feet(sk, slots, which=_FEET_SLOTS) -> list[int]:
     if slots is not None:
-        js = [slots.joint(s) for s in _FEET_SLOTS]
+        js = [slots.joint(s) for s in which]
         js = [sk.index(j) for j in js if j]
         if js:
             return js
@@ -375,6 +400,7 @@ def retarget(
     *,
     scale="legs",
     ground: bool = True,
+    root: str = "legs",
     feet: str | None = None,
     verbose: bool | None = None,
     name: str | None = None,
@@ -395,6 +421,11 @@ def retarget(
         Root translation factor: target leg length / source leg length (default), or a number.
     ground : bool
         Move the root up or down once so the retargeted feet rest on the source's ground level (scaled).
+    root : {'legs', 'hips'}
+        What the scaled source position places: 'legs' (default) puts the point between the target's hip
+        joints (upper legs) where the source's is, scaled, so pelvises of other shapes (CMU's hip joints sit
+        low and forward of its hips) do not make the feet slide when the pelvis turns; 'hips': the hips
+        joint follows the source's hips, scaled.
     feet : None or 'lock'
         'lock': clean foot sliding with :func:`quatrig.ik.lock_feet` (needs the IK module).
     verbose : bool, optional
@@ -432,7 +463,7 @@ def retarget(
     if not m.drives:
         raise QuatrigError("the mapping maps no joint: nothing to retarget (check the names, or give a mapping)")
     plan = RetargetPlan(src, tgt, m, scale=scale)
-    out = plan.apply(clip, ground=ground, name=name)
+    out = plan.apply(clip, ground=ground, root=root, name=name)
     if feet == "lock":
         meta = out.metadata["retarget"]
         out = lock_feet(out)
