@@ -36,6 +36,9 @@ def register(sub) -> None:
     p.add_argument("--animation", metavar="NAME|INDEX", help="glTF source: which animation (default the first)")
     p.add_argument("--scale", type=float, default=None,
                    help="root translation factor (default: target leg length / source leg length)")  # fmt: skip
+    p.add_argument("--root", choices=["legs", "hips"], default="legs",
+                   help="what follows the scaled source position: the point between the hip joints (default) or "
+                        "the hips joint")  # fmt: skip
     p.add_argument("--no-ground", action="store_true", help="do not move the root to keep the feet on the ground")
     p.add_argument("--feet", choices=["lock"], help="clean foot sliding with the IK module (quatrig.ik)")
     p.add_argument("-f", "--force", action="store_true", help="replace OUT if it exists")
@@ -96,7 +99,7 @@ def run(args) -> int:
     if not args.out:
         return 0
     out = retarget(clip, tgt, m, scale="legs" if args.scale is None else args.scale, ground=not args.no_ground,
-                   feet=args.feet, verbose=False)  # fmt: skip
+                   root=args.root, feet=args.feet, verbose=False)  # fmt: skip
     path = io.save(out, args.out, overwrite=args.force)
     print(f"wrote {path} ({len(out)} frames at {out.fps:g} fps, {len(tgt)} joints)", file=sys.stderr)
     return 0
