@@ -62,3 +62,15 @@ def test_mirror_names():
     assert mirror_name("Bip01 R Calf", names) == "Bip01 L Calf"
     assert mirror_name("LHipJoint", names) == "RHipJoint"
     assert mirror_name("lowerback", names) is None
+
+
+def test_structural_fallback_without_side_words():
+    from quatrig.retarget import auto_slots
+
+    sk = scheme_skeleton("humanoid", a_pose=30)
+    names = [f"bone{k:02d}" for k in range(len(sk))]
+    m = auto_slots(sk.replace(names=names))
+    back = dict(zip(names, sk.names, strict=True))
+    assert m.scheme == "structural" and "sides from the rest pose" in m.notes[0]
+    found = {s: tuple(back[j] for j in js) for s, js in m.slots.items()}
+    assert found == {s: js for s, js in auto_slots(sk).slots.items()}
