@@ -74,3 +74,32 @@ def test_structural_fallback_without_side_words():
     assert m.scheme == "structural" and "sides from the rest pose" in m.notes[0]
     found = {s: tuple(back[j] for j in js) for s, js in m.slots.items()}
     assert found == {s: js for s, js in auto_slots(sk).slots.items()}
+
+
+def test_unreal_twist_ik_and_finger_bones_do_not_confuse_the_slots():
+    import numpy as np
+
+    from quatrig.retarget import auto_slots
+    from quatrig.skeleton import Skeleton
+
+    sk = scheme_skeleton("unreal", a_pose=40)
+    names, parents, offsets = list(sk.names), list(sk.parents), list(sk.offsets)
+
+    def add(name, parent, off):
+        names.append(name)
+        parents.append(names.index(parent))
+        offsets.append(off)
+
+    for s in ("l", "r"):
+        add(f"upperarm_twist_01_{s}", f"upperarm_{s}", [0.1, 0, 0])
+        add(f"thigh_twist_01_{s}", f"thigh_{s}", [0, -0.2, 0])
+        for k, finger in enumerate(("thumb", "index", "middle", "ring", "pinky")):
+            add(f"{finger}_01_{s}", f"hand_{s}", [0.03, 0, 0.01 * (k - 2)])
+            add(f"{finger}_02_{s}", f"{finger}_01_{s}", [0.03, 0, 0])
+    add("ik_foot_root", "root", [0, 0, 0])
+    for s in ("l", "r"):
+        add(f"ik_foot_{s}", "ik_foot_root", [0.1 if s == "l" else -0.1, 0.05, 0])
+    add("ik_hand_root", "root", [0, 0, 0])
+    add("ik_hand_gun", "ik_hand_root", [0.5, 1.2, 0])
+    full = Skeleton(names, parents, np.array(offsets))
+    assert auto_slots(full).slots == auto_slots(sk).slots
