@@ -50,3 +50,18 @@ def test_retarget_refuses_what_is_not_human(tmp_path, capsys):
     assert "not a built-in figure" in capsys.readouterr().err
     assert main(["retarget", str(src), "--to", "humanoid"]) == 1
     assert "give -o OUT" in capsys.readouterr().err
+
+
+def test_save_map_writes_a_file_that_maps_the_same(tmp_path, capsys):
+    from quatrig.retarget import read_mapping, resolve_mapping
+    from quatrig.retarget.figures import scheme_skeleton
+
+    src = _wave(tmp_path)
+    path = tmp_path / "auto.toml"
+    assert main(["retarget", str(src), "--to", "bandai-namco", "--save-map", str(path)]) == 0
+    text = path.read_text()
+    assert "auto = false" in text and 'UpperArm_L = "LeftUpperArm"  # left_upper_arm' in text
+    a, b = quatrig.load(src).skeleton, scheme_skeleton("bandai-namco")
+    auto = resolve_mapping(a, b, "auto").names()
+    assert read_mapping(path, a, b).names() == auto
+    assert main(["retarget", str(src), "--to", "bandai-namco", "--save-map", str(path)]) == 1  # exists

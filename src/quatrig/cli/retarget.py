@@ -32,6 +32,7 @@ def register(sub) -> None:
                         "bandai-namco / biped / rigify")  # fmt: skip
     p.add_argument("-o", "--out", metavar="OUT", help="file to write (.bvh, .glb, .gltf)")
     p.add_argument("--map", metavar="MAP.toml", help='mapping file: [map] target joint = "source joint"')
+    p.add_argument("--save-map", metavar="MAP.toml", help="write the mapping used as a mapping file to edit")
     p.add_argument("--show-map", action="store_true", help="print the slots and the joint mapping used")
     p.add_argument("--animation", metavar="NAME|INDEX", help="glTF source: which animation (default the first)")
     p.add_argument("--scale", type=float, default=None,
@@ -67,8 +68,10 @@ def run(args) -> int:
     from ..retarget.core import RetargetPlan, _as_clip, _as_skeleton
     from ..retarget.mapping import resolve_mapping
 
-    if not args.out and not args.show_map:
-        raise QuatrigError("give -o OUT to write the result (or --show-map to see the mapping only)")
+    if not args.out and not args.show_map and not args.save_map:
+        raise QuatrigError("give -o OUT to write the result (or --show-map / --save-map for the mapping only)")
+    if args.save_map:
+        _args.check_output(args.save_map, args.force)
     if args.out:
         _args.check_output(args.out, args.force)
         ext = io._ext(args.out)
@@ -96,6 +99,10 @@ def run(args) -> int:
         print(m.table(tgt))
         plan = RetargetPlan(clip.skeleton, tgt, m, scale="legs" if args.scale is None else args.scale)
         print(f"root: {plan.root} (scale {plan.scale:.6g}, from {plan.scale_from})")
+    if args.save_map:
+        with open(args.save_map, "w", encoding="utf-8") as f:
+            f.write(m.to_toml(tgt))
+        print(f"wrote {args.save_map} ({len(m.drives)} joints mapped)", file=sys.stderr)
     if not args.out:
         return 0
     out = retarget(clip, tgt, m, scale="legs" if args.scale is None else args.scale, ground=not args.no_ground,

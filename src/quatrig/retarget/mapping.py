@@ -80,6 +80,25 @@ class Mapping:
             lines.append(f"  {slot_of.get(t, ''):16s} {t:28s} ← {src}{'  [' + how + ']' if how != 'auto' else ''}")
         return "\n".join(lines)
 
+    def to_toml(self, target_skeleton=None) -> str:
+        """The mapping as a mapping file (``auto = false`` and every entry), to edit and pass back with --map.
+
+        Blended chain joints are written as their nearest source joint (a file maps one joint to one).
+        """
+        slot_of = self.target_slots.slot_of() if self.target_slots else {}
+        order = list(target_skeleton.names) if target_skeleton is not None else list(self.drives)
+        lines = ["# quatrig retarget mapping: target joint = \"source joint\" (\"\" leaves a joint at its rest)",
+                 "auto = false", "", "[map]"]  # fmt: skip
+        for t in order:
+            d = self.drives.get(t)
+            if d is None:
+                continue
+            note = f"  # {slot_of[t]}" if t in slot_of else ""
+            if d.w:
+                note += f" (blend {d.a} ↔ {d.b} {d.w:.2f} in the automatic mapping)"
+            lines.append(f"{_toml_key(t)} = {_toml_str(d.source)}{note}")
+        return "\n".join(lines) + "\n"
+
     def summary(self) -> str:
         """One line: which slots were matched, which target slots stay unmapped."""
         if self.target_slots is None:
@@ -94,6 +113,16 @@ class Mapping:
         if missing:
             text += f"; not in the source: {', '.join(missing)} (they keep their rest)"
         return text
+
+
+def _toml_str(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _toml_key(text: str) -> str:
+    import re
+
+    return text if re.fullmatch(r"[A-Za-z0-9_-]+", text) else _toml_str(text)
 
 
 def _chain_drives(src_chain, src_parent, tgt_chain) -> list[Drive]:
