@@ -103,3 +103,12 @@ def test_unreal_twist_ik_and_finger_bones_do_not_confuse_the_slots():
     add("ik_hand_gun", "ik_hand_root", [0.5, 1.2, 0])
     full = Skeleton(names, parents, np.array(offsets))
     assert auto_slots(full).slots == auto_slots(sk).slots
+
+
+def test_python_dict_can_complete_the_automatic_mapping_like_a_file():
+    src, tgt = humanoid(), scheme_skeleton("unreal")
+    m = resolve_mapping(src, tgt, {"auto": True, "map": {"ball_l": "", "head": "Neck"}})
+    assert "ball_l" not in m.drives and m.drives["head"].a == "Neck" and m.origin["head"] == "dict"
+    assert m.drives["thigh_l"].a == "LeftUpperLeg"
+    with pytest.raises(Exception, match="mapping map.head: no joint 'Nek'"):
+        resolve_mapping(src, tgt, {"map": {"head": "Nek"}})

@@ -204,7 +204,8 @@ def resolve_mapping(source, target, mapping="auto", *, source_name="source", tar
         'auto': through the canonical slots (both must be human figures; if either is not, joints of
         equal names are mapped when there are any, else :class:`NotHumanoid` is raised);
         'names': joints of equal names; dict: target joint → source joint (None or '' unmaps), nothing
-        else; a file: see the module docstring (``auto = true`` merges its ``[map]`` over the automatic one).
+        else — or ``{'auto': True, 'map': {...}}``, as a file; a file: see the module docstring
+        (``auto = true`` merges its ``[map]`` over the automatic one).
     verbose : bool
         Print the one-line summary of what the automatic mapper matched (stderr).
     """
@@ -225,6 +226,13 @@ def resolve_mapping(source, target, mapping="auto", *, source_name="source", tar
                 print(f"retarget: {m.summary()}", file=sys.stderr)
             return m
         return _by_names(source, target)
+    if isinstance(mapping, dict) and "map" in mapping and isinstance(mapping["map"], dict):
+
+        def err(keys, msg):
+            return QuatrigError(f"mapping {'.'.join(str(k) for k in keys)}: {msg}")
+
+        return _from_data(mapping, source, target, err, "dict", source_name=source_name, target_name=target_name,
+                          verbose=verbose)  # fmt: skip
     if isinstance(mapping, dict):
         pairs = [(str(t), (None if s in (None, "", False) else str(s))) for t, s in mapping.items()]
         _check_names(pairs, source, target)
@@ -284,6 +292,12 @@ def loads_mapping(text: str, source, target, *, path: str = "<string>", source_n
         name = ".".join(str(k) for k in keys)
         return FormatError(f"{name}: {msg}", path, line=_lookup(lines, tuple(keys)))
 
+    return _from_data(data, source, target, err, "file", source_name=source_name, target_name=target_name,
+                      verbose=verbose)  # fmt: skip
+
+
+def _from_data(data, source, target, err, origin_name, *, source_name, target_name, verbose) -> Mapping:
+    """Mapping from {'auto': bool, 'map': {target: source}} (a parsed file, or a dict given in Python)."""
     unknown = [k for k in data if k not in ("auto", "map")]
     if unknown:
         raise err((unknown[0],), "unknown key; a mapping file has 'auto' (true/false) and a [map] table")
@@ -319,5 +333,5 @@ def loads_mapping(text: str, source, target, *, path: str = "<string>", source_n
             origin.pop(t, None)
         else:
             drives[t] = Drive(s, s)
-            origin[t] = "file"
+            origin[t] = origin_name
     return Mapping(drives, m.source_slots, m.target_slots, origin)
