@@ -31,6 +31,8 @@ class Clip:
     skeleton: Skeleton
     name: str
     metadata: dict
+    #: skinned meshes bound to the skeleton (``quatrig.mesh.SkinnedMesh``), kept by every clip operation
+    meshes: tuple = ()
 
     # subclasses define: start, end, _sample(t (T,)) -> Pose (T, J, ·), frame_times
     @property
@@ -135,7 +137,7 @@ class Clip:
         from ..quat.interp import unroll
 
         return FrameClip(self.skeleton, unroll(pose.rotations), pose.translations, fps=fps, start=self.start,
-                         name=self.name, metadata=dict(self.metadata))  # fmt: skip
+                         name=self.name, metadata=dict(self.metadata), meshes=self.meshes)  # fmt: skip
 
     def resample(self, fps: float) -> FrameClip:
         """Dense frames at a new rate (slerp between the old samples/keys); the last frame is the pose at
@@ -184,6 +186,17 @@ class Clip:
         return reduce_clip(self, tolerance)
 
 
+def _meshes(meshes) -> tuple:
+    """``meshes`` as a tuple of SkinnedMesh (checked)."""
+    from ..mesh import SkinnedMesh
+
+    out = tuple(meshes or ())
+    for k, m in enumerate(out):
+        if not isinstance(m, SkinnedMesh):
+            raise QuatrigError(f"meshes[{k}] is a {type(m).__name__}, expected a SkinnedMesh")
+    return out
+
+
 class FrameClip(Clip):
     """Dense frames at a fixed rate, as motion capture stores them.
 
@@ -203,6 +216,8 @@ class FrameClip(Clip):
         Format-specific extras (e.g. ``metadata['bvh']['channels']``).
     interpolation : {'linear', 'step'}
         How :meth:`sample` fills between frames.
+    meshes : sequence of SkinnedMesh, optional
+        Meshes skinned to ``skeleton`` (``clip.meshes``, a tuple; kept by slicing, resampling …).
 
     Examples
     --------
@@ -223,6 +238,7 @@ class FrameClip(Clip):
         name: str = "",
         metadata: dict | None = None,
         interpolation: str = "linear",
+        meshes=(),
     ) -> None:
         if not isinstance(skeleton, Skeleton):
             raise QuatrigError(f"expected a Skeleton, got {type(skeleton).__name__}")
@@ -262,6 +278,7 @@ class FrameClip(Clip):
         self.name = name
         self.metadata = {} if metadata is None else dict(metadata)
         self.interpolation = interpolation
+        self.meshes = _meshes(meshes)
 
     def __len__(self) -> int:
         return self.rotations.shape[0]
@@ -321,7 +338,7 @@ class FrameClip(Clip):
             raise QuatrigError("frame selection is empty")
         return FrameClip(self.skeleton, self.rotations[idx], self.translations[idx], self.fps,
                          start=self._start + idx[0] / self.fps, name=self.name, metadata=dict(self.metadata),
-                         interpolation=self.interpolation)  # fmt: skip
+                         interpolation=self.interpolation, meshes=self.meshes)  # fmt: skip
 
     def __repr__(self) -> str:
         return (f"FrameClip({self.name!r}, {len(self)} frames at {self.fps:g} fps, {self.duration:.3f} s, "
@@ -424,6 +441,8 @@ class KeyframeClip(Clip):
         Time span of the clip, seconds (default: from the first to the last key of
         any track).  Sampling clamps (or wraps) to it; tracks may hold keys outside
         it (that is how :func:`~quatrig.anim.edit.slice_clip` cuts cubic tracks exactly).
+    meshes : sequence of SkinnedMesh, optional
+        Meshes skinned to ``skeleton`` (``clip.meshes``, a tuple).
 
     Examples
     --------
@@ -443,6 +462,7 @@ class KeyframeClip(Clip):
         name: str = "",
         metadata: dict | None = None,
         window: tuple[float, float] | None = None,
+        meshes=(),
     ) -> None:
         if not isinstance(skeleton, Skeleton):
             raise QuatrigError(f"expected a Skeleton, got {type(skeleton).__name__}")
@@ -472,6 +492,7 @@ class KeyframeClip(Clip):
         self.name = name
         self.metadata = {} if metadata is None else dict(metadata)
         self.fps = None
+        self.meshes = _meshes(meshes)
 
     @property
     def start(self) -> float:
@@ -552,7 +573,7 @@ class KeyframeClip(Clip):
         t = clip.frame_times
         rots = {j: Track(t, clip.rotations[:, j], interpolation) for j in range(len(clip.skeleton))}
         trans = {j: Track(t, clip.translations[:, j], interpolation) for j in range(len(clip.skeleton))}
-        return cls(clip.skeleton, rots, trans, name=clip.name, metadata=dict(clip.metadata))
+        return cls(clip.skeleton, rots, trans, name=clip.name, metadata=dict(clip.metadata), meshes=clip.meshes)
 
     def __repr__(self) -> str:
         return (

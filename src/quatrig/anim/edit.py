@@ -24,11 +24,12 @@ _EPS = 1e-9
 def _frames(like: FrameClip, rotations, translations, fps=None, start=None) -> FrameClip:
     return FrameClip(like.skeleton, rotations, translations, fps=like.fps if fps is None else fps,
                      start=like.start if start is None else start, name=like.name, metadata=dict(like.metadata),
-                     interpolation=like.interpolation)  # fmt: skip
+                     interpolation=like.interpolation, meshes=like.meshes)  # fmt: skip
 
 
 def _keyframes(like: KeyframeClip, rot: dict, trans: dict, window=None) -> KeyframeClip:
-    return KeyframeClip(like.skeleton, rot, trans, name=like.name, metadata=dict(like.metadata), window=window)
+    return KeyframeClip(like.skeleton, rot, trans, name=like.name, metadata=dict(like.metadata), window=window,
+                        meshes=like.meshes)  # fmt: skip
 
 
 def _map_tracks(clip: KeyframeClip, fn, window_fn=None) -> KeyframeClip:
@@ -276,4 +277,4 @@ def concatenate(clips: Sequence[Clip], fps: float | None = None) -> FrameClip:
     trans = np.concatenate([p.translations for p in parts])
     first = parts[0]
     return FrameClip(sk, rot, trans, fps=fps, start=first.start, name=first.name,
-                     metadata=dict(first.metadata))  # fmt: skip
+                     metadata=dict(first.metadata), meshes=first.meshes)  # fmt: skip

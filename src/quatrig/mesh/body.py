@@ -15,9 +15,12 @@ import numpy as np
 
 from ..errors import QuatrigError
 from .figure import locator_joints
-from .skinned import SkinnedMesh
+from .skinned import Material, SkinnedMesh
 
-__all__ = ["body_mesh", "capsule"]
+__all__ = ["body_mesh", "capsule", "BODY_MATERIAL"]
+
+#: The generated body's material: a matte skin tone (linear RGBA), opaque, no texture
+BODY_MATERIAL = Material(base_color=(0.78, 0.66, 0.55, 1.0), name="body")
 
 
 def _frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -136,8 +139,10 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
     Returns
     -------
     SkinnedMesh
-        Positions in the skeleton's units, joints are skeleton indices, ≤ 3
-        influences per vertex, weights summing to 1.  A skeleton without any
+        Positions in the skeleton's units at its rest pose, inverse bind matrices
+        the inverse rest world matrices (so ``deform(skeleton.fk())`` is the rest
+        mesh), joints are skeleton indices, ≤ 3 influences per vertex (4 slots),
+        weights summing to 1, a skin-coloured :data:`BODY_MATERIAL`.  A skeleton without any
         bone of non-zero length gets a sphere on each joint.
 
     Examples
@@ -205,4 +210,13 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
     v = len(joints3)
     joints = np.concatenate([joints3, np.zeros((v, 1), np.int64)], axis=1)
     weights = np.concatenate([weights3, np.zeros((v, 1))], axis=1)
-    return SkinnedMesh(np.concatenate(parts_pos), np.concatenate(parts_nrm), np.concatenate(parts_idx), joints, weights)
+    return SkinnedMesh.from_bind_pose(
+        np.concatenate(parts_pos),
+        np.concatenate(parts_nrm),
+        np.concatenate(parts_idx),
+        joints,
+        weights,
+        skeleton.fk(),
+        name="body",
+        material=BODY_MATERIAL,
+    )
