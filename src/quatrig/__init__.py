@@ -6,7 +6,7 @@ every function broadcasts over leading axes.  ``quatrig.quat`` has the algebra,
 :func:`load` / :func:`save` the files.
 """
 
-from . import figures, quat
+from . import dualquat, figures, quat
 from .anim import Clip, FrameClip, KeyframeClip, Track
 from .errors import FormatError, QuatError, QuatrigError, RenderError, SkeletonError
 from .io import load, save
@@ -16,7 +16,7 @@ from .skeleton import Pose, Skeleton, WorldPose
 __version__ = "0.1.0"
 
 __all__ = [
-    "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
+    "quat", "dualquat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
     "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
 ]  # fmt: skip

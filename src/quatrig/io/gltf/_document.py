@@ -240,7 +240,7 @@ class Document:
         except (binascii.Error, ValueError):
             raise self.error("data URI is not valid base64", ptr) from None
 
-    def _external(self, uri: str, length: int, ptr: str) -> bytes:
+    def _external(self, uri: str, length: int | None, ptr: str) -> bytes:
         if _SCHEME.match(uri):
             raise self.error(f"unsupported URI scheme in {uri[:40]!r}: only relative file names and base64 "
                              "data: URIs are read", ptr)  # fmt: skip
@@ -256,10 +256,43 @@ class Document:
         if not target.is_file():
             raise self.error(f"buffer file {uri[:60]!r} not found beside the glTF file", ptr)
         size = target.stat().st_size
+        if length is None:
+            length = size
         if size < length:
             raise self.error(f"byteLength is {length} but {rel!r} has {size} bytes", ptr)
         with open(target, "rb") as f:
             return f.read(length)
+
+    def image_bytes(self, i: int, pointer: str) -> tuple[bytes, str]:
+        """The encoded bytes of image i and their JSON pointer (bufferView, data: URI or a file beside the glTF).
+
+        Parameters
+        ----------
+        i : int
+            Index into ``images`` (range-checked here; ``pointer`` names the reference).
+
+        Returns
+        -------
+        data : bytes
+        where : str
+            JSON pointer of the image.
+        """
+        ptr = f"/images/{i}"
+        img = self.item("images", i, pointer)
+        bvi = self.index(img, "bufferView", ptr, "bufferViews")
+        uri = self.get(img, "uri", ptr, str)
+        if bvi is not None:
+            data, start, _ = self.buffer_view(bvi, f"{ptr}/bufferView")
+            return data[start:], ptr
+        if uri is None:
+            raise self.error("an image needs a uri or a bufferView", ptr)
+        if uri.startswith("data:"):
+            return self._data_uri(uri, f"{ptr}/uri"), ptr
+        return self._external(uri, None, f"{ptr}/uri"), ptr
+
+    def spend(self, nbytes: int, pointer: str) -> None:
+        """Count ``nbytes`` about to be allocated (decoded images, derived arrays) against the file's budget."""
+        self._spend(nbytes, pointer)
 
     def buffer_view(self, k: int, pointer: str) -> tuple[bytes, int, int | None]:
         """The bytes of bufferView k, its range checked against its buffer.

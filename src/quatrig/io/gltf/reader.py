@@ -42,6 +42,7 @@ from ...quat import from_matrix, from_xyzw, mul, rotate
 from ...skeleton import Skeleton
 from ._container import GLB_MAGIC, unpack_glb
 from ._document import Document
+from ._meshes import read_primitives
 
 __all__ = ["read", "read_bytes"]
 
@@ -468,6 +469,7 @@ class _Reader:
 
     # ---------------------------------------------------------------- meshes
     def meshes(self) -> list[dict]:
+        """Mesh metadata entries; fills ``self.clip_meshes`` (see :mod:`._meshes`)."""
         doc = self.doc
         req = doc.js.get("extensionsRequired", [])
         if isinstance(req, list):
@@ -475,76 +477,9 @@ class _Reader:
             if unknown:
                 self.warn("ext", f"required extension(s) {', '.join(unknown)} not supported; meshes not read")
                 return []
-        out = []
-        meshes = doc.array("meshes")
-        for i, node in enumerate(doc.array("nodes")):
-            mi = node.get("mesh")
-            if mi is None:
-                continue
-            mesh = meshes[mi]
-            mptr = f"/meshes/{mi}"
-            skin = node.get("skin")
-            prims = mesh.get("primitives")
-            if not isinstance(prims, list) or not prims:
-                raise doc.error("a mesh needs a non-empty 'primitives' array", mptr)
-            if mesh.get("weights") is not None:
-                self.warn("morph", "morph targets are ignored")
-            mesh_name = doc.get(mesh, "name", mptr, str)
-            entry = {"node": i, "name": node.get("name") or mesh_name or f"node{i}", "mesh": mi,
-                     "skin": skin, "primitives": []}  # fmt: skip
-            for p, prim in enumerate(prims):
-                pptr = f"{mptr}/primitives/{p}"
-                if not isinstance(prim, dict):
-                    raise doc.error("expected an object", pptr)
-                attrs = doc.obj(prim, "attributes", pptr, required=True)
-                if prim.get("targets"):
-                    self.warn("morph", "morph targets are ignored")
-                mode = doc.get(prim, "mode", pptr, "int", default=4)
-                item = {"mode": mode}
-                vcount = None
-                for key, gl_type in (("POSITION", "VEC3"), ("NORMAL", "VEC3"), ("JOINTS_0", "VEC4"),
-                                     ("WEIGHTS_0", "VEC4")):  # fmt: skip
-                    ai = doc.index(attrs, key, f"{pptr}/attributes", "accessors")
-                    if ai is None:
-                        continue
-                    info = doc.accessor_info(ai, f"{pptr}/attributes/{key}")
-                    _check_attribute(doc, key, gl_type, info, ai)
-                    if vcount is not None and info["count"] != vcount:
-                        raise doc.error(f"{key} has {info['count']} elements but POSITION has {vcount}",
-                                        f"{pptr}/attributes/{key}")  # fmt: skip
-                    arr = doc.accessor(ai, f"{pptr}/attributes/{key}")
-                    vcount = len(arr) if vcount is None else vcount
-                    item[{"POSITION": "positions", "NORMAL": "normals", "JOINTS_0": "joints",
-                          "WEIGHTS_0": "weights"}[key]] = arr  # fmt: skip
-                if "joints" in item:
-                    if skin is None:
-                        raise doc.error("primitive has JOINTS_0 but its node has no skin", f"{pptr}/attributes")
-                    sj = self.skin_joints[skin]
-                    jt = item["joints"]
-                    if jt.min() < 0 or jt.max() >= len(sj):
-                        raise doc.error(f"JOINTS_0 values must lie in 0..{len(sj) - 1} (joints of skin {skin}), "
-                                        f"found {int(jt.max())}", f"{pptr}/attributes/JOINTS_0")  # fmt: skip
-                    lut = np.array([self.skel_index[n] for n in sj], dtype=np.int64)
-                    item["joints"] = lut[jt]
-                ii = doc.index(prim, "indices", pptr, "accessors")
-                if ii is not None:
-                    info = doc.accessor_info(ii, f"{pptr}/indices")
-                    if (
-                        info["type"] != "SCALAR"
-                        or info["componentType"] not in (5121, 5123, 5125)
-                        or info["normalized"]
-                    ):
-                        raise doc.error(f"indices must be a SCALAR accessor of unsigned integers (componentType 5121, "
-                                        f"5123 or 5125, not normalized), found {info['type']} of componentType "
-                                        f"{info['componentType']}", f"/accessors/{ii}")  # fmt: skip
-                    idx = doc.accessor(ii, f"{pptr}/indices")
-                    if vcount is not None and (idx.min() < 0 or idx.max() >= vcount):
-                        raise doc.error(f"index {int(idx.max())} is out of range for {vcount} vertices",
-                                        f"/accessors/{ii}")  # fmt: skip
-                    item["indices"] = idx[:, 0]
-                entry["primitives"].append(item)
-            out.append(entry)
-        return out
+        entries, meshes = read_primitives(self)
+        self.clip_meshes = tuple(meshes)
+        return entries
 
     # ---------------------------------------------------------------- the whole file
     def run(self):
@@ -565,6 +500,7 @@ class _Reader:
                 m = self.doc.accessor(ai, f"/skins/{k}/inverseBindMatrices")[: len(js)]
                 entry["inverse_bind_matrices"] = np.transpose(m.reshape(-1, 4, 4), (0, 2, 1))
             skins_meta.append(entry)
+        self.clip_meshes = ()
         meshes = self.meshes() if self.read_meshes else []
         common = {
             "path": self.path,
@@ -579,10 +515,12 @@ class _Reader:
         for a, anim in selected:
             c = self.clip(a, anim)
             c.metadata = {"gltf": {**common, **c.metadata}}
+            c.meshes = self.clip_meshes
             clips.append(c)
         if not clips:
             clips = [KeyframeClip(sk, name="", metadata={"gltf": {**common, "animation": None, "scale_tracks": {},
-                                                                  "ignored_channels": []}})]  # fmt: skip
+                                                                  "ignored_channels": []}},
+                                  meshes=self.clip_meshes)]  # fmt: skip
         if isinstance(self.animation, str) and self.animation == "all":
             return clips
         return clips[0]
@@ -594,27 +532,6 @@ def _end_site_mark(node: dict):
     ours = extras.get("quatrig") if isinstance(extras, dict) else None
     mark = ours.get("end_site") if isinstance(ours, dict) else None
     return mark if isinstance(mark, bool) else None
-
-
-#: componentType (and normalized) each vertex attribute may have (None: any), glTF 2.0 § 3.7.2.1
-_ATTRIBUTE_TYPES = {
-    "POSITION": None,  # float; KHR_mesh_quantization allows (normalized) integers too
-    "NORMAL": None,
-    "JOINTS_0": {(5121, False), (5123, False)},
-    "WEIGHTS_0": {(5126, False), (5121, True), (5123, True)},
-}
-
-
-def _check_attribute(doc: Document, key: str, gl_type: str, info: dict, ai: int) -> None:
-    """Type and componentType of a vertex attribute accessor, before any of it is read."""
-    if info["type"] != gl_type:
-        raise doc.error(f"{key} must be a {gl_type} accessor, found {info['type']}", f"/accessors/{ai}/type")
-    allowed = _ATTRIBUTE_TYPES[key]
-    if allowed is not None and (info["componentType"], info["normalized"]) not in allowed:
-        want = {"JOINTS_0": "unsigned byte (5121) or unsigned short (5123), not normalized",
-                "WEIGHTS_0": "float (5126), or normalized unsigned byte (5121) / short (5123)"}[key]  # fmt: skip
-        found = f"{info['componentType']}{' normalized' if info['normalized'] else ''}"
-        raise doc.error(f"{key} must be {want}; found componentType {found}", f"/accessors/{ai}/componentType")
 
 
 def read_bytes(data: bytes, path: str | None = None, base_dir=None, **options):
