@@ -28,6 +28,7 @@ from ...anim import Clip, FrameClip, KeyframeClip
 from ...errors import QuatrigError
 from ...quat import to_matrix, to_xyzw, unroll
 from ._container import pack_glb
+from ._mesh_out import write_meshes
 from ._units import UNITS, ScaleChoice, infer_scale
 
 __all__ = ["write", "WriteReport"]
@@ -263,6 +264,21 @@ def _source_extras(clips: list[Clip], choice: ScaleChoice) -> dict:
     return {"source": "bvh", "source_scale": found[0][0], "source_unit": found[0][1]}
 
 
+def _meshes_to_write(mesh, clips, mesh_type, body_mesh) -> list:
+    """The SkinnedMesh list ``mesh=`` asks for: the clip's own meshes or the generated body (True), none (False),
+    or the given mesh(es)."""
+    if mesh is False or mesh is None:
+        return []
+    if mesh is True:
+        own = getattr(clips[0], "meshes", ())
+        return list(own) if own else [body_mesh()]
+    given = [mesh] if isinstance(mesh, mesh_type) else list(mesh) if isinstance(mesh, (list, tuple)) else [mesh]
+    for m in given:
+        if not isinstance(m, mesh_type):
+            raise QuatrigError(f"mesh must be True, False, a SkinnedMesh or a list of them, got {type(m).__name__}")
+    return given
+
+
 def _file_mode(path: Path) -> int:
     """The mode a new file would get (0o666 less the umask), or the existing file's."""
     try:
@@ -318,9 +334,11 @@ def write(
         Metres per unit of the clip; positions are multiplied by it.  'auto':
         :func:`~quatrig.io.gltf.infer_scale` from the figure's height (first clip).  None (default):
         1 for clips read from glTF (already metres), else 'auto'.
-    mesh : bool or SkinnedMesh
-        True: generate a capsule body (:func:`quatrig.mesh.body_mesh`); False: the
-        skeleton only; a :class:`~quatrig.mesh.SkinnedMesh` (in the clip's units) is used as given.
+    mesh : bool, SkinnedMesh or list of SkinnedMesh
+        True: the first clip's own ``clip.meshes`` (with UVs, materials and textures), or a
+        generated capsule body (:func:`quatrig.mesh.body_mesh`) when it has none; False: the
+        skeleton only; a :class:`~quatrig.mesh.SkinnedMesh` or a list of them (in the clip's units)
+        is used as given.
     fps : float, optional
         Resample every clip to this rate first (default: frames and keys as they are).
     name : str, optional
@@ -404,46 +422,13 @@ def write(
         nodes.append(node)
     scene_nodes = list(sk.roots)
 
-    # ---------------------------------------------------------------- skinned mesh
-    meshes, skins, materials = [], [], []
-    n_vertices = 0
-    if mesh is not False and mesh is not None:
-        body = body_mesh(sk) if mesh is True else mesh
-        if not isinstance(body, SkinnedMesh):
-            raise QuatrigError(f"mesh must be True, False or a SkinnedMesh, got {type(body).__name__}")
-        if body.joints.max() >= nj:
-            raise QuatrigError(f"mesh refers to joint {body.joints.max()} but the skeleton has {nj} joints")
-        n_vertices = body.n_vertices
-        pos = (body.positions * s).astype(np.float32)
-        nrm = body.normals / np.linalg.norm(body.normals, axis=1, keepdims=True)
-        jdt = np.uint8 if nj <= 256 else np.uint16
-        w = body.weights.astype(np.float32)
-        w /= w.sum(axis=1, keepdims=True)
-        attrs = pg.Attributes(
-            POSITION=buf.add(pos, "VEC3", ARRAY_BUFFER, minmax=True),
-            NORMAL=buf.add(nrm.astype(np.float32), "VEC3", ARRAY_BUFFER),
-            JOINTS_0=buf.add(body.joints.astype(jdt), "VEC4", ARRAY_BUFFER),
-            WEIGHTS_0=buf.add(w, "VEC4", ARRAY_BUFFER),
-        )
-        idt = np.uint16 if n_vertices <= 65535 else np.uint32
-        idx = buf.add(body.indices.reshape(-1).astype(idt), "SCALAR", ELEMENT_ARRAY_BUFFER)
-        materials.append(pg.Material(
-            name="body",
-            pbrMetallicRoughness=pg.PbrMetallicRoughness(baseColorFactor=[0.78, 0.66, 0.55, 1.0], metallicFactor=0.0,
-                                                         roughnessFactor=0.7),
-        ))  # fmt: skip
-        meshes.append(pg.Mesh(name=f"{title}_body", primitives=[
-            pg.Primitive(attributes=attrs, indices=idx, material=0, mode=4)]))  # fmt: skip
-        ibm = np.linalg.inv(_rest_world_matrices(sk, s))
-        ibm[:, 3, :] = [0.0, 0.0, 0.0, 1.0]
-        ibm_acc = buf.add(np.transpose(ibm, (0, 2, 1)).astype(np.float32), "MAT4")  # column-major
-        skin = pg.Skin(name=sk.names[sk.roots[0]] if len(sk.roots) == 1 else title, joints=list(range(nj)),
-                       inverseBindMatrices=ibm_acc)  # fmt: skip
-        if len(sk.roots) == 1:
-            skin.skeleton = sk.roots[0]
-        skins.append(skin)
-        nodes.append(pg.Node(name=f"{title}_body", mesh=0, skin=0))
-        scene_nodes.append(nj)
+    # ---------------------------------------------------------------- skinned meshes
+    to_write = _meshes_to_write(mesh, clips, SkinnedMesh, lambda: body_mesh(sk).replace(name=f"{title}_body"))
+    written = write_meshes(pg, buf, to_write, sk, s, title, nj)
+    meshes, skins, materials = written["meshes"], written["skins"], written["materials"]
+    n_vertices = written["n_vertices"]
+    nodes.extend(written["nodes"])
+    scene_nodes.extend(range(nj, nj + len(written["nodes"])))
 
     # ---------------------------------------------------------------- animations
     names = _unique_names(clips)
@@ -505,6 +490,9 @@ def write(
         meshes=meshes,
         skins=skins,
         materials=materials,
+        textures=written["textures"],
+        images=written["images"],
+        samplers=written["samplers"],
         animations=animations,
         accessors=buf.accessors,
         bufferViews=buf.views,
