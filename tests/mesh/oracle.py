@@ -56,9 +56,8 @@ class GltfFile:
         buf = self.buffers[bv["buffer"]]
         start = bv.get("byteOffset", 0) + a.get("byteOffset", 0)
         stride = bv.get("byteStride") or n * dt.itemsize
-        out = np.empty((a["count"], n), dtype=np.float64)
-        for k in range(a["count"]):
-            out[k] = np.frombuffer(buf, dtype=dt, count=n, offset=start + k * stride)
+        raw = np.ndarray((a["count"], n), dtype=dt, buffer=buf, offset=start, strides=(stride, dt.itemsize))
+        out = raw.astype(np.float64)
         if a.get("normalized"):
             out /= float(np.iinfo(dt).max)
         return out

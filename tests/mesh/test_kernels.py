@@ -1,0 +1,66 @@
+"""The numba skinning kernels give the numpy paths' answers (float64 and float32, with normals)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quatrig import _kernels as core
+from quatrig import quat
+from quatrig.mesh import SkinnedMesh
+from quatrig.mesh import _kernels as k
+from quatrig.skeleton import Skeleton
+
+pytestmark = pytest.mark.skipif(not core.numba_enabled(), reason="numba not available")
+
+
+def _case(rng, v, f, kk, nj=12):
+    sk = Skeleton([f"j{i}" for i in range(nj)], [-1, *range(nj - 1)], rng.normal(size=(nj, 3)))
+    joints = rng.integers(0, nj, size=(v, kk))
+    weights = rng.random((v, kk))
+    m = SkinnedMesh.from_bind_pose(rng.normal(size=(v, 3)), rng.normal(size=(v, 3)), [[0, 1, 2]], joints, weights,
+                                   sk.fk(quat.normalize(rng.normal(size=(nj, 4)))))  # fmt: skip
+    wp = sk.fk(quat.normalize(rng.normal(size=(f, nj, 4))))
+    return m, wp
+
+
+@pytest.mark.parametrize(("v", "f", "kk"), [(20_000, 1, 4), (3000, 9, 8), (500, 40, 1)])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_numba_equals_numpy(rng, v, f, kk, dtype):
+    m, wp = _case(rng, v, f, kk)
+    x = m.skin_matrices(wp)[..., :3, :]
+    q = m.skin_dualquats(wp)
+    tol = 1e-12 if dtype == np.float64 else 2e-5
+    for name in ("lbs", "dqs"):
+        outs = [(np.empty((f, v, 3), dtype), np.empty((f, v, 3), dtype)) for _ in range(2)]
+        if name == "lbs":
+            k.lbs_np(x, m.positions, m.normals, m.joints, m.weights, *outs[0])
+            k.lbs_nb(x, m.positions, m.normals, m.joints, m.weights, *outs[1])
+        else:
+            k.dqs_np(q, m.positions, m.normals, m.joints, m.weights, m.pivots, *outs[0])
+            k.dqs_nb(q, m.positions, m.normals, m.joints, m.weights, m.pivots, *outs[1])
+        scale = np.abs(outs[0][0]).max()
+        assert np.abs(outs[0][0] - outs[1][0]).max() <= tol * scale, name
+        assert np.abs(outs[0][1] - outs[1][1]).max() <= tol * 10, name
+        # positions only (no normals) give the same positions
+        p = np.empty((f, v, 3), dtype)
+        if name == "lbs":
+            k.lbs_nb(x, m.positions, None, m.joints, m.weights, p, None)
+        else:
+            k.dqs_nb(q, m.positions, None, m.joints, m.weights, m.pivots, p, None)
+        assert np.array_equal(p, outs[1][0])
+
+
+def test_deform_uses_the_kernels_for_large_inputs(rng, monkeypatch):
+    m, wp = _case(rng, 10_000, 2, 4)
+    seen = []
+    for name in ("lbs_nb", "dqs_nb", "lbs_np", "dqs_np"):
+        real = getattr(k, name)
+        monkeypatch.setattr(k, name, lambda *a, _real=real, _n=name: (seen.append(_n), _real(*a))[1])
+    m.deform(wp)
+    m.deform(wp, "dqs")
+    m.deform(wp, "dqs", dtype=np.float32)
+    assert seen == ["lbs_nb", "dqs_nb", "dqs_nb"]
+    monkeypatch.setenv("QUATRIG_NUMBA", "0")
+    m.deform(wp)
+    assert seen[-1] == "lbs_np"
