@@ -123,7 +123,7 @@ def lbs_nb(x, pos, nrm, jnt, wgt, out_p, out_n) -> None:
     old = nb.set_parallel_chunksize(1)
     try:
         lbs_all(_c(x, dt), _c(pos, dt), nrm_, _c(jnt, np.int64), _c(wgt, dt), out_p, on, do_n,
-                _block(x.shape[0], len(pos)))  # fmt: skip
+                _block(x.shape[0], len(pos)), dt.type(1))  # fmt: skip
     finally:
         nb.set_parallel_chunksize(old)
 
