@@ -126,6 +126,9 @@ class _Materials:
         try:
             im = Image.open(io.BytesIO(data))
             w, h = im.size
+        except Image.DecompressionBombError:
+            raise doc.error(f"image claims more than {MAX_TEXTURE_PIXELS} pixels (Pillow's bomb check); not decoded",
+                            ptr) from None  # fmt: skip
         except Exception as exc:  # Pillow raises many kinds on garbage
             raise doc.error(f"image is not a PNG or JPEG Pillow can read ({type(exc).__name__})", ptr) from None
         if im.format not in ("PNG", "JPEG"):
@@ -228,8 +231,7 @@ def _prop_bind(rd, node: int, nj: int):
     if a < 0:
         return None
     m = np.eye(4)
-    for k in reversed(chain):
-        rd.local(k)  # validates the node's transform
+    for k in reversed(chain):  # full T·R·S (non-uniform scale included): the prop moves exactly as in glTF
         m = m @ _node_matrix(rd.doc, k)
     b = m.copy()
     b[:3] *= rd.world_scale(a)
@@ -308,6 +310,11 @@ def read_primitives(rd) -> tuple[list[dict], list]:
                 rd.warn(f"nojoints{i}", f"node {i} has a skin but primitive {p} of mesh {mi} has no "
                         "JOINTS_0/WEIGHTS_0; not read as a clip mesh")  # fmt: skip
             material, texcoord = materials.material(mat_index)
+            if vcount is not None and not unskinned and (skin is not None or bind is not None):
+                # what the SkinnedMesh and its derived arrays will take, before any of it is made
+                k = 4 * len(sets) if sets else 1
+                n_idx = doc.accessor_info(prim["indices"], f"{pptr}/indices")["count"] if "indices" in prim else vcount
+                doc.spend(8 * (vcount * (11 + 3 * k) + 2 * n_idx), pptr)
 
             def read(key, infos=infos, pptr=pptr):
                 return doc.accessor(infos[key][0], f"{pptr}/attributes/{key}")
@@ -360,8 +367,6 @@ def read_primitives(rd) -> tuple[list[dict], list]:
                 nrm = _smooth_normals(pos, tri)
             uv_key = f"TEXCOORD_{texcoord}"
             uvs = read(uv_key) if uv_key in infos else None
-            k = 4 * len(sets) if sets else 1
-            doc.spend(8 * (vcount * (8 + 2 * k + (0 if "NORMAL" in infos else 3)) + 3 * len(tri)), pptr)
             if skin is not None:
                 jnt, wgt = np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
                 ib = _inverse_binds(rd, skin, nj)
