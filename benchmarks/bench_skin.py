@@ -120,8 +120,10 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 3) -> lis
     for r in lines:
         print("| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) + " |")
     print()
-    print(f"kernel: the numba kernel alone on precomputed skinning transforms; deform(): the whole call (skin "
-          f"matrices / dual quaternions of {n_frames} poses included). Peers on {pf} frames (same per-frame cost).")
+    print(
+        f"kernel: the numba kernel alone on precomputed skinning transforms; deform(): the whole call (skin "
+        f"matrices / dual quaternions of {n_frames} poses included). Peers on {pf} frames (same per-frame cost)."
+    )
     return rows
 
 
