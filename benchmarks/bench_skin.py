@@ -56,7 +56,7 @@ def smplx_lbs(mesh, matrices: np.ndarray) -> np.ndarray:
     return np.einsum("fvab,vb->fva", t, homo)[..., :3]
 
 
-def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 3) -> list:
+def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 7) -> list:
     import quatrig
     from quatrig import _kernels as core
     from quatrig.mesh import _kernels as mk
@@ -68,36 +68,52 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 3) -> lis
     rows = []
     ours = {}
     outs = {}
+    nb = None
+    if core.numba_enabled():
+        from quatrig.dualquat._kernels import numba_module
+
+        nb = numba_module()
+    threads = nb.get_num_threads() if nb else 1
     for method in ("lbs", "dqs"):
         for dt in (np.float64, np.float32):
             out = np.empty((n_frames, n_vertices, 3), dt)
             mesh.deform(wp, method, dtype=dt, out=out)  # compile / load the kernel
-            # the kernel alone (skinning transforms precomputed) and the whole call
+            # the kernel alone (skinning transforms precomputed), on every thread and on one; the whole call
             if method == "lbs":
-                x = mesh.skin_matrices(wp)[..., :3, :]
-                t_kernel = _best(lambda x=x, out=out: mk.lbs_nb(x, mesh.positions, None, mesh.joints, mesh.weights,
-                                                                out, None), repeat)  # fmt: skip
+                x = np.ascontiguousarray(mesh.skin_matrices(wp)[..., :3, :], dt)
+
+                def kernel(x=x, out=out):
+                    mk.lbs_nb(x, mesh.positions, None, mesh.joints, mesh.weights, out, None)
             else:
-                q = mesh.skin_dualquats(wp)
-                t_kernel = _best(lambda q=q, out=out: mk.dqs_nb(q, mesh.positions, None, mesh.joints, mesh.weights,
-                                                                mesh.pivots, out, None), repeat)  # fmt: skip
+                q = np.ascontiguousarray(mesh.skin_dualquats(wp), dt)
+
+                def kernel(q=q, out=out):
+                    mk.dqs_nb(q, mesh.positions, None, mesh.joints, mesh.weights, mesh.pivots, out, None)
+
+            t_all = _best(kernel, repeat)
+            t_one = np.inf
+            if nb is not None and threads > 1:
+                nb.set_num_threads(1)
+                try:
+                    t_one = _best(kernel, repeat)
+                finally:
+                    nb.set_num_threads(threads)
             t_call = _best(lambda m=method, d=dt, out=out: mesh.deform(wp, m, dtype=d, out=out), repeat)
-            ours[method, np.dtype(dt).name] = (vf / t_kernel, vf / t_call)
+            ours[method, np.dtype(dt).name] = (vf / t_all, vf / t_one, vf / t_call)
             outs[method, np.dtype(dt).name] = out.copy()
     # peers on a slice of the frames
     pf = min(n_frames, 20)
     sub = quatrig.WorldPose(wp.rotations[:pf], wp.positions[:pf])
     mats = mesh.skin_matrices(sub)
-    t_smplx = _best(lambda: smplx_lbs(mesh, mats), 2)
+    t_smplx = _best(lambda: smplx_lbs(mesh, mats), repeat)
     assert np.allclose(smplx_lbs(mesh, mats), outs["lbs", "float64"][:pf], atol=1e-9)
     q = mesh.skin_dualquats(sub)
     dq_out = np.empty((pf, n_vertices, 3))
-    t_npdqs = _best(lambda: mk.dqs_np(q, mesh.positions, None, mesh.joints, mesh.weights, mesh.pivots, dq_out, None), 2)
+    t_npdqs = _best(lambda: mk.dqs_np(q, mesh.positions, None, mesh.joints, mesh.weights, mesh.pivots, dq_out, None),
+                    repeat)  # fmt: skip
     assert np.allclose(dq_out, outs["dqs", "float64"][:pf], atol=1e-9)
     peer = {"lbs": pf * n_vertices / t_smplx, "dqs": pf * n_vertices / t_npdqs}
     load = os.getloadavg()
-    nb = core._state.get("numba")
-    threads = nb.get_num_threads() if nb else 1
     layer = "?"
     try:
         layer = nb.threading_layer()
@@ -107,23 +123,25 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 3) -> lis
           f"{threads} threads (layer {layer}); load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on "
           f"{os.cpu_count()} cores")  # fmt: skip
     print()
-    head = ("method", "output", "kernel M vf/s", "deform() M vf/s", "numpy peer M vf/s", "kernel / peer")
+    head = ("method", "output", f"kernel {threads} threads", "kernel 1 thread", "deform()", "numpy peer",
+            "best kernel / peer")  # fmt: skip
     lines = []
-    for (method, dt), (rk, rc) in ours.items():
-        name = "numpy einsum LBS (smplx)" if method == "lbs" else "numpy DQS (vectorized)"
-        lines.append((method.upper(), dt, f"{rk / 1e6:.1f}", f"{rc / 1e6:.1f}", f"{peer[method] / 1e6:.2f} ({name})",
-                      f"{rk / peer[method]:.0f}×"))  # fmt: skip
-        rows.append((method, dt, rk, rc, peer[method]))
+    for (method, dt), (ra, r1, rc) in ours.items():
+        name = "einsum LBS, smplx way" if method == "lbs" else "vectorized DQS"
+        best = max(ra, r1 if np.isfinite(r1) else 0)
+        one = f"{r1 / 1e6:.1f}" if r1 > 0 else "n/a"
+        lines.append((method.upper(), dt, f"{ra / 1e6:.1f}", one, f"{rc / 1e6:.1f}",
+                      f"{peer[method] / 1e6:.2f} ({name})", f"{best / peer[method]:.0f}×"))  # fmt: skip
+        rows.append((method, dt, ra, r1, rc, peer[method]))
     widths = [max(len(str(r[i])) for r in [head, *lines]) for i in range(len(head))]
     print("| " + " | ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)) + " |")
     print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
     for r in lines:
         print("| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) + " |")
     print()
-    print(
-        f"kernel: the numba kernel alone on precomputed skinning transforms; deform(): the whole call (skin "
-        f"matrices / dual quaternions of {n_frames} poses included). Peers on {pf} frames (same per-frame cost)."
-    )
+    print(f"M vertex-frames/s, the best of {repeat} runs. kernel: the numba kernel alone on precomputed skinning "
+          f"transforms; deform(): the whole call (skin matrices / dual quaternions of the {n_frames} poses included). "
+          f"Peers on {pf} frames (same per-frame cost), checked equal to quatrig's.")  # fmt: skip
     return rows
 
 
