@@ -185,3 +185,19 @@ def test_broadcasting_and_errors():
         dq.from_matrix(np.ones((4, 4)))
     with pytest.raises(QuatError, match=r"\(\.\.\., 4, 4\)"):
         dq.from_matrix(np.eye(3))
+
+
+def test_product_and_points_numba_equal_numpy():
+    if not _kernels._core.numba_enabled():
+        pytest.skip("numba not available")
+    rng = np.random.default_rng(5)
+    n = _kernels._core.NUMBA_THRESHOLD + 7
+    a = dq.normalize(rng.normal(size=(n, 8)))
+    b = dq.normalize(rng.normal(size=(n, 8)))
+    p = rng.normal(size=(n, 3))
+    assert np.allclose(_kernels.mul_nb(a, b), _kernels.mul_np(a, b), rtol=0, atol=1e-14)
+    assert np.allclose(_kernels.mul_nb(a, b[0]), _kernels.mul_np(a, b[0]), rtol=0, atol=1e-14)  # broadcast
+    assert np.allclose(_kernels.transform_points_nb(a, p), _kernels.transform_points_np(a, p), rtol=0, atol=1e-13)
+    assert np.allclose(dq.mul(a, b), _kernels.mul_np(a, b), atol=1e-14)  # the public function takes the kernel
+    big = dq.transform_points(a[:, None], p[None, :3])  # (n, 3) points, broadcast
+    assert big.shape == (n, 3, 3) and np.allclose(big, _kernels.transform_points_np(a[:, None], p[None, :3]))

@@ -208,10 +208,9 @@ def mul(a, b) -> np.ndarray:
     >>> mul(identity(3), a).shape
     (3, 8)
     """
-    a = as_dualquat(a, "a")
-    b = as_dualquat(b, "b")
-    ar, ad, br, bd = a[..., :4], a[..., 4:], b[..., :4], b[..., 4:]
-    return np.concatenate([_qmul(ar, br), _qmul(ar, bd) + _qmul(ad, br)], axis=-1)
+    from . import _kernels
+
+    return _kernels.mul(as_dualquat(a, "a"), as_dualquat(b, "b"))
 
 
 def conj(dq) -> np.ndarray:
@@ -350,10 +349,9 @@ def transform_points(dq, p) -> np.ndarray:
     array([[ 0.,  1.,  1.],
            [-1.,  0.,  1.]])
     """
-    dq = normalize(dq)
-    p = as_array(p, 3, "p")
-    rw, rv, dw, dv = dq[..., :1], dq[..., 1:4], dq[..., 4:5], dq[..., 5:]
-    return p + 2.0 * _cross(rv, _cross(rv, p) + rw * p) + 2.0 * (rw * dv - dw * rv + _cross(rv, dv))
+    from . import _kernels
+
+    return _kernels.transform_points(normalize(dq), as_array(p, 3, "p"))
 
 
 def transform_directions(dq, v) -> np.ndarray:
