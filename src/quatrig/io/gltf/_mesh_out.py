@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import io
+import warnings
 
 import numpy as np
 
@@ -69,6 +70,15 @@ def _weights32(weights: np.ndarray, joints: np.ndarray, sets: int) -> tuple[np.n
     rest = w32.sum(axis=1) - w32[rows, top]
     w32[rows, top] = np.float32(1.0) - rest
     return w32, j
+
+
+def _have_pillow() -> bool:
+    try:
+        import PIL  # noqa: F401
+    except ImportError:  # pragma: no cover - Pillow comes with the viewer/video extras
+        warnings.warn("Pillow is not installed: textures are not written (pip install pillow)", stacklevel=4)
+        return False
+    return True
 
 
 def _png(image: np.ndarray) -> bytes:
@@ -153,7 +163,7 @@ def _material(pg, buf, mesh, out, img_of) -> int:
     mat = mesh.material
     pbr = pg.PbrMetallicRoughness(baseColorFactor=[float(c) for c in mat.base_color], metallicFactor=0.0,
                                   roughnessFactor=0.7)  # fmt: skip
-    if mat.texture is not None and mesh.uvs is not None:
+    if mat.texture is not None and mesh.uvs is not None and _have_pillow():
         key = id(mat.texture)
         if key not in img_of:
             data = np.frombuffer(_png(mat.texture), dtype=np.uint8)
