@@ -218,5 +218,5 @@ def dqs_per_vertex(dq: np.ndarray, pos, joints, weights) -> np.ndarray:
         b /= np.linalg.norm(b[:4])
         r, d = b[:4], b[4:]
         t = 2 * _qmul(d, r * [1, -1, -1, -1])[1:]
-        out[v] = Rotation.from_quat([*r[1:], r[0]]).apply(pos[v]) + t
+        out[v] = Rotation.from_quat([*r[1:], r[0]]).apply(np.array(pos[v])) + t
     return out

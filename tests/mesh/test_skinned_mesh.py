@@ -191,6 +191,11 @@ def test_scale_in_inverse_binds_is_handled(rng):
         want = dqs_per_vertex(rigid_x[f], v_hat, joints, weights)
         assert np.allclose(odd.deform(quatrig.WorldPose(wp.rotations[f], wp.positions[f]), "dqs"), want, atol=1e-10)
     assert np.allclose(odd.skin_matrices(wp), _matrices(wp) @ odd.inverse_bind)  # LBS uses M·B as it is
+    # what a GPU DQS needs: the palette and the phase-1 vertices give deform()'s answer
+    p_hat, _ = odd.dqs_bind_vertices()
+    assert not odd.rigid_bind and cm.rigid_bind is False and m.rigid_bind
+    want = dqs_per_vertex(rigid_x[0], p_hat, joints, weights)
+    assert np.allclose(odd.deform(quatrig.WorldPose(wp.rotations[0], wp.positions[0]), "dqs"), want, atol=1e-10)
 
 
 def _bind_pose_of(m):

@@ -371,6 +371,36 @@ class SkinnedMesh:
                 c["dqs_input"] = (p, np.where(ln > 0, n / np.where(ln > 0, ln, 1), 0.0))
         return c["dqs_input"]
 
+    @property
+    def rigid_bind(self) -> bool:
+        """True when every inverse bind matrix is rigid (to 1e-9): DQS then needs no first phase."""
+        return self._bind_split()[2]
+
+    def dqs_bind_vertices(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bind positions and normals as DQS transforms them: after each vertex's blended residual S.
+
+        A GPU DQS shader that takes :meth:`skin_dualquats` as its palette must start from these (they are
+        ``positions`` and ``normals`` themselves when :attr:`rigid_bind`).
+
+        Returns
+        -------
+        positions, normals : (V, 3) float64 ndarrays, read-only
+            v̂ = Σ wᵢ S_{jᵢ} v and normalize(Σ wᵢ S_{jᵢ})⁻ᵀ n.
+
+        Examples
+        --------
+        >>> from quatrig.mesh import limb
+        >>> sk, m = limb()
+        >>> p, n = m.dqs_bind_vertices()
+        >>> m.rigid_bind, p is m.positions
+        (True, True)
+        """
+        p, n = self._dqs_input()
+        for a in (p, n):
+            if a.flags.writeable:
+                a.flags.writeable = False
+        return p, n
+
     @cached_property
     def pivots(self) -> np.ndarray:
         """(V,) int64: the influence slot of each vertex's largest weight (DQS aligns signs to it)."""
