@@ -159,3 +159,31 @@ def test_skin_without_inverse_bind_matrices_uses_identity(tmp_path):
     (tmp_path / "b.gltf").write_text(json.dumps(js))
     (b,) = quatrig.load(tmp_path / "b.gltf").meshes
     assert np.allclose(b.inverse_bind, np.eye(4))
+
+
+def test_strips_fans_points_and_static_meshes(tmp_path):
+    sk, m = limb(sides=8, rings=5)
+    write(_clip(sk, m), tmp_path / "a.gltf")
+    js = json.loads((tmp_path / "a.gltf").read_text())
+    prim = js["meshes"][0]["primitives"][0]
+    for mode in (5, 6, 0):
+        js["meshes"][0]["primitives"].append({**prim, "mode": mode})
+    # a static mesh under no joint: skipped with a warning
+    js["meshes"].append({"name": "floor", "primitives": [{"attributes": {"POSITION": prim["attributes"]["POSITION"]}}]})
+    js["nodes"].append({"name": "floor", "mesh": len(js["meshes"]) - 1})
+    js["scenes"][0]["nodes"].append(len(js["nodes"]) - 1)
+    (tmp_path / "b.gltf").write_text(json.dumps(js))
+    with pytest.warns(UserWarning) as record:
+        clip = quatrig.load(tmp_path / "b.gltf")
+    messages = " ".join(str(w.message) for w in record)
+    assert "attached to no joint" in messages and "mode 0" in messages
+    tri, strip, fan = clip.meshes
+    assert [x.primitive for x in clip.meshes] == [0, 1, 2]
+    n = len(tri.indices.reshape(-1))
+    flat = tri.indices.reshape(-1)
+    assert strip.n_triangles == n - 2 and fan.n_triangles == n - 2
+    # strip: triangle k is (k, k+1, k+2), every odd one flipped to keep the winding; fan: (0, k, k+1)
+    assert (
+        strip.indices[0].tolist() == flat[[0, 1, 2]].tolist() and strip.indices[1].tolist() == flat[[2, 1, 3]].tolist()
+    )
+    assert fan.indices[1].tolist() == flat[[0, 2, 3]].tolist()
