@@ -187,3 +187,13 @@ def test_strips_fans_points_and_static_meshes(tmp_path):
         strip.indices[0].tolist() == flat[[0, 1, 2]].tolist() and strip.indices[1].tolist() == flat[[2, 1, 3]].tolist()
     )
     assert fan.indices[1].tolist() == flat[[0, 2, 3]].tolist()
+
+
+def test_written_scale_scales_meshes_and_inverse_binds(tmp_path):
+    sk, m = _textured_limb()
+    clip = _clip(sk, m)
+    write(clip, tmp_path / "x2.glb", scale=2.0)
+    back = quatrig.load(tmp_path / "x2.glb")
+    t = [0.1, 0.7]
+    for method in ("lbs", "dqs"):
+        assert np.allclose(back.meshes[0].deform(back.fk(t), method), 2 * m.deform(clip.fk(t), method), atol=1e-5)
