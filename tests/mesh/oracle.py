@@ -7,7 +7,7 @@ written one vertex at a time, with scipy's Rotation for every quaternion operati
 
 - LBS: the glTF 2.0 spec, "Skins": v' = Σ wᵢ · G(jointᵢ) · IBMᵢ · v (the mesh node's transform ignored).
 - DQS: Kavan, Collins, Žára, O'Sullivan 2008: q̂ⱼ from each (rigid) G·IBM, b = Σ sᵢ wᵢ q̂ᵢ with sᵢ the
-  sign aligning q̂ᵢ to the largest-weight influence, b / |b_r|, v' = R v + t.
+  sign aligning q̂ᵢ to the heaviest joint (largest total weight), b / |b_r|, v' = R v + t.
 """
 
 from __future__ import annotations
@@ -206,11 +206,14 @@ def rigid_dualquats(x: np.ndarray) -> np.ndarray:
 
 
 def dqs_per_vertex(dq: np.ndarray, pos, joints, weights) -> np.ndarray:
-    """Kavan 2008 DLB per vertex: signs aligned to the largest-weight influence, then R v + t."""
+    """Kavan 2008 DLB per vertex: signs aligned to the heaviest joint, then R v + t."""
     w = normalized_weights(weights)
     out = np.empty((len(pos), 3))
     for v in range(len(pos)):
-        piv = dq[joints[v, int(np.argmax(w[v]))]]
+        total = {}
+        for i in range(joints.shape[1]):  # the heaviest joint (a joint listed twice: its weights summed)
+            total[joints[v, i]] = total.get(joints[v, i], 0.0) + w[v, i]
+        piv = dq[max(total, key=lambda j: (total[j], -list(joints[v]).index(j)))]
         b = np.zeros(8)
         for i in range(joints.shape[1]):
             q = dq[joints[v, i]]

@@ -60,6 +60,8 @@ def test_weight_rules():
     assert m.weights[1].tolist() == [1.0] + [0.0] * 7  # all-zero → 1 on the first influence (joint 4)
     assert np.allclose(m.weights[3, [3, 7]], [0.75, 0.25])
     assert m.pivots.tolist() == [0, 0, 0, 3]
+    dup = SkinnedMesh(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((0, 3)), [[1, 2, 1]], [[0.3, 0.4, 0.3]])
+    assert dup.pivots.tolist() == [0]  # joint 1 weighs 0.6 in all
     assert np.allclose(normalized_weights(w), m.weights)  # the reference's rule is the same
 
 
@@ -271,3 +273,24 @@ def test_clip_meshes_are_kept_by_clip_operations():
     assert KeyframeClip.from_frames(fc).meshes == (body,)
     with pytest.raises(QuatrigError, match=r"meshes\[0\] is a str"):
         FrameClip(sk, rot, meshes=["body"])
+
+
+def test_limit_influences(rng):
+    sk, m, *_ = fixture_mesh(rng, k=8, zero_rows=2)
+    wp = random_pose(sk, rng, 2)
+    same = m.limit_influences(8)
+    assert np.allclose(same.deform(wp), m.deform(wp)) and np.allclose(same.deform(wp, "dqs"), m.deform(wp, "dqs"))
+    four = m.limit_influences(4)
+    assert four.n_influences == 4 and np.allclose(four.weights.sum(1), 1)
+    for v in range(m.n_vertices):  # the 4 largest (merged) weights, renormalized
+        merged = {}
+        for jj, ww in zip(m.joints[v], m.weights[v], strict=True):
+            merged[jj] = merged.get(jj, 0.0) + ww
+        top = sorted(merged.items(), key=lambda t: -t[1])[:4]
+        total = sum(w for _, w in top)
+        got = {jj: ww for jj, ww in zip(four.joints[v], four.weights[v], strict=True) if ww > 0}
+        assert got.keys() == {jj for jj, w in top if w > 0}
+        assert all(abs(got[jj] - w / total) < 1e-12 for jj, w in top if w > 0)
+    assert m.limit_influences(10).n_influences == 10
+    with pytest.raises(QuatrigError, match="k must be"):
+        m.limit_influences(0)

@@ -330,6 +330,39 @@ class SkinnedMesh:
         """J, the number of inverse bind matrices (skeleton joints the mesh knows)."""
         return len(self.inverse_bind)
 
+    def limit_influences(self, k: int) -> SkinnedMesh:
+        """The same mesh with at most ``k`` influences per vertex: the k largest weights, renormalized.
+
+        For shaders with a fixed number of influences (4 is glTF's and most engines' minimum, 8 common).
+        Joints that appear twice on a vertex are merged first; slots beyond a vertex's influences get
+        joint 0 with weight 0.  ``k`` ≥ the current K returns the mesh padded to ``k`` slots.
+
+        Examples
+        --------
+        >>> m = SkinnedMesh(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((0, 3)), [[3, 1, 3, 2, 5]],
+        ...                 [[0.1, 0.4, 0.2, 0.05, 0.25]])
+        >>> two = m.limit_influences(2)
+        >>> two.joints.tolist(), two.weights.round(4).tolist()
+        ([[1, 3]], [[0.5714, 0.4286]])
+        """
+        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
+            raise QuatrigError(f"k must be an integer ≥ 1, got {k!r}")
+        v, kk = self.joints.shape
+        w = self.weights.copy()
+        j = self.joints
+        for a in range(1, kk):  # merge repeated joints into their first slot
+            for b in range(a):
+                dup = (j[:, a] == j[:, b]) & (w[:, a] > 0)
+                w[dup, b] += w[dup, a]
+                w[dup, a] = 0.0
+        order = np.argsort(-w, axis=1, kind="stable")[:, :k]
+        w = np.take_along_axis(w, order, 1)
+        j = np.where(w > 0, np.take_along_axis(j, order, 1), 0)
+        if k > kk:
+            w = np.concatenate([w, np.zeros((v, k - kk))], axis=1)
+            j = np.concatenate([j, np.zeros((v, k - kk), np.int64)], axis=1)
+        return self.replace(joints=j, weights=w)
+
     def scaled(self, factor: float) -> SkinnedMesh:
         """The same mesh in units ``factor`` times smaller (positions and bind translations × factor)."""
         ib = self.inverse_bind.copy()
@@ -403,8 +436,14 @@ class SkinnedMesh:
 
     @cached_property
     def pivots(self) -> np.ndarray:
-        """(V,) int64: the influence slot of each vertex's largest weight (DQS aligns signs to it)."""
-        return np.argmax(self.weights, axis=1).astype(np.int64)
+        """(V,) int64: a slot of each vertex's heaviest joint, the DQS pivot.
+
+        A joint's weight is the sum over the slots that name it (a joint listed twice counts once, with
+        both weights), so the pivot does not depend on how influences are split over slots.
+        """
+        same = self.joints[:, :, None] == self.joints[:, None, :]
+        total = np.einsum("vab,vb->va", same, self.weights)
+        return np.argmax(total, axis=1).astype(np.int64)
 
     # ------------------------------------------------------------------ skinning
     def _check_pose(self, world_pose) -> tuple[np.ndarray, np.ndarray]:
@@ -484,7 +523,7 @@ class SkinnedMesh:
         LBS: v' = Σ wᵢ X_{jᵢ} v (glTF's formula, the mesh node's transform ignored); normals by the
         blended linear part, renormalized (as three.js).  DQS: v' = DLB(q̂_{jᵢ}, wᵢ) v̂ (Kavan et al.
         2008; signs aligned to each vertex's largest-weight influence; v̂ see the class notes); normals
-        rotated by the blend.
+        rotated by the blend.  The pivot is each vertex's heaviest joint (:attr:`pivots`).
 
         Parameters
         ----------
