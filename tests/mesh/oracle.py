@@ -177,16 +177,23 @@ def normalized_weights(w: np.ndarray) -> np.ndarray:
     return w
 
 
-def lbs_per_vertex(x: np.ndarray, pos, joints, weights) -> np.ndarray:
-    """v' = Σ wᵢ Xⱼᵢ v, one vertex at a time (x: (J, 4, 4) skinning matrices)."""
+def lbs_per_vertex(x: np.ndarray, pos, joints, weights, normals=None):
+    """v' = Σ wᵢ Xⱼᵢ v, one vertex at a time (x: (J, 4, 4) skinning matrices).
+
+    With ``normals``: also n' = normalize(Σ wᵢ Xⱼᵢ[:3, :3] n) (three.js's skinnormal), as a second result.
+    """
     w = normalized_weights(weights)
     out = np.empty((len(pos), 3))
+    nout = np.empty((len(pos), 3))
     for v in range(len(pos)):
         m = np.zeros((4, 4))
         for i in range(joints.shape[1]):
             m += w[v, i] * x[joints[v, i]]
         out[v] = (m @ np.append(pos[v], 1.0))[:3]
-    return out
+        if normals is not None:
+            n = m[:3, :3] @ normals[v]
+            nout[v] = n / np.linalg.norm(n)
+    return out if normals is None else (out, nout)
 
 
 def _qmul(a, b):  # (w, x, y, z)
@@ -205,10 +212,11 @@ def rigid_dualquats(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def dqs_per_vertex(dq: np.ndarray, pos, joints, weights) -> np.ndarray:
-    """Kavan 2008 DLB per vertex: signs aligned to the heaviest joint, then R v + t."""
+def dqs_per_vertex(dq: np.ndarray, pos, joints, weights, normals=None):
+    """Kavan 2008 DLB per vertex: signs aligned to the heaviest joint, then R v + t (and R n with ``normals``)."""
     w = normalized_weights(weights)
     out = np.empty((len(pos), 3))
+    nout = np.empty((len(pos), 3))
     for v in range(len(pos)):
         total = {}
         for i in range(joints.shape[1]):  # the heaviest joint (a joint listed twice: its weights summed)
@@ -221,5 +229,8 @@ def dqs_per_vertex(dq: np.ndarray, pos, joints, weights) -> np.ndarray:
         b /= np.linalg.norm(b[:4])
         r, d = b[:4], b[4:]
         t = 2 * _qmul(d, r * [1, -1, -1, -1])[1:]
-        out[v] = Rotation.from_quat([*r[1:], r[0]]).apply(np.array(pos[v])) + t
-    return out
+        rot = Rotation.from_quat([*r[1:], r[0]])
+        out[v] = rot.apply(np.array(pos[v])) + t
+        if normals is not None:
+            nout[v] = rot.apply(np.array(normals[v]))
+    return out if normals is None else (out, nout)

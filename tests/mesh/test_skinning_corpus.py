@@ -53,6 +53,7 @@ def test_corpus_skinning_matches_the_references(loaded, name, animation):
     wp = clip.fk(times)
     got = {"lbs": mesh.deform(wp), "dqs": mesh.deform(wp, "dqs")}
     got32 = mesh.deform(wp, "dqs", dtype=np.float32)
+    nrm = {m: mesh.deform(wp, m, normals=True)[1] for m in ("lbs", "dqs")}
     some = np.unique(np.linspace(0, len(pos) - 1, 500).astype(int))  # the references are slow: 500 vertices
     p, j, w = pos[some], joints[some], weights[some]
     extent = float(np.ptp(pos, axis=0).max())
@@ -62,6 +63,12 @@ def test_corpus_skinning_matches_the_references(loaded, name, animation):
         for method in ("lbs", "dqs"):
             err = np.abs(got[method][f, some] - want[method]).max() / extent
             assert err < TOL[method], (name, animation, t, method, err)
+        # normals: the reference skins the file's normals, normalized as SkinnedMesh stores them
+        n_file = mesh.normals[some]
+        _, n_lbs = lbs_per_vertex(x, p, j, w, normals=n_file)
+        _, n_dqs = dqs_per_vertex(rigid_dualquats(x), p, j, w, normals=n_file)
+        assert np.abs(nrm["lbs"][f, some] - n_lbs).max() < 1e-5
+        assert np.abs(nrm["dqs"][f, some] - n_dqs).max() < 1e-5
         assert np.abs(got32[f, some] - want["dqs"]).max() / extent < 1e-5
     # the character moves: not the bind pose at every time
     assert np.abs(got["lbs"] - pos).max() > 1e-3 * float(np.ptp(pos, axis=0).max())
