@@ -73,6 +73,9 @@ def _check(doc, key: str, info: dict, ai: int, ptr: str) -> None:
     m = _SET.match(key)
     kind = m.group(1) if m else key
     gl_type, allowed = _TYPES[kind]
+    used = doc.js.get("extensionsUsed")
+    if kind == "TEXCOORD" and isinstance(used, list) and "KHR_mesh_quantization" in used:
+        allowed = None  # quantized UVs: (normalized) bytes and shorts, signed or not
     if info["type"] != gl_type:
         raise doc.error(f"{key} must be a {gl_type} accessor, found {info['type']}", f"/accessors/{ai}/type")
     if allowed is not None and (info["componentType"], info["normalized"]) not in allowed:
