@@ -6,7 +6,7 @@ every function broadcasts over leading axes.  ``quatrig.quat`` has the algebra,
 :func:`load` / :func:`save` the files.
 """
 
-from . import figures, quat
+from . import dualquat, figures, quat
 from .anim import Clip, FrameClip, KeyframeClip, Track
 from .errors import FormatError, QuatError, QuatrigError, RenderError, SkeletonError
 from .io import load, save
@@ -30,7 +30,7 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
+    "quat", "dualquat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
     "retarget", "mirror", "split_root", "join_root", "align",
     "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
