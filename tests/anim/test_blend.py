@@ -137,3 +137,15 @@ def test_bad_inputs(rng):
         blend(a, random_pose(rng, (2,)), 0.5)
     with pytest.raises(QuatrigError):
         blend_many([a, a], [0, 0])
+
+
+def test_crossfade_layer_and_reduce_keep_the_meshes():
+    from quatrig.anim import additive_clip, crossfade, layer
+    from quatrig.mesh import body_mesh
+
+    sk = humanoid()
+    body = (body_mesh(sk),)
+    a = FrameClip(sk, np.tile(sk.rest_rotations, (31, 1, 1)), fps=30, meshes=body)
+    assert crossfade(a, a, 0.2).meshes == body
+    assert layer(a, additive_clip(a)).meshes == body
+    assert a.reduce(0.01).meshes == body

@@ -207,7 +207,7 @@ def crossfade(clip_a: Clip, clip_b: Clip, duration: float, fps: float | None = N
         w = (t >= fade_start).astype(np.float64)
     out = blend(pa, pb, w[:, None], mask=mask)
     return FrameClip(clip_a.skeleton, unroll(out.rotations), out.translations, fps=fps, start=clip_a.start,
-                     name=f"{clip_a.name}→{clip_b.name}")  # fmt: skip
+                     name=f"{clip_a.name}→{clip_b.name}", meshes=clip_a.meshes)  # fmt: skip
 
 
 def difference(pose, reference) -> Pose:
@@ -294,4 +294,4 @@ def layer(base: Clip, additive: Clip, weight: float = 1.0, mask=None, loop: bool
     d = additive.sample(tt)
     out = add_layer(Pose(fr.rotations, fr.translations), d, weight, mask)
     return FrameClip(fr.skeleton, unroll(out.rotations), out.translations, fps=fr.fps, start=fr.start,
-                     name=fr.name, metadata=dict(fr.metadata))  # fmt: skip
+                     name=fr.name, metadata=dict(fr.metadata), meshes=fr.meshes)  # fmt: skip

@@ -299,7 +299,7 @@ def reduce_clip(clip: Clip, tolerance: float, max_rounds: int = 12, refine: int 
         ttracks = {int(j): Track(times[tk[n]], tr_c[n, tk[n]]) for n, j in enumerate(tj)}
         rtracks.update({j: Track(times[:1], rot[:1, j]) for j in const_r})
         ttracks.update({j: Track(times[:1], trans[:1, j]) for j in const_t})
-        out = KeyframeClip(sk, rtracks, ttracks, name=clip.name, metadata=dict(clip.metadata))
+        out = KeyframeClip(sk, rtracks, ttracks, name=clip.name, metadata=dict(clip.metadata), meshes=clip.meshes)
         err = float(np.max(np.linalg.norm(out.world_positions(times) - world, axis=-1)))
         return out, err
 
