@@ -15,6 +15,16 @@ from .skeleton import Pose, Skeleton, WorldPose
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """``quatrig.dataset`` imports on first use (it needs zarr, and dask for clusters)."""
+    if name == "dataset":
+        import importlib
+
+        return importlib.import_module(f"{__name__}.dataset")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",

@@ -1,0 +1,420 @@
+"""``quatrig.dataset.build``: many motion files into one Zarr store, on all cores or on a Dask cluster.
+
+Who writes: workers (pool processes or Dask workers) only read files and compute features; they send
+the arrays back, and this process — the only writer — appends them to the store in source order and
+commits the manifest.  One writer needs no locks or coordination on the store, gives the same store
+whatever the scheduler (bit-identical arrays), and makes the commit protocol simple (see
+``_store``).  Its cost is that every array travels through this process: on a real cluster the limit
+becomes this machine's network and the store's write bandwidth, not the workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._progress import Progress
+from ..errors import FormatError, QuatrigError
+from . import _sources
+from ._features import check_features
+from ._store import Writer
+from ._worker import Task, file_hash, init_worker, process, skeleton_key
+
+__all__ = ["build", "BuildReport", "FLUSH_SECONDS", "FLUSH_BYTES", "default_workers"]
+
+#: A commit (arrays, then the manifest) at least this often while results arrive, and whenever
+#: this many bytes of features wait in memory.
+FLUSH_SECONDS = 2.0
+FLUSH_BYTES = 256 << 20
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass
+class BuildReport:
+    """What a build did: counts of files, bytes read, seconds, where it ran."""
+
+    path: Path
+    sources: int
+    processed: int
+    skipped: int
+    ok: int
+    errors: int
+    pending: int
+    bytes: int
+    seconds: float
+    scheduler: str
+    failed: list[str] = field(default_factory=list)
+
+    @property
+    def mb_per_s(self) -> float:
+        return self.bytes / 1e6 / self.seconds if self.seconds > 0 else 0.0
+
+    def __str__(self) -> str:
+        lines = [f"{self.path}: {self.ok} clips ok, {self.errors} failed, {self.pending} pending; "
+                 f"this run read {self.processed} files ({self.bytes / 1e6:.1f} MB) in {self.seconds:.1f} s "
+                 f"({self.mb_per_s:.1f} MB/s, {self.scheduler}), skipped {self.skipped} unchanged"]  # fmt: skip
+        lines += [f"  failed: {e}" for e in self.failed[:20]]
+        if len(self.failed) > 20:
+            lines.append(f"  … and {len(self.failed) - 20} more (see the manifest)")
+        return "\n".join(lines)
+
+
+class _Bar(Progress):
+    """Files done, MB/s and ETA (by bytes)."""
+
+    def __init__(self, total_files: int, total_bytes: int, desc: str, enabled) -> None:
+        super().__init__(total_files, desc, enabled, unit="files")
+        self.total_bytes = max(1, total_bytes)
+        self.bytes = 0
+
+    def advance(self, nbytes: int) -> None:
+        self.bytes += nbytes
+        self.update(1)
+
+    def _draw(self, now: float) -> None:
+        el = max(now - self._t0, 1e-9)
+        mbs = self.bytes / 1e6 / el
+        frac = self.bytes / self.total_bytes
+        fill = int(round(min(1.0, self.n / self.total if self.total else 1.0) * 24))
+        eta = (self.total_bytes - self.bytes) / (self.bytes / el) if self.bytes else 0.0
+        sys.stderr.write(f"\r{self.desc} [{'#' * fill}{'.' * (24 - fill)}] {self.n}/{self.total} files "
+                         f"{mbs:.1f} MB/s {frac:4.0%} of the bytes, eta {eta:.0f}s ")  # fmt: skip
+        sys.stderr.flush()
+
+
+class _WorkerDied(Exception):
+    pass
+
+
+class _Stop:
+    """Ctrl-C / SIGTERM during a build: the first asks for a clean stop, a second Ctrl-C interrupts at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old: dict = {}
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def _handler(self, signum, frame) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self) -> _Stop:
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self._old[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def _pool_context():
+    """forkserver where there is one (immune to "fork() called from a process already using GNU OpenMP":
+    children start from a clean server process, not from this one), else spawn."""
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["quatrig.dataset._worker"])
+        return ctx
+    return mp.get_context("spawn")
+
+
+def _serial(tasks: list[Task], stop: Callable[[], bool]) -> Iterator[dict]:
+    for t in tasks:
+        if stop():
+            return
+        yield process(t)
+
+
+def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], broken: tuple) -> Iterator[dict]:
+    """Results of ``submit(task)`` futures in task order, at most ``window`` in flight."""
+    queue: deque = deque()
+    it = iter(tasks)
+    for t in it:
+        queue.append((t, submit(t)))
+        if len(queue) >= window:
+            break
+    try:
+        while queue:
+            task, fut = queue[0]
+            while True:
+                if stop():
+                    return
+                try:
+                    res = fut.result(timeout=0.2)
+                    break
+                except TimeoutError:
+                    continue
+                except broken as exc:
+                    raise _WorkerDied(str(exc) or type(exc).__name__) from None
+                except Exception as exc:  # e.g. Dask's KilledWorker: this file killed workers again and again
+                    res = {"path": task.path, "status": "error", "size": 0, "hash": None, "clips": [], "seconds": 0.0,
+                           "multi": False, "error": f"{task.path}: the worker processing it died "
+                           f"({type(exc).__name__}: {exc})", "error_type": type(exc).__name__}  # fmt: skip
+                    break
+            queue.popleft()
+            nxt = next(it, None)
+            if nxt is not None:
+                queue.append((nxt, submit(nxt)))
+            yield res
+    finally:
+        for _, fut in queue:
+            fut.cancel()
+
+
+def _dask(scheduler, workers: int | None):
+    """(client, things to close, number of worker threads) for ``scheduler``."""
+    try:
+        import distributed
+    except ModuleNotFoundError:
+        raise QuatrigError("scheduler=: running on Dask needs distributed: pip install 'quatrig[dask]'") from None
+    closers = []
+    if isinstance(scheduler, distributed.Client):
+        client = scheduler
+    elif scheduler == "local":
+        import logging
+
+        cluster = distributed.LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                                           processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+                                           env={"NUMBA_NUM_THREADS": "1"})  # fmt: skip
+        client = distributed.Client(cluster)
+        closers = [client, cluster]
+    elif isinstance(scheduler, str) and "://" in scheduler:
+        try:
+            client = distributed.Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise QuatrigError(f"scheduler={scheduler!r}: cannot reach the Dask scheduler ({exc})") from None
+        closers = [client]
+    else:
+        raise QuatrigError(f"scheduler: expected None, 'local', an address like 'tcp://host:8786' or a "
+                           f"distributed.Client, got {scheduler!r}")  # fmt: skip
+    nthreads = sum(client.nthreads().values()) or 1
+    return client, closers, nthreads
+
+
+def _target(skeleton):
+    if skeleton is None:
+        return None, None
+    from ..anim import Clip
+    from ..skeleton import Skeleton
+
+    if isinstance(skeleton, (str, os.PathLike)):
+        from ..io import load
+
+        skeleton = load(skeleton)
+        if isinstance(skeleton, list):
+            skeleton = skeleton[0]
+    if isinstance(skeleton, Clip):
+        skeleton = skeleton.skeleton
+    if not isinstance(skeleton, Skeleton):
+        raise QuatrigError(f"skeleton: expected a Skeleton, a clip or a file, got {type(skeleton).__name__}")
+    import importlib.util
+
+    if importlib.util.find_spec("quatrig.retarget") is None:
+        raise QuatrigError("skeleton=: retargeting onto one skeleton needs quatrig.retarget, which this "
+                           "installation lacks; build without skeleton= (clips keep their own skeletons)")  # fmt: skip
+    import hashlib
+
+    import numpy as np
+
+    h = hashlib.blake2b(np.asarray(skeleton.offsets, dtype="<f8").tobytes(), digest_size=4).hexdigest()
+    return skeleton, f"{skeleton_key(skeleton)}:{h}"
+
+
+def _check_int(name: str, v) -> int | None:
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int,)) and not (hasattr(v, "__index__")):
+        raise QuatrigError(f"{name}: expected a whole number of frames, got {v!r}")
+    v = int(v)
+    if v < 1:
+        raise QuatrigError(f"{name}: expected ≥ 1 frame, got {v}")
+    return v
+
+
+def build(
+    sources,
+    out,
+    features=None,
+    *,
+    fps: float | None = None,
+    window: int | None = None,
+    stride: int | None = None,
+    skeleton=None,
+    scheduler=None,
+    workers: int | None = None,
+    strict: bool = False,
+    dtype: str = "float32",
+    overwrite: bool = False,
+    progress: bool | None = None,
+) -> BuildReport:
+    """Turn motion files into one Zarr dataset store: chosen features per clip, a manifest, mean/std.
+
+    Parameters
+    ----------
+    sources : path, glob or a sequence of them
+        Files (anything :func:`quatrig.load` reads), folders (their ``.bvh``/``.glb``/``.gltf``, recursively)
+        and glob patterns.
+    out : path
+        The store (a folder, ``OUT.zarr``).  An existing store is continued: files already in it with the
+        same content hash are skipped, changed ones redone, new ones added.
+    features : str or sequence of str, optional
+        Names from :data:`quatrig.dataset.FEATURES` (``"all"``: every one); default
+        ``("local_rotations", "world_positions")``.
+    fps : float, optional
+        Resample every clip to this rate (slerp); default: each file's own rate.
+    window, stride : int, optional
+        Default window length and stride (frames) of :func:`quatrig.dataset.open` (stored data is whole clips).
+    skeleton : Skeleton, clip or path, optional
+        Retarget every clip onto this skeleton (``quatrig.retarget(clip, skeleton, mapping="auto")``).
+    scheduler : None, "local", "tcp://host:port" or a distributed.Client
+        None: a process pool on this machine (``workers`` processes; 1 runs in this process).  "local": a
+        Dask LocalCluster of ``workers`` processes.  An address or a client: that Dask cluster.
+    workers : int, optional
+        Default: every core.
+    strict : bool
+        Stop at the first bad file (raise); default: record it in the manifest and go on.
+    dtype : {"float32", "float64"}
+        Stored float type (contacts are bool).  float64 stores exactly what ``quatrig.load(f).fk()`` gives.
+    overwrite : bool
+        Delete an existing store at ``out`` (only a quatrig dataset) and build from scratch.
+    progress : bool, optional
+        Progress bar on stderr (default: when stderr is a terminal).
+
+    Returns
+    -------
+    BuildReport
+
+    Raises
+    ------
+    QuatrigError
+        Bad arguments, an incompatible existing store, a bad file with ``strict``, a worker process that died
+        (the store keeps what was done: build again to finish).
+    KeyboardInterrupt
+        After Ctrl-C (or SIGTERM), once what was done is committed.
+    """
+    t0 = time.perf_counter()
+    feats = check_features(features)
+    if dtype not in ("float32", "float64"):
+        raise QuatrigError(f"dtype: expected 'float32' or 'float64', got {dtype!r}")
+    if fps is not None:
+        fps = float(fps)
+        if not fps > 0 or fps == float("inf"):
+            raise QuatrigError(f"fps: expected a positive number, got {fps}")
+    window = _check_int("window", window)
+    stride = _check_int("stride", stride)
+    if stride is not None and window is None:
+        raise QuatrigError("stride: needs a window")
+    workers = _check_int("workers", workers)
+    target, target_key = _target(skeleton)
+    paths = _sources.expand(sources)
+    config = {"features": list(feats), "fps": fps, "dtype": dtype, "skeleton": target_key, "window": window,
+              "stride": stride or window}  # fmt: skip
+    writer = Writer(out, config, overwrite=overwrite)
+
+    # what to do: new files, changed files (content hash), and failures that were not the file's fault
+    have = writer.rows_by_path()
+    todo: list[tuple[str, int]] = []
+    skipped = 0
+    for p in paths:
+        try:
+            size = os.path.getsize(p)
+        except OSError:
+            size = 0
+        rows = have.get(p)
+        if rows and rows[0].get("hash") and rows[0].get("size") == size:
+            bad_file = rows[0]["status"] == "error" and rows[0].get("error_type") == "FormatError"
+            done = bad_file or all(r["status"] == "ok" for r in rows)
+            if done and file_hash(p) == rows[0]["hash"]:
+                skipped += 1
+                continue
+        todo.append((p, size))
+    writer.set_pending(todo)
+    tasks = [Task(p, feats, fps, dtype, target) for p, _ in todo]
+    total_bytes = sum(s for _, s in todo)
+
+    n_workers = workers or default_workers()
+    closers: list = []
+    executor = None
+    died = strict_error = None
+    processed = nbytes = 0
+    with _Stop() as stop:
+        try:
+            if scheduler is not None:
+                client, closers, nthreads = _dask(scheduler, workers)
+                label = f"dask ({nthreads} workers)"
+                results: Iterable[dict] = _ordered(lambda t: client.submit(process, t, pure=False), tasks,
+                                                   max(8, 4 * nthreads), stop, ())  # fmt: skip
+            elif n_workers == 1 or len(tasks) < 2:
+                label = "1 process"
+                results = _serial(tasks, stop)
+            else:
+                from concurrent.futures import ProcessPoolExecutor
+                from concurrent.futures.process import BrokenProcessPool
+
+                label = f"pool of {n_workers} processes"
+                executor = ProcessPoolExecutor(n_workers, mp_context=_pool_context(), initializer=init_worker)
+                results = _ordered(lambda t: executor.submit(process, t), tasks, 4 * n_workers, stop,
+                                   (BrokenProcessPool,))  # fmt: skip
+            with _Bar(len(tasks), total_bytes, "quatrig batch", progress) as bar:
+                try:
+                    for res in results:
+                        writer.add(res)
+                        processed += 1
+                        nbytes += res.get("size") or 0
+                        bar.advance(res.get("size") or 0)
+                        if strict and res["status"] != "ok":
+                            strict_error = res
+                            break
+                        if (writer.pending_bytes >= FLUSH_BYTES
+                                or time.monotonic() - writer.last_commit >= FLUSH_SECONDS):  # fmt: skip
+                            writer.flush()
+                except _WorkerDied as exc:
+                    died = exc
+                finally:
+                    if hasattr(results, "close"):
+                        results.close()
+        finally:
+            if executor is not None:
+                executor.shutdown(wait=True, cancel_futures=True)
+            for c in closers:
+                try:
+                    c.close()
+                except Exception:  # pragma: no cover - a cluster that is already gone
+                    pass
+        writer.finish()
+        interrupted = stop.requested
+    rows = writer.manifest["rows"]
+    report = BuildReport(
+        path=Path(out), sources=len(paths), processed=processed, skipped=skipped,
+        ok=sum(r["status"] == "ok" for r in rows), errors=sum(r["status"] == "error" for r in rows),
+        pending=sum(r["status"] == "pending" for r in rows), bytes=nbytes, seconds=time.perf_counter() - t0,
+        scheduler=label, failed=[r["error"] for r in rows if r["status"] == "error"],
+    )  # fmt: skip
+    if interrupted:
+        raise KeyboardInterrupt(f"stopped: {report.pending} files pending in {out}; build again to finish")
+    if died is not None:
+        raise QuatrigError(f"a worker process died ({died}); {out} keeps the {report.ok} clips done and lists "
+                           f"{report.pending} files as pending: build again to finish")  # fmt: skip
+    if strict_error is not None:
+        raise FormatError(f"{strict_error['error']} (strict: stopped at the first bad file; {out} keeps what "
+                          "was done and records this one)")  # fmt: skip
+    return report

@@ -1,0 +1,312 @@
+"""The Zarr store of a dataset: layout, the manifest, and the one writer that appends clips to it.
+
+Layout (Zarr format 3, a directory)::
+
+    OUT.zarr/
+      manifest.json                 the truth: config, one row per source clip, committed sizes
+      zarr.json                     root group; attribute "quatrig_dataset" = a copy of the manifest
+      <skeleton>/                   one group per skeleton topology (names, parents, End Sites); its
+                                    attributes: names, parents, end_sites, contact_joints, and "stats"
+                                    (per feature mean, std, count over its clips; written when a build ends)
+        <feature>                   (N, J, C) every clip's frames concatenated (contacts: (N, K) bool)
+        clips                       (S, 2) int64 [start, stop) of each stored clip ("slot") in N
+        bone_offsets                (S, J, 3) float64, each clip's skeleton offsets
+        rest_rotations              (S, J, 4) float64
+        moments/<feature>_mean      (S, J, C) float64 per-clip mean over frames
+        moments/<feature>_m2        (S, J, C) float64 per-clip sum of squared deviations
+
+Safety: data is only ever written past the committed end of each array (a redone clip gets a new slot;
+the old one becomes unused), and the manifest — written to a temporary file and moved into place — is
+updated after the arrays.  Zarr's local store writes each chunk the same way.  So whatever kills a build,
+the manifest describes data that is completely there, and a re-run continues from its committed sizes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import QuatrigError
+
+__all__ = ["MANIFEST", "FORMAT", "VERSION", "Writer", "read_manifest", "write_json_atomic", "zarr_module",
+           "combine_moments", "chunk_frames"]  # fmt: skip
+
+MANIFEST = "manifest.json"
+FORMAT = "quatrig-dataset"
+VERSION = 1
+#: Settings that decide what is stored: a store built with other values cannot be continued.
+STORED_SETTINGS = ("features", "fps", "dtype", "skeleton")
+
+
+def zarr_module():
+    """zarr (major version 3), or a QuatrigError that says how to install it."""
+    try:
+        import zarr
+    except ModuleNotFoundError:
+        raise QuatrigError("quatrig.dataset needs zarr 3: pip install 'quatrig[data]'") from None
+    if int(zarr.__version__.split(".")[0]) < 3:
+        raise QuatrigError(f"quatrig.dataset needs zarr 3, found zarr {zarr.__version__}: pip install 'zarr>=3,<4'")
+    return zarr
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    """Write JSON to a temporary file beside ``path``, flush it to disk, and move it into place."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(obj, f, indent=1, allow_nan=False)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_manifest(path) -> dict:
+    """The manifest of a store (``path/manifest.json``); QuatrigError if ``path`` is not a dataset."""
+    p = Path(path) / MANIFEST
+    try:
+        with open(p, encoding="utf-8") as f:
+            m = json.load(f)
+    except FileNotFoundError:
+        raise QuatrigError(
+            f"{path}: not a quatrig dataset (no {MANIFEST}); build one with quatrig.dataset.build"
+        ) from None
+    except (OSError, ValueError) as exc:
+        raise QuatrigError(f"{p}: unreadable manifest ({exc})") from None
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        raise QuatrigError(f"{p}: not a quatrig dataset manifest")
+    if m.get("version", 0) > VERSION:
+        raise QuatrigError(f"{p}: dataset format version {m['version']} is newer than this quatrig reads ({VERSION})")
+    return m
+
+
+def chunk_frames(bytes_per_frame: int, target: int = 1 << 20) -> int:
+    """Frames per chunk: a power of two giving about ``target`` bytes (1 MiB), between 64 and 65536.
+
+    >>> chunk_frames(31 * 4 * 4)
+    2048
+    """
+    n = max(1, target // max(1, bytes_per_frame))
+    return int(min(65536, max(64, 1 << int(round(np.log2(n))))))
+
+
+def combine_moments(n: np.ndarray, mean: np.ndarray, m2: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Merge per-clip (count, mean, M2) into the dataset's count, mean and std (Chan et al., all at once).
+
+    mean = Σ nᵢ·meanᵢ / N;  M2 = Σ M2ᵢ + Σ nᵢ·(meanᵢ − mean)²;  std = √(M2 / N) (population).
+
+    >>> n = np.array([2, 3]); x = np.array([1.0, 3.0, 5.0, 6.0, 7.0])
+    >>> c, mean, std = combine_moments(n, np.array([2.0, 6.0]), np.array([2.0, 2.0]))
+    >>> c, float(mean), bool(np.isclose(std, x.std()))
+    (5, 4.4, True)
+    """
+    n = np.asarray(n, dtype=np.int64)
+    total = int(n.sum())
+    if total == 0:
+        return 0, np.zeros(mean.shape[1:]), np.zeros(mean.shape[1:])
+    w = n.reshape((-1,) + (1,) * (mean.ndim - 1)).astype(np.float64)
+    mu = (w * mean).sum(axis=0) / total
+    d = mean - mu
+    m2_total = m2.sum(axis=0) + (w * d * d).sum(axis=0)
+    return total, mu, np.sqrt(np.maximum(m2_total, 0.0) / total)
+
+
+def _codec(zarr):
+    from zarr.codecs import BloscCodec
+
+    return [BloscCodec(cname="lz4", clevel=5, shuffle="bitshuffle")]
+
+
+class Writer:
+    """Appends clip results to a store and commits them; one per build, in the process that gathers results.
+
+    Parameters
+    ----------
+    path : path of the store (a directory, ``*.zarr`` by convention)
+    config : dict of the build settings (features, fps, dtype, skeleton, window, stride)
+    overwrite : start afresh (deletes an existing store first; only a quatrig dataset is ever deleted)
+    """
+
+    def __init__(self, path, config: dict, overwrite: bool = False) -> None:
+        self.zarr = zarr_module()
+        self.path = Path(path)
+        self._prepare(config, overwrite)
+        self.root = self.zarr.open_group(str(self.path), mode="a", zarr_format=3)
+        self._pending: list[dict] = []  # process() results received, not committed
+        self._pending_bytes = 0
+        self._arrays: dict[str, object] = {}
+        self.last_commit = time.monotonic()
+
+    # ------------------------------------------------------------------ opening
+    def _prepare(self, config: dict, overwrite: bool) -> None:
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise QuatrigError(f"{p} exists and is not a folder; choose another output path")
+        has_manifest = (p / MANIFEST).is_file()
+        if p.is_dir() and any(p.iterdir()) and not has_manifest:
+            raise QuatrigError(f"{p} exists and is not a quatrig dataset (no {MANIFEST}); choose another output path")
+        if has_manifest and overwrite:
+            read_manifest(p)  # only a dataset is deleted
+            shutil.rmtree(p)
+            has_manifest = False
+        if has_manifest:
+            m = read_manifest(p)
+            old = m.get("config", {})
+            diff = [k for k in STORED_SETTINGS if old.get(k) != config.get(k)]
+            if diff:
+                was = ", ".join(f"{k}={old.get(k)!r}" for k in diff)
+                now = ", ".join(f"{k}={config.get(k)!r}" for k in diff)
+                raise QuatrigError(f"{p} was built with {was}, not {now}: build into a new output, or pass "
+                                   "overwrite=True (--force) to rebuild it from scratch")  # fmt: skip
+            m["config"] = dict(config)
+            self.manifest = m
+        else:
+            p.mkdir(parents=True, exist_ok=True)
+            self.manifest = {"format": FORMAT, "version": VERSION, "config": dict(config), "groups": {}, "rows": [],
+                             "complete": False}  # fmt: skip
+            self.commit_manifest()
+
+    # ------------------------------------------------------------------ the manifest
+    def rows_by_path(self) -> dict[str, list[dict]]:
+        out: dict[str, list[dict]] = {}
+        for r in self.manifest["rows"]:
+            out.setdefault(r["path"], []).append(r)
+        return out
+
+    def set_pending(self, todo: list[tuple[str, int]]) -> None:
+        """Mark files about to be processed as "pending" (their old rows stay until they are redone)."""
+        have = self.rows_by_path()
+        rows = self.manifest["rows"]
+        for path, size in todo:
+            if path not in have:
+                rows.append({"path": path, "status": "pending", "size": int(size)})
+        self._sort_rows()
+        self.commit_manifest()
+
+    def _sort_rows(self) -> None:
+        self.manifest["rows"].sort(key=lambda r: (r["path"], r.get("animation") or 0))
+
+    def commit_manifest(self, complete: bool | None = None) -> None:
+        if complete is not None:
+            self.manifest["complete"] = bool(complete)
+        self.manifest["updated"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        write_json_atomic(self.path / MANIFEST, self.manifest)
+        self.last_commit = time.monotonic()
+
+    # ------------------------------------------------------------------ appending
+    def add(self, result: dict) -> None:
+        """Queue one :func:`~quatrig.dataset._worker.process` result (committed by the next :meth:`flush`)."""
+        self._pending.append(result)
+        for c in result["clips"]:
+            self._pending_bytes += sum(a.nbytes for a in c["features"].values())
+
+    @property
+    def pending_bytes(self) -> int:
+        return self._pending_bytes
+
+    def _group(self, key: str, clip: dict):
+        groups = self.manifest["groups"]
+        if key not in groups:
+            groups[key] = {"frames": 0, "slots": 0, "names": clip["names"], "parents": clip["parents"],
+                           "end_sites": clip["end_sites"], "contact_joints": clip["contact_joints"]}  # fmt: skip
+        return groups[key]
+
+    def _array(self, group, gname: str, name: str, shape_tail: tuple, dtype, chunk0: int):
+        key = f"{gname}/{name}"
+        a = self._arrays.get(key)
+        if a is None:
+            try:
+                a = group[name]
+            except KeyError:
+                a = group.create_array(name, shape=(0,) + shape_tail, dtype=dtype, chunks=(chunk0,) + shape_tail,
+                                       compressors=_codec(self.zarr), fill_value=0)  # fmt: skip
+            self._arrays[key] = a
+        return a
+
+    def _append(self, group, gname: str, name: str, start: int, data: np.ndarray, chunk0: int | None = None) -> None:
+        tail = data.shape[1:]
+        if chunk0 is None:
+            chunk0 = chunk_frames(int(np.prod(tail, dtype=np.int64)) * data.dtype.itemsize)
+        a = self._array(group, gname, name, tail, data.dtype, chunk0)
+        stop = start + data.shape[0]
+        if a.shape != (stop,) + tail:
+            a.resize((stop,) + tail)
+        a[start:stop] = data
+
+    def flush(self) -> int:
+        """Write the queued results into the arrays, then commit the manifest; returns the files committed."""
+        if not self._pending:
+            return 0
+        results, self._pending, self._pending_bytes = self._pending, [], 0
+        groups = self.manifest["groups"]
+        # lay out: which slot and frame range every clip gets, per group (in the order received)
+        per_group: dict[str, list[dict]] = {}
+        new_rows: dict[str, list[dict]] = {}
+        cursor = {k: (g["frames"], g["slots"]) for k, g in groups.items()}
+        for res in results:
+            rows = []
+            base = {"path": res["path"], "size": int(res["size"]), "hash": res["hash"],
+                    "seconds": round(res["seconds"], 4)}  # fmt: skip
+            if res["status"] != "ok":
+                rows.append({**base, "status": "error", "error": res["error"], "error_type": res["error_type"]})
+            for k, clip in enumerate(res["clips"]):
+                key = clip["skeleton"]
+                self._group(key, clip)
+                f0, s0 = cursor.get(key, (0, 0))
+                n = clip["frames"]
+                cursor[key] = (f0 + n, s0 + 1)
+                per_group.setdefault(key, []).append(clip)
+                rows.append({**base, "status": "ok", "error": None, "name": clip["name"],
+                             "animation": k if res["multi"] else None, "frames": n, "fps": clip["fps"],
+                             "source_fps": clip["source_fps"], "source_frames": clip["source_frames"],
+                             "skeleton": key, "slot": s0, "start": f0, "stop": f0 + n})  # fmt: skip
+            new_rows[res["path"]] = rows
+        features = self.manifest["config"]["features"]
+        for key, clips in per_group.items():
+            g = groups[key]
+            zg = self.root.require_group(key)
+            f0, s0 = g["frames"], g["slots"]
+            for name in features:
+                data = np.concatenate([c["features"][name] for c in clips], axis=0)
+                self._append(zg, key, name, f0, data)
+            stops = np.cumsum([c["frames"] for c in clips]) + f0
+            ranges = np.stack([stops - [c["frames"] for c in clips], stops], axis=1).astype(np.int64)
+            self._append(zg, key, "clips", s0, ranges, 4096)
+            self._append(zg, key, "bone_offsets", s0, np.stack([c["offsets"] for c in clips]), 1024)
+            self._append(zg, key, "rest_rotations", s0, np.stack([c["rest_rotations"] for c in clips]), 1024)
+            mg = zg.require_group("moments")
+            for name in features:
+                for k, part in enumerate(("mean", "m2")):
+                    data = np.stack([c["moments"][name][k] for c in clips])
+                    self._append(mg, key + "/moments", f"{name}_{part}", s0, data, 1024)
+            if not zg.attrs.get("names"):
+                zg.attrs.update({"names": g["names"], "parents": g["parents"], "end_sites": g["end_sites"],
+                                 "contact_joints": g["contact_joints"], "features": list(features)})  # fmt: skip
+            g["frames"], g["slots"] = int(stops[-1]), s0 + len(clips)
+        # the manifest last: rows of redone files replace their old rows
+        self.manifest["rows"] = [r for r in self.manifest["rows"] if r["path"] not in new_rows]
+        for rows in new_rows.values():
+            self.manifest["rows"].extend(rows)
+        self._sort_rows()
+        self.commit_manifest()
+        return len(results)
+
+    # ------------------------------------------------------------------ the end of a build
+    def finish(self) -> None:
+        """Flush, write the dataset statistics and the manifest copy into the Zarr attributes."""
+        self.flush()
+        from ._open import group_stats
+
+        stats = group_stats(self.root, self.manifest)
+        for key, feats in stats.items():
+            self.root[key].attrs["stats"] = {
+                name: {"mean": st["mean"].tolist(), "std": st["std"].tolist(), "count": int(st["count"])}
+                for name, st in feats.items()
+            }
+        pending = sum(r["status"] == "pending" for r in self.manifest["rows"])
+        self.manifest["complete"] = pending == 0
+        self.root.attrs["quatrig_dataset"] = self.manifest
+        self.commit_manifest()
