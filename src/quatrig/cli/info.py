@@ -28,7 +28,8 @@ def register(sub) -> None:
         "one (or the one --animation chooses; 'all' describes every one). --json adds an \"animations\" list "
         "for glTF files.",
     )
-    p.add_argument("file", metavar="FILE", help="a file quatrig can load (.bvh, .glb, .gltf, .toml, .json)")
+    p.add_argument("file", metavar="FILE",
+                   help="a file quatrig loads (.bvh, .glb, .gltf, .toml, .json) or a dataset (OUT.zarr)")  # fmt: skip
     p.add_argument("--no-tree", action="store_true", help="leave out the joint tree")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_input_options(p)
@@ -313,6 +314,13 @@ def run(args) -> int:
     from .render import is_gltf, load_file
 
     lenient = getattr(args, "lenient", False)
+    if os.path.isdir(args.file):  # a dataset store (quatrig batch)
+        from ..dataset._info import describe_store, is_store, store_text
+
+        if is_store(args.file):
+            store = describe_store(args.file)
+            _print(json.dumps(store, indent=2) if args.json else store_text(store))
+            return 0
     _args.check_input(args.file)
     rows = None
     try:

@@ -148,8 +148,15 @@ def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], b
     """Results of ``submit(task)`` futures in task order, at most ``window`` in flight."""
     queue: deque = deque()
     it = iter(tasks)
+
+    def push(t: Task) -> None:
+        try:
+            queue.append((t, submit(t)))
+        except broken as exc:
+            raise _WorkerDied(str(exc) or type(exc).__name__) from None
+
     for t in it:
-        queue.append((t, submit(t)))
+        push(t)
         if len(queue) >= window:
             break
     try:
@@ -173,7 +180,7 @@ def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], b
             queue.popleft()
             nxt = next(it, None)
             if nxt is not None:
-                queue.append((nxt, submit(nxt)))
+                push(nxt)
             yield res
     finally:
         for _, fut in queue:

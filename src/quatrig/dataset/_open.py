@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,10 @@ import numpy as np
 from ..errors import QuatrigError
 from ._store import combine_moments, read_manifest, zarr_module
 
-__all__ = ["Dataset", "open_dataset", "group_stats"]
+__all__ = ["Dataset", "open_dataset", "group_stats", "CACHE_BYTES"]
+
+#: Decompressed chunks each open dataset keeps (per process), in bytes.
+CACHE_BYTES = 64 << 20
 
 
 def group_stats(root, manifest: dict) -> dict:
@@ -72,6 +76,8 @@ class Dataset:
         self._root = None
         self._arrays: dict = {}
         self._stats = None
+        self._cache: OrderedDict = OrderedDict()
+        self._cached_bytes = 0
 
     def _index(self) -> None:
         frames = np.array([r["frames"] for r in self._rows], dtype=np.int64)
@@ -87,7 +93,7 @@ class Dataset:
     # -------------------------------------------------------------- pickling (DataLoader workers)
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state["_root"], state["_arrays"] = None, {}
+        state["_root"], state["_arrays"], state["_cache"], state["_cached_bytes"] = None, {}, OrderedDict(), 0
         return state
 
     def _open_root(self):
@@ -104,6 +110,27 @@ class Dataset:
         if a is None:
             a = self._arrays[(key, name)] = self._group(key)[name]
         return a
+
+    def _frames(self, key: str, name: str, a: int, b: int) -> np.ndarray:
+        """Frames [a, b) of one feature, read a whole chunk at a time (Zarr decompresses whole chunks anyway)
+        through a small cache of recent chunks, so neighbouring items cost one read."""
+        arr = self._array(key, name)
+        c = arr.chunks[0]
+        parts = []
+        for k in range(a // c, (b - 1) // c + 1):
+            block = self._cache.get((key, name, k))
+            if block is None:
+                block = arr[k * c : min((k + 1) * c, arr.shape[0])]
+                self._cache[(key, name, k)] = block
+                self._cached_bytes += block.nbytes
+                while self._cached_bytes > CACHE_BYTES and len(self._cache) > 1:
+                    _, old = self._cache.popitem(last=False)
+                    self._cached_bytes -= old.nbytes
+            else:
+                self._cache.move_to_end((key, name, k))
+            lo, hi = max(a, k * c) - k * c, min(b, (k + 1) * c) - k * c
+            parts.append(block[lo:hi])
+        return parts[0].copy() if len(parts) == 1 else np.concatenate(parts)
 
     # -------------------------------------------------------------- the sequence
     def __len__(self) -> int:
@@ -124,7 +151,7 @@ class Dataset:
     def __getitem__(self, i) -> dict[str, np.ndarray]:
         row, s, stop = self._locate(i)
         base = row["start"]
-        return {name: self._array(row["skeleton"], name)[base + s : base + stop] for name in self.features}
+        return {name: self._frames(row["skeleton"], name, base + s, base + stop) for name in self.features}
 
     def info(self, i) -> dict:
         """The manifest row of item ``i`` with the frames it covers (``first``, ``last`` + 1 as ``end``)."""

@@ -76,13 +76,17 @@ def _vary(clip, rng, fps_choices, offset_jitter: float, angle_deg: float, frames
     noise = from_rotvec(rng.normal(0.0, np.radians(angle_deg) / np.sqrt(3), (len(sk), 3)))
     rot = mul(clip.rotations, noise)
     trans = clip.translations - sk.offsets + offsets  # position channels keep their motion, bones their new length
-    c = FrameClip(new_sk, rot, trans, fps=clip.fps, name=clip.name)
     fps = float(rng.choice(fps_choices))
+    n = None
+    if frames is not None:
+        n = int(rng.integers(frames[0], frames[1] + 1))
+        keep = min(len(rot), int(np.ceil(n * clip.fps / fps)) + 2)  # crop first: resampling a long take is slow
+        s = int(rng.integers(0, len(rot) - keep + 1))
+        rot, trans = rot[s : s + keep], trans[s : s + keep]
+    c = FrameClip(new_sk, rot, trans, fps=clip.fps, name=clip.name)
     if abs(fps - c.fps) > 1e-9:
         c = c.resample(fps)
-    if frames is not None:
-        lo, hi = frames
-        n = int(rng.integers(lo, hi + 1))
+    if n is not None:
         if len(c) > n:
             s = int(rng.integers(0, len(c) - n + 1))
             c = c.frames(slice(s, s + n))
