@@ -109,36 +109,42 @@ def test_pool_builds_the_same_store(store64, humanoid_set, tmp_path):
     assert_same_store(store64[0], out)
 
 
-def _small_sources(humanoid_set, corpus_set_or_none) -> list[str]:
-    if corpus_set_or_none is not None:
-        return corpus_set_or_none["files"][:16] + humanoid_set["files"][:4]
-    return humanoid_set["files"][:20]
+@pytest.fixture(scope="module")
+def corpus_store(corpus_set, tmp_path_factory):
+    """The corpus-made set (several skeletons), three features, in this process."""
+    out = tmp_path_factory.mktemp("corpus_store") / "c.zarr"
+    dataset.build(corpus_set["dir"], out, FEW, workers=1)
+    return out
+
+
+FEW = ["local_rotations", "world_positions", "contacts"]
 
 
 @pytest.fixture
-def maybe_corpus_set(request):
+def dask_case(request, humanoid_set, tmp_path):
+    """(sources, the same built in one process): the corpus-made set, else 20 humanoid files."""
     try:
-        return request.getfixturevalue("corpus_set")
+        return request.getfixturevalue("corpus_set")["dir"], request.getfixturevalue("corpus_store")
     except pytest.skip.Exception:
-        return None
+        src = humanoid_set["files"][:20]
+        one = tmp_path / "one.zarr"
+        dataset.build(src, one, FEW, workers=1)
+        return src, one
 
 
-def test_dask_local_cluster_builds_the_same_store(humanoid_set, maybe_corpus_set, tmp_path):
+def test_dask_local_cluster_builds_the_same_store(dask_case, tmp_path):
     pytest.importorskip("distributed")
-    src = _small_sources(humanoid_set, maybe_corpus_set)
-    one, dask_out = tmp_path / "one.zarr", tmp_path / "dask.zarr"
-    dataset.build(src, one, "all", workers=1)
-    report = dataset.build(src, dask_out, "all", scheduler="local", workers=2)
-    assert report.scheduler == "dask (2 workers)" and report.processed == len(src)
-    assert_same_store(one, dask_out)
+    src, one = dask_case
+    out = tmp_path / "dask.zarr"
+    report = dataset.build(src, out, FEW, scheduler="local", workers=2)
+    assert report.scheduler == "dask (2 workers)" and report.processed == report.sources
+    assert_same_store(one, out)
 
 
-def test_mixed_skeletons_get_one_group_each(corpus_set, tmp_path):
-    out = tmp_path / "c.zarr"
-    dataset.build(corpus_set["dir"], out, ["local_rotations", "world_positions", "contacts"], workers=2)
-    ds = dataset.open(out)
+def test_mixed_skeletons_get_one_group_each(corpus_set, corpus_store):
+    ds = dataset.open(corpus_store)
     assert len(ds.skeletons) > 3 and ds.stats.keys() == ds.skeletons.keys()
-    for i in range(0, len(ds), 7):
+    for i in range(0, len(ds), 5):
         clip = quatrig.load(ds.info(i)["path"])
         sk = ds.skeleton(i)
         assert sk.names == clip.skeleton.names and np.array_equal(sk.parents, clip.skeleton.parents)

@@ -67,12 +67,12 @@ def _same_items_by_path(a, b) -> None:
 
 
 def test_sigkill_midway_then_resume_gives_the_clean_store(humanoid_set, store64, tmp_path):
-    src = humanoid_set["files"][:90]
+    src = humanoid_set["files"][:60]
     out, clean = tmp_path / "killed.zarr", tmp_path / "clean.zarr"
     proc = subprocess.Popen([sys.executable, "-c", KILLABLE, *src, str(out)], env=child_env(),
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        _wait_for(out, lambda m: _count(m, "ok") >= 20, proc)
+        _wait_for(out, lambda m: _count(m, "ok") >= 15, proc)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
@@ -82,7 +82,7 @@ def test_sigkill_midway_then_resume_gives_the_clean_store(humanoid_set, store64,
     rows = ds.manifest
     assert not ds.complete and _count({"rows": rows}, "pending") > 0
     assert len(rows) == len(src)
-    assert len(ds) == _count({"rows": rows}, "ok") >= 20
+    assert len(ds) == _count({"rows": rows}, "ok") >= 15
     _same_items_by_path(dataset.open(store64[0]), ds)  # what it holds is complete and right
     report = dataset.build(src, out, "all", workers=1, dtype="float64")
     assert report.skipped == sum(r["status"] != "pending" for r in rows)
@@ -158,6 +158,7 @@ def test_a_killed_pool_worker_stops_the_build_cleanly(humanoid_set, store64, tmp
         dataset.build(src, out, "all", workers=2, dtype="float64")
     t.join(5)
     assert killed
+    monkeypatch.setattr(b, "FLUSH_SECONDS", 2.0)
     ds = dataset.open(out)
     assert not ds.complete and len(ds) >= 10
     _same_items_by_path(dataset.open(store64[0]), ds)

@@ -420,7 +420,9 @@ def build(
         raise KeyboardInterrupt(f"stopped: {report.pending} files pending in {out}; build again to finish")
     if died is not None:
         raise QuatrigError(f"a worker process died ({died}); {out} keeps the {report.ok} clips done and lists "
-                           f"{report.pending} files as pending: build again to finish")  # fmt: skip
+                           f"{report.pending} files as pending: build again to finish (in a script, call build "
+                           "under `if __name__ == \"__main__\":`, as for any process pool: its workers "
+                           "import the main module)")  # fmt: skip
     if strict_error is not None:
         raise FormatError(f"{strict_error['error']} (strict: stopped at the first bad file; {out} keeps what "
                           "was done and records this one)")  # fmt: skip

@@ -34,9 +34,8 @@ def group_stats(root, manifest: dict) -> dict:
         g = root[key]["moments"]
         out[key] = {}
         for name in features:
-            mean = g[f"{name}_mean"][:][idx]
-            m2 = g[f"{name}_m2"][:][idx]
-            count, mu, std = combine_moments(n, mean, m2)
+            mom = g[name][:][idx]
+            count, mu, std = combine_moments(n, mom[:, 0], mom[:, 1])
             out[key][name] = {"mean": mu, "std": std, "count": count}
     return out
 

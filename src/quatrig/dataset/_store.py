@@ -12,8 +12,8 @@ Layout (Zarr format 3, a directory)::
         clips                       (S, 2) int64 [start, stop) of each stored clip ("slot") in N
         bone_offsets                (S, J, 3) float64, each clip's skeleton offsets
         rest_rotations              (S, J, 4) float64
-        moments/<feature>_mean      (S, J, C) float64 per-clip mean over frames
-        moments/<feature>_m2        (S, J, C) float64 per-clip sum of squared deviations
+        moments/<feature>           (S, 2, J, C) float64 per clip: mean over its frames, and the sum of
+                                    squared deviations from it (M2); merged into the stats
 
 Safety: data is only ever written past the committed end of each array (a redone clip gets a new slot;
 the old one becomes unused), and the manifest — written to a temporary file and moved into place — is
@@ -279,9 +279,8 @@ class Writer:
             self._append(zg, key, "rest_rotations", s0, np.stack([c["rest_rotations"] for c in clips]), 1024)
             mg = zg.require_group("moments")
             for name in features:
-                for k, part in enumerate(("mean", "m2")):
-                    data = np.stack([c["moments"][name][k] for c in clips])
-                    self._append(mg, key + "/moments", f"{name}_{part}", s0, data, 1024)
+                data = np.stack([np.stack(c["moments"][name]) for c in clips])
+                self._append(mg, key + "/moments", name, s0, data, 1024)
             if not zg.attrs.get("names"):
                 zg.attrs.update({"names": g["names"], "parents": g["parents"], "end_sites": g["end_sites"],
                                  "contact_joints": g["contact_joints"], "features": list(features)})  # fmt: skip
