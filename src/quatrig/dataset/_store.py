@@ -214,7 +214,7 @@ class Writer:
                            "end_sites": clip["end_sites"], "contact_joints": clip["contact_joints"]}  # fmt: skip
         return groups[key]
 
-    def _array(self, group, gname: str, name: str, shape_tail: tuple, dtype, chunk0: int):
+    def _array(self, group, gname: str, name: str, shape_tail: tuple, dtype, chunk0: int, dims: tuple):
         key = f"{gname}/{name}"
         a = self._arrays.get(key)
         if a is None:
@@ -222,15 +222,19 @@ class Writer:
                 a = group[name]
             except KeyError:
                 a = group.create_array(name, shape=(0,) + shape_tail, dtype=dtype, chunks=(chunk0,) + shape_tail,
-                                       compressors=_codec(self.zarr), fill_value=0)  # fmt: skip
+                                       compressors=_codec(self.zarr), fill_value=0, dimension_names=dims)  # fmt: skip
             self._arrays[key] = a
         return a
 
-    def _append(self, group, gname: str, name: str, start: int, data: np.ndarray, chunk0: int | None = None) -> None:
+    def _append(self, group, gname: str, name: str, start: int, data: np.ndarray, chunk0: int | None = None,
+                dims: tuple | None = None) -> None:  # fmt: skip
         tail = data.shape[1:]
         if chunk0 is None:
             chunk0 = chunk_frames(int(np.prod(tail, dtype=np.int64)) * data.dtype.itemsize)
-        a = self._array(group, gname, name, tail, data.dtype, chunk0)
+        if dims is None:  # a feature: frames, then joints (if any), then its components
+            last = "contact_joint" if name == "contacts" else f"{name}_c"
+            dims = ("frame",) + (("joint",) if len(tail) == 2 else ()) + (last,)
+        a = self._array(group, gname, name, tail, data.dtype, chunk0, dims)
         stop = start + data.shape[0]
         if a.shape != (stop,) + tail:
             a.resize((stop,) + tail)
@@ -274,13 +278,16 @@ class Writer:
                 self._append(zg, key, name, f0, data)
             stops = np.cumsum([c["frames"] for c in clips]) + f0
             ranges = np.stack([stops - [c["frames"] for c in clips], stops], axis=1).astype(np.int64)
-            self._append(zg, key, "clips", s0, ranges, 4096)
-            self._append(zg, key, "bone_offsets", s0, np.stack([c["offsets"] for c in clips]), 1024)
-            self._append(zg, key, "rest_rotations", s0, np.stack([c["rest_rotations"] for c in clips]), 1024)
+            self._append(zg, key, "clips", s0, ranges, 4096, ("clip", "start_stop"))
+            self._append(zg, key, "bone_offsets", s0, np.stack([c["offsets"] for c in clips]), 1024,
+                         ("clip", "joint", "xyz"))  # fmt: skip
+            self._append(zg, key, "rest_rotations", s0, np.stack([c["rest_rotations"] for c in clips]), 1024,
+                         ("clip", "joint", "wxyz"))  # fmt: skip
             mg = zg.require_group("moments")
             for name in features:
                 data = np.stack([np.stack(c["moments"][name]) for c in clips])
-                self._append(mg, key + "/moments", name, s0, data, 1024)
+                dims = ("clip", "mean_m2") + (("joint",) if data.ndim == 4 else ()) + (f"{name}_c",)
+                self._append(mg, key + "/moments", name, s0, data, 1024, dims)
             if not zg.attrs.get("names"):
                 zg.attrs.update({"names": g["names"], "parents": g["parents"], "end_sites": g["end_sites"],
                                  "contact_joints": g["contact_joints"], "features": list(features)})  # fmt: skip
