@@ -249,4 +249,4 @@ def test_manifest_rows_say_everything(store64):
     ok = next(r for r in rows if r["status"] == "ok")
     for key in ("path", "size", "hash", "status", "error", "frames", "fps", "skeleton", "slot", "start", "stop"):
         assert key in ok
-    assert ok["hash"].startswith("b2:") and ok["hash"] == dataset.file_hash(ok["path"])
+    assert ok["hash"].startswith("sha256:") and ok["hash"] == dataset.file_hash(ok["path"])

@@ -23,21 +23,23 @@ _HASH_BLOCK = 1 << 22
 
 
 def file_hash(path) -> str:
-    """Content hash of a file: BLAKE2b-128 of its bytes, hex (``"b2:…"``).
+    """Content hash of a file: SHA-256 of its bytes, hex (``"sha256:…"``, what ``sha256sum`` prints).
+
+    SHA-256 rather than BLAKE2: CPUs with SHA extensions hash it several times faster.
 
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "x"; _ = p.write_bytes(b"abc")
     >>> file_hash(p)
-    'b2:cf4ab791c62b8d2b2109c90275287816'
+    'sha256:ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad'
     """
-    h = hashlib.blake2b(digest_size=16)
+    h = hashlib.sha256()
     with open(path, "rb") as f:
         while True:
             block = f.read(_HASH_BLOCK)
             if not block:
                 break
             h.update(block)
-    return "b2:" + h.hexdigest()
+    return "sha256:" + h.hexdigest()
 
 
 def skeleton_key(skeleton) -> str:
@@ -92,8 +94,18 @@ def _retarget(clip, target):
         raise
     fn = getattr(mod, "retarget", mod)
     if not callable(fn):
+        fn = getattr(fn, "retarget", None)
+    if not callable(fn):
         raise QuatrigError("skeleton=: quatrig.retarget has no retarget(clip, target) function")
-    return fn(clip, target, mapping="auto")
+    import inspect
+
+    kw: dict = {"mapping": "auto"}
+    try:
+        if "verbose" in inspect.signature(fn).parameters:
+            kw["verbose"] = False  # one line per clip from every worker is noise in a batch
+    except (TypeError, ValueError):  # pragma: no cover - a builtin
+        pass
+    return fn(clip, target, **kw)
 
 
 def _clips(path: str):
