@@ -144,7 +144,21 @@ def _serial(tasks: list[Task], stop: Callable[[], bool]) -> Iterator[dict]:
         yield process(t)
 
 
-def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], broken: tuple) -> Iterator[dict]:
+def _pool_result(fut, timeout: float):
+    return fut.result(timeout=timeout)
+
+
+def _dask_result(fut, timeout: float):
+    # wait first, then fetch without a timeout: a timeout that fires while Future.result() is already
+    # fetching the value loses it (distributed 2026.11 then raises UnboundLocalError)
+    import distributed
+
+    distributed.wait(fut, timeout=timeout)
+    return fut.result()
+
+
+def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], broken: tuple,
+             result=_pool_result) -> Iterator[dict]:  # fmt: skip
     """Results of ``submit(task)`` futures in task order, at most ``window`` in flight."""
     queue: deque = deque()
     it = iter(tasks)
@@ -166,7 +180,7 @@ def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], b
                 if stop():
                     return
                 try:
-                    res = fut.result(timeout=0.2)
+                    res = result(fut, 0.2)
                     break
                 except TimeoutError:
                     continue
@@ -174,7 +188,7 @@ def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], b
                     raise _WorkerDied(str(exc) or type(exc).__name__) from None
                 except Exception as exc:  # e.g. Dask's KilledWorker: this file killed workers again and again
                     res = {"path": task.path, "status": "error", "size": 0, "hash": None, "clips": [], "seconds": 0.0,
-                           "multi": False, "error": f"{task.path}: the worker processing it died "
+                           "multi": False, "error": f"{task.path}: no result from the cluster "
                            f"({type(exc).__name__}: {exc})", "error_type": type(exc).__name__}  # fmt: skip
                     break
             queue.popleft()
@@ -369,7 +383,7 @@ def build(
                 client, closers, nthreads = _dask(scheduler, workers)
                 label = f"dask ({nthreads} workers)"
                 results: Iterable[dict] = _ordered(lambda t: client.submit(process, t, pure=False), tasks,
-                                                   max(8, 4 * nthreads), stop, ())  # fmt: skip
+                                                   max(8, 4 * nthreads), stop, (), _dask_result)  # fmt: skip
             elif n_workers == 1 or len(tasks) < 2:
                 label = "1 process"
                 results = _serial(tasks, stop)
