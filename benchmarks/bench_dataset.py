@@ -92,6 +92,29 @@ def dask_overhead(client, n: int = 400) -> tuple[float, float]:
     return stream * 1e3, single * 1e3
 
 
+def writer_rate(paths: list[str], out: Path, repeat: int = 8) -> tuple[float, float]:
+    """(BVH MB/s, array MB/s) the single writer sustains alone: results of a few files, appended ``repeat`` times."""
+    from quatrig.dataset._store import Writer
+    from quatrig.dataset._worker import Task, process
+
+    results = [process(Task(p, ("local_rotations", "world_positions"), None, "float32")) for p in paths]
+    config = {"features": ["local_rotations", "world_positions"], "fps": None, "dtype": "float32", "skeleton": None,
+              "window": None, "stride": None}  # fmt: skip
+    w = Writer(out, config, overwrite=True)
+    src = arr = 0
+    t0 = time.perf_counter()
+    for k in range(repeat):
+        for r in results:
+            w.add(dict(r, path=f"{r['path']}#{k}"))
+            src += r["size"]
+            arr += sum(a.nbytes for c in r["clips"] for a in c["features"].values())
+        w.flush()
+    w.finish()
+    dt = time.perf_counter() - t0
+    shutil.rmtree(out)
+    return src / 1e6 / dt, arr / 1e6 / dt
+
+
 def _noop(x):
     return x
 
@@ -135,7 +158,7 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--peer-sample", type=int, default=12, help="files the peers read (extrapolated)")
     ap.add_argument("--small", action="store_true", help="200 files, 0.2 GB")
     ap.add_argument("--tmp", default=None, help="where to generate (default: the system temp folder)")
-    ap.add_argument("--skip", default="", help="comma-separated modes to skip: one,pool,dask,peers")
+    ap.add_argument("--skip", default="", help="comma-separated modes to skip: one,pool,dask,writer,peers")
     args = ap.parse_args(argv)
     if args.small:
         args.files, args.gb, args.takes = 200, 0.2, 12
@@ -201,6 +224,13 @@ def main(argv=None) -> list[dict]:
                 extra = (f"Dask: LocalCluster start-up {start:.1f} s and worker warm-up {warm:.1f} s (not in the row); "
                          f"per-task overhead {stream:.2f} ms in a stream of no-op tasks, {single:.1f} ms for one "
                          f"round trip; {per_file:.1f} ms of wall time per file in the build")  # fmt: skip
+        if "writer" not in skip:
+            bvh_rate, arr_rate = writer_rate(paths[:24], workdir / "writer.zarr")
+            extra_writer = (f"The writer alone (this process: concatenate, lz4 + bitshuffle, write, commit): "
+                            f"{arr_rate:.0f} MB/s of float32 arrays = {bvh_rate:.0f} MB/s of BVH")  # fmt: skip
+            print("  " + extra_writer)
+        else:
+            extra_writer = ""
         if "peers" not in skip:
             rng = np.random.default_rng(3)
             sample = [paths[i] for i in rng.choice(n, size=min(args.peer_sample, n), replace=False)]
@@ -225,9 +255,9 @@ def main(argv=None) -> list[dict]:
             ratio = f"{one / r['s']:.2f}" if one else "-"
             print(f"| {r['mode']} | {r['files']} | {r['mb']:.0f} | {r['s']:.1f} | {r['files'] / r['s']:.1f} | "
                   f"{r['mb'] / r['s']:.1f} | {ratio} |")  # fmt: skip
-        if extra:
+        if extra or extra_writer:
             print()
-            print(extra)
+            print("\n".join(x for x in (extra, extra_writer) if x))
         if rows and not np.isnan(rows[0]["store_mb"]):
             print(f"store size: {rows[0]['store_mb']:.0f} MB for {mb:.0f} MB of BVH (lz4 + bitshuffle)")
     finally:

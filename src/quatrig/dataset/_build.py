@@ -377,12 +377,16 @@ def build(
     executor = None
     died = strict_error = None
     processed = nbytes = 0
+    results: Iterable[dict]
     with _Stop() as stop:
         try:
-            if scheduler is not None:
+            if not tasks:
+                label = "nothing to do"
+                results = iter(())
+            elif scheduler is not None:
                 client, closers, nthreads = _dask(scheduler, workers)
                 label = f"dask ({nthreads} workers)"
-                results: Iterable[dict] = _ordered(lambda t: client.submit(process, t, pure=False), tasks,
+                results = _ordered(lambda t: client.submit(process, t, pure=False), tasks,
                                                    max(8, 4 * nthreads), stop, (), _dask_result)  # fmt: skip
             elif n_workers == 1 or len(tasks) < 2:
                 label = "1 process"
