@@ -250,3 +250,27 @@ def test_manifest_rows_say_everything(store64):
     for key in ("path", "size", "hash", "status", "error", "frames", "fps", "skeleton", "slot", "start", "stop"):
         assert key in ok
     assert ok["hash"].startswith("sha256:") and ok["hash"] == dataset.file_hash(ok["path"])
+
+
+def test_pool_after_parallel_numba_in_this_process(humanoid_set, tmp_path, monkeypatch):
+    """The pool's workers come from a forkserver, not forked from this process: OpenMP-parallel numba code run
+    here first (GNU OpenMP aborts children forked after it) does not break them."""
+    from quatrig._kernels import numba_enabled
+    from quatrig.io import bvh
+    from quatrig.io.bvh import _numbers
+
+    if not numba_enabled():
+        pytest.skip("numba disabled")
+    monkeypatch.setattr(_numbers, "PARALLEL_MIN_BYTES", 1 << 12)
+    monkeypatch.setattr(_numbers, "NUMBA_MIN_BYTES", 1 << 10)
+    big = quatrig.load(humanoid_set["files"][0])
+    sk = big.skeleton
+    many = quatrig.FrameClip(sk, np.tile(big.rotations, (40, 1, 1)), np.tile(big.translations, (40, 1, 1)), fps=30)
+    text = bvh.to_text(many)
+    assert len(bvh.read(text)) == len(many)  # threaded scan and FK in this process
+    many.fk()
+    from quatrig.dataset._build import _pool_context
+
+    assert _pool_context().get_start_method() in ("forkserver", "spawn")
+    report = dataset.build(humanoid_set["files"][:6], tmp_path / "f.zarr", workers=2)
+    assert report.processed == 6 and report.scheduler.startswith("pool")
