@@ -6,7 +6,7 @@ every function broadcasts over leading axes.  ``quatrig.quat`` has the algebra,
 :func:`load` / :func:`save` the files.
 """
 
-from . import figures, quat
+from . import dualquat, figures, quat
 from .anim import Clip, FrameClip, KeyframeClip, Track
 from .errors import FormatError, QuatError, QuatrigError, RenderError, SkeletonError
 from .io import load, save
@@ -15,18 +15,24 @@ from .skeleton import Pose, Skeleton, WorldPose
 
 __version__ = "0.1.0"
 
+#: Public names imported on first use (``quatrig.retarget`` is a callable package; ``quatrig.dataset`` needs
+#: zarr, and dask for clusters, when used).
+_LAZY = {"retarget": ".retarget", "mirror": ".retarget.mirror", "split_root": ".retarget.root",
+         "join_root": ".retarget.root", "align": ".retarget.root", "dataset": ".dataset"}  # fmt: skip
+
 
 def __getattr__(name: str):
-    """``quatrig.dataset`` imports on first use (it needs zarr, and dask for clusters)."""
-    if name == "dataset":
+    if name in _LAZY:
         import importlib
 
-        return importlib.import_module(f"{__name__}.dataset")
+        mod = importlib.import_module(_LAZY[name], __name__)
+        return mod if name in ("retarget", "dataset") else getattr(mod, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = [
-    "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
+    "quat", "dualquat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
+    "retarget", "mirror", "split_root", "join_root", "align", "dataset",
     "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
 ]  # fmt: skip

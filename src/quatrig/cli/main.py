@@ -14,7 +14,7 @@ import sys
 from ..errors import QuatrigError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ["demo", "play", "render", "plot", "info", "convert", "batch"]
+COMMANDS = ["demo", "play", "render", "plot", "info", "convert", "retarget", "batch"]
 
 
 def build_parser() -> argparse.ArgumentParser:
