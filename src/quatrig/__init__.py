@@ -16,9 +16,9 @@ from .skeleton import Pose, Skeleton, WorldPose
 __version__ = "0.1.0"
 
 #: Public names imported on first use (``quatrig.retarget`` is a callable package; ``quatrig.ik`` joint limits
-#: and inverse kinematics).
+#: and inverse kinematics; ``quatrig.dataset`` needs zarr, and dask for clusters, when used).
 _LAZY = {"retarget": ".retarget", "mirror": ".retarget.mirror", "split_root": ".retarget.root",
-         "join_root": ".retarget.root", "align": ".retarget.root", "ik": ".ik"}  # fmt: skip
+         "join_root": ".retarget.root", "align": ".retarget.root", "ik": ".ik", "dataset": ".dataset"}  # fmt: skip
 
 
 def __getattr__(name: str):
@@ -26,13 +26,13 @@ def __getattr__(name: str):
         import importlib
 
         mod = importlib.import_module(_LAZY[name], __name__)
-        return mod if name in ("retarget", "ik") else getattr(mod, name)
+        return mod if name in ("retarget", "ik", "dataset") else getattr(mod, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = [
     "quat", "dualquat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
-    "retarget", "mirror", "split_root", "join_root", "align", "ik",
+    "retarget", "mirror", "split_root", "join_root", "align", "ik", "dataset",
     "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
 ]  # fmt: skip
