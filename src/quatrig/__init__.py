@@ -18,5 +18,14 @@ __version__ = "0.1.0"
 __all__ = [
     "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
-    "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
+    "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__", "show",
 ]  # fmt: skip
+
+
+def __getattr__(name: str):
+    """``quatrig.show`` imports the notebook player on first use (``import quatrig`` stays numpy-only)."""
+    if name == "show":
+        from .web.widget import show
+
+        return show
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -173,6 +173,12 @@ class Clip:
 
         return concatenate([self, *others], fps=fps)
 
+    def show(self, **options):
+        """Play this clip in a Jupyter notebook (``quatrig.web.show``; needs ``pip install quatrig[notebook]``)."""
+        from ..web.widget import show
+
+        return show(self, **options)
+
     def reduce(self, tolerance: float) -> KeyframeClip:
         """Fewer keys, every joint's world position within ``tolerance`` at every original frame.
 

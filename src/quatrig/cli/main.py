@@ -14,7 +14,7 @@ import sys
 from ..errors import QuatrigError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ["demo", "play", "render", "plot", "info", "convert"]
+COMMANDS = ["demo", "play", "render", "plot", "info", "convert", "serve", "export_html"]
 
 
 def build_parser() -> argparse.ArgumentParser:
