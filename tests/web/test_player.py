@@ -1,0 +1,163 @@
+"""The player in a real Chromium (WebGL2 on SwiftShader): served page and standalone HTML.
+
+The figure must be drawn where quatrig's own camera projects ``clip.fk(t)``: the page reports its joints'
+pixel positions (three.js's camera, set from the same orbit numbers), we compare them with
+:meth:`quatrig.render.Camera.project`, and check that the drawn frame has the figure's colour there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quatrig.render.camera import Camera
+from quatrig.web.motion import motion
+from quatrig.web.page import player_config, standalone_html
+from quatrig.web.server import PlayerServer
+from support import CORPUS
+from web.clips import travelling_wave, two_animations
+
+W, H = 960, 540
+CAMERA = Camera(target=(0.4, 0.9, 0.0), distance=3.2, yaw=0.5, pitch=0.2)
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return motion(travelling_wave())
+
+
+@pytest.fixture(scope="module")
+def served(walk):
+    srv = PlayerServer([walk], "127.0.0.1", 0, camera=CAMERA, playing=False, time=0.0)
+    srv.start()
+    yield srv
+    srv.shutdown()
+    srv.server_close()
+
+
+def _standalone(tmp_path, motions, **state):
+    f = tmp_path / "player.html"
+    f.write_text(standalone_html(motions, player_config(motions, **state)), encoding="utf-8")
+    return f.as_uri()
+
+
+def test_served_page_loads_without_errors_and_draws_the_figure_where_quatrig_projects_it(new_page, served, walk):
+    p = new_page(width=W, height=H)
+    p.open(served.url + "?ui=0")
+    st = p.state()
+    assert st["ready"] and st["items"][0]["joints"] == len(walk.clips[0].skeleton)
+    assert st["canvas"] == [W, H]
+    t = 1.0
+    p.js(f"window.quatrigPlayer.seek({t})")
+    # the player's joints are quatrig's FK of the same clip (read back from the glb it was sent)
+    world = np.array(p.js("window.quatrigPlayer.jointWorldPositions(0)"))
+    fk = walk.clips[0].fk(t).positions
+    assert np.abs(world - fk).max() < 1e-5  # metres (float32 in the glb)
+    # … projected by the same camera
+    px = np.array(p.js("window.quatrigPlayer.jointScreenPositions(0)"))
+    ours = CAMERA.project(fk, W, H)
+    assert np.abs(px - ours).max() < 0.5, np.abs(px - ours).max()
+    # … and drawn there: the pixels at the joints are not background
+    img = p.canvas_pixels()
+    assert img.shape[:2] == (H, W)
+    cfg = served.config["items"][0]
+    drawn = [j for j in range(len(fk)) if not cfg["hidden"][j] and not cfg["endSites"][j]]
+    hits = 0
+    for j in drawn:
+        x, y = np.round(ours[j]).astype(int)
+        patch = img[max(y - 1, 0) : y + 2, max(x - 1, 0) : x + 2, :3].reshape(-1, 3).astype(int)
+        blue = (patch[:, 2] > patch[:, 0] + 40).any()  # the first palette colour, #4c9be8
+        hits += bool(blue)
+    assert hits >= 0.9 * len(drawn), f"{hits} of {len(drawn)} joints drawn in the figure's colour"
+    # far from the figure, above the ground: nothing drawn (the canvas is clear there, the page's gradient shows)
+    assert img[5, 5, 3] == 0 and img[H // 2, 5, 3] == 0
+    assert p.errors == []
+
+
+def test_standalone_html_opens_from_disk_with_no_errors(new_page, tmp_path, walk):
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [walk], camera=CAMERA, playing=False))
+    assert p.state()["ready"]
+    p.js("window.quatrigPlayer.seek(0.5)")
+    px = np.array(p.js("window.quatrigPlayer.jointScreenPositions(0)"))
+    assert np.abs(px - CAMERA.project(walk.clips[0].fk(0.5).positions, W, H)).max() < 0.5
+    p.page.screenshot(path=str(tmp_path / "standalone.png"))
+    assert p.errors == []
+
+
+def test_drag_orbits_space_pauses_and_scrubbing_moves_the_pose(new_page, served):
+    p = new_page(width=W, height=H)
+    p.open(served.url)
+    p.js("window.quatrigPlayer.play()")
+    before = p.state()["camera"]
+    p.page.mouse.move(W / 2, H / 2)
+    p.page.mouse.down()
+    p.page.mouse.move(W / 2 + 200, H / 2 + 40, steps=8)
+    p.page.mouse.up()
+    after = p.state()["camera"]
+    assert abs(after["yaw"] - before["yaw"]) > 0.3  # orbit: yaw turned, distance kept
+    assert abs(after["distance"] - before["distance"]) < 1e-6 * before["distance"]
+    assert p.state()["playing"] is True
+    p.page.keyboard.press("Space")
+    assert p.state()["playing"] is False
+    p.page.keyboard.press("Space")
+    assert p.state()["playing"] is True
+    p.page.keyboard.press("Space")
+    # the scrub bar: input at 25 % and 75 % of the clip, the pose differs
+    scrub = p.page.locator(".qt-scrub")
+    box = scrub.bounding_box()
+    poses = []
+    for frac in (0.25, 0.75):
+        p.page.mouse.click(box["x"] + frac * box["width"], box["y"] + box["height"] / 2)
+        st = p.state()
+        assert abs(st["time"] - frac * st["duration"]) < 0.05 * st["duration"]
+        poses.append(np.array(p.js("window.quatrigPlayer.jointWorldPositions(0)")))
+    assert np.abs(poses[0] - poses[1]).max() > 0.1  # the hips travelled 0.4 × 1 s
+    assert p.errors == []
+
+
+def test_clip_list_switches_animations(new_page, tmp_path):
+    m = motion(two_animations())
+    assert m.animations == ["wave", "bow"]
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [m], playing=False))
+    menu = p.page.locator("select.qt-clip")
+    assert menu.locator("option").all_inner_texts() == ["wave", "bow"]
+    p.js("window.quatrigPlayer.seek(1.0)")
+    a = np.array(p.js("window.quatrigPlayer.jointWorldPositions(0)"))
+    menu.select_option("1")
+    st = p.state()
+    assert st["items"][0]["animation"] == "bow"
+    b = np.array(p.js("window.quatrigPlayer.jointWorldPositions(0)"))
+    np.testing.assert_allclose(b, m.clips[1].fk(st["time"]).positions, atol=1e-4)
+    assert np.abs(a - b).max() > 0.1
+    p.page.keyboard.press("1")
+    assert p.state()["items"][0]["animation"] == "wave"
+    assert p.errors == []
+
+
+def test_fox_animations_and_dqs(new_page, tmp_path):
+    fox = CORPUS / "gltf" / "Fox.glb"
+    if not fox.is_file():
+        pytest.skip(f"corpus file {fox} not found")
+    m = motion(fox)
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [m], playing=False))
+    st = p.state()
+    assert st["items"][0]["animations"] == ["Survey", "Walk", "Run"]
+    assert st["items"][0]["skinned"] == 1
+    for k, name in enumerate(["Survey", "Walk", "Run"]):
+        p.page.locator("select.qt-clip").select_option(str(k))
+        p.js("window.quatrigPlayer.seek(0.4)")
+        got = np.array(p.js("window.quatrigPlayer.jointWorldPositions(0)"))
+        want = m.clips[k].fk(0.4).positions
+        assert p.state()["items"][0]["animation"] == name
+        assert np.abs(got - want).max() < 1e-3 * 100  # Fox is ~100 units long
+    lbs = p.canvas_pixels()
+    p.page.keyboard.press("d")
+    assert p.state()["skinning"] == "dqs"
+    dqs = p.canvas_pixels()
+    assert p.errors == []  # the patched shader compiled
+    # the same figure, a little different where joints bend
+    differ = np.abs(lbs.astype(int) - dqs.astype(int)).max(axis=2) > 30
+    assert 0 < differ.mean() < 0.05
