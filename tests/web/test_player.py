@@ -161,3 +161,29 @@ def test_fox_animations_and_dqs(new_page, tmp_path):
     # the same figure, a little different where joints bend
     differ = np.abs(lbs.astype(int) - dqs.astype(int)).max(axis=2) > 30
     assert 0 < differ.mean() < 0.05
+
+
+def test_dqs_keeps_the_volume_lbs_loses_at_a_twist(new_page, tmp_path):
+    from web.clips import twisted_cylinder
+
+    clip, mesh = twisted_cylinder(150.0, radius=0.15)
+    m = motion(clip, body=mesh)
+    cam = Camera(target=(0.0, 1.0, 0.0), distance=4.0, yaw=0.0, pitch=0.0)
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [m], camera=cam, playing=False, skeleton=False))
+    assert p.state()["items"][0]["skinned"] == 1
+    diameter = np.diff(cam.project([[-0.15, 1.0, 0.0], [0.15, 1.0, 0.0]], W, H)[:, 0])[0]
+
+    def width_at_joint() -> float:
+        img = p.canvas_pixels()
+        row = img[H // 2 - 1 : H // 2 + 2, :, 3].max(axis=0) > 0
+        return float(row.sum())
+
+    lbs = width_at_joint()
+    p.js("window.quatrigPlayer.setSkinning('dqs')")
+    dqs = width_at_joint()
+    p.page.screenshot(path=str(tmp_path / "dqs.png"))
+    # LBS: the cross-section at the joint shrinks to cos(75°) ≈ 0.26 of the diameter; DQS keeps it
+    assert lbs < 0.5 * diameter, (lbs, dqs, diameter)
+    assert abs(dqs - diameter) < 0.08 * diameter + 2, (lbs, dqs, diameter)
+    assert p.errors == []
