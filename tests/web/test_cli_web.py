@@ -1,0 +1,71 @@
+"""``quatrig serve`` and ``quatrig export-html`` from the command line."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from quatrig.cli.main import main
+from support import FIXTURES
+
+ROOT = Path(__file__).resolve().parents[2]
+BVH = FIXTURES / "bvh" / "simple.bvh"
+
+
+@pytest.fixture
+def bundle():
+    from quatrig.web.bundle import BUILD_HELP, has_bundle
+
+    if not has_bundle():
+        pytest.skip(BUILD_HELP)
+
+
+def test_export_html_writes_one_self_contained_file(tmp_path, bundle, capsys):
+    out = tmp_path / "clip.html"
+    assert main(["export-html", str(BVH), "-o", str(out), "--paused", "--time", "0.5"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    page = out.read_text(encoding="utf-8")
+    assert page.count('<script type="module">') == 1 and 'src="' not in page  # nothing fetched
+    assert "https://" not in page.split("quatrig-config")[1][:2000]
+    assert re.search(r'id="quatrig-glb-0">\s*Z2xURg', page)  # base64 of b"glTF"
+    # never overwritten without --force
+    assert main(["export-html", str(BVH), "-o", str(out)]) == 1
+    assert "--force" in capsys.readouterr().err
+    assert main(["export-html", str(BVH), str(BVH), "-o", str(out), "--force"]) == 0
+    assert out.read_text(encoding="utf-8").count('id="quatrig-glb-') == 2
+
+
+def test_export_html_errors_are_one_line(tmp_path, bundle, capsys):
+    assert main(["export-html", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "x.html")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("quatrig export-html: error:") and "missing.bvh" in err and "\n" not in err
+
+
+def test_serve_prints_the_url_and_serves_the_page(tmp_path, bundle):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+    env.pop("DISPLAY", None)
+    proc = subprocess.Popen([sys.executable, "-m", "quatrig", "serve", str(BVH), "--port", "0", "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        m = re.search(r"http://127\.0\.0\.1:\d+/", line)
+        assert m, line + proc.stderr.read()
+        page = urllib.request.urlopen(m.group(0), timeout=10).read().decode()
+        assert 'id="quatrig-config"' in page and "simple.bvh" in page
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def test_serve_help_lists_the_options(capsys):
+    with pytest.raises(SystemExit):
+        main(["serve", "--help"])
+    text = capsys.readouterr().out
+    for opt in ("--port", "--host", "--no-browser", "127.0.0.1"):
+        assert opt in text
