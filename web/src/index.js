@@ -23,7 +23,7 @@ export function mount(el, config = {}, sources = null) {
   return p;
 }
 
-/** Settings from the page address: ?t=1.5&paused&speed=0.5&clip=Run&skinning=dqs&ui=0&camera=x,y,z,d,yaw,pitch,fov */
+/** Settings from the page address: ?t=1.5&paused&speed=0.5&clip=Run&skinning=dqs&ui=0&aa=0&camera=x,y,z,d,yaw,pitch,fov */
 function fromQuery(config, search) {
   const q = new URLSearchParams(search);
   const state = { ...(config.state ?? {}) };
@@ -38,6 +38,7 @@ function fromQuery(config, search) {
   if (q.has('mesh')) state.mesh = q.get('mesh') !== '0';
   const out = { ...config, state };
   if (q.has('ui')) out.ui = q.get('ui') !== '0';
+  if (q.has('aa')) out.antialias = q.get('aa') !== '0';
   if (q.has('camera')) {
     const v = q.get('camera').split(',').map(Number);
     if (v.length >= 6 && v.every(Number.isFinite)) {

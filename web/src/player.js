@@ -4,17 +4,12 @@
 import {
   AmbientLight,
   AnimationMixer,
-  CanvasTexture,
   DirectionalLight,
-  GridHelper,
   Group,
   HemisphereLight,
   LoopOnce,
-  Mesh,
-  MeshBasicMaterial,
   Object3D,
   PerspectiveCamera,
-  PlaneGeometry,
   Scene,
   Vector3,
   WebGLRenderer,
@@ -23,6 +18,7 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { applyOrbit, frameBox, orbitOf } from './camera.js';
 import { dqsMaterial } from './dqs.js';
+import { groundMesh } from './ground.js';
 import { SkeletonOverlay } from './skeleton.js';
 import { Controls, SPEEDS } from './ui.js';
 
@@ -42,22 +38,6 @@ export function toArrayBuffer(data) {
   throw new Error(`cannot read motion data of type ${Object.prototype.toString.call(data)}`);
 }
 
-function radialTexture(rgb) {
-  const c = document.createElement('canvas');
-  c.width = c.height = 256;
-  const g = c.getContext('2d');
-  const grad = g.createRadialGradient(128, 128, 0, 128, 128, 128);
-  const [r, gg, b] = rgb.map((v) => Math.round(v * 255));
-  grad.addColorStop(0, `rgba(${r},${gg},${b},0.95)`);
-  grad.addColorStop(0.7, `rgba(${r},${gg},${b},0.8)`);
-  grad.addColorStop(1, `rgba(${r},${gg},${b},0)`);
-  g.fillStyle = grad;
-  g.fillRect(0, 0, 256, 256);
-  const t = new CanvasTexture(c);
-  t.colorSpace = 'srgb';
-  return t;
-}
-
 /** quatrig's Scene.grid_spacing: a 1-2-5 number near a fifth of the figure size. */
 export function gridSpacing(size) {
   const s = size / 5;
@@ -73,7 +53,7 @@ export class Player {
     root.classList.add('qt-root');
     if (!root.hasAttribute('tabindex')) root.tabIndex = 0;
     this.renderer = new WebGLRenderer({
-      antialias: true,
+      antialias: config.antialias !== false,
       alpha: true,
       preserveDrawingBuffer: Boolean(config.preserveDrawingBuffer),
     });
@@ -302,30 +282,8 @@ export class Player {
       half: Math.max(Math.max(hi[0] - lo[0], hi[2] - lo[2]) * 0.9, 2.5 * size),
       spacing: gridSpacing(size),
     };
-    const half = g.half;
-    const n = Math.max(2, Math.min(400, Math.round((2 * half) / g.spacing)));
-    const span = n * g.spacing;
-    const floor = new Mesh(
-      new PlaneGeometry(2 * half, 2 * half),
-      new MeshBasicMaterial({ map: radialTexture([0.21, 0.227, 0.254]), transparent: true, depthWrite: false }),
-    );
-    floor.rotation.x = -Math.PI / 2;
-    floor.position.set(g.centre[0], g.y - 1e-4 * size, g.centre[1]);
-    floor.renderOrder = -2;
-    const minor = new GridHelper(span, n, 0x9ea8b8, 0x9ea8b8);
-    minor.material.transparent = true;
-    minor.material.opacity = 0.22;
-    minor.material.depthWrite = false;
-    const major = new GridHelper(span, Math.max(1, Math.round(n / 5)), 0xb4bcc8, 0xb4bcc8);
-    major.material.transparent = true;
-    major.material.opacity = 0.45;
-    major.material.depthWrite = false;
-    for (const grid of [minor, major]) {
-      grid.position.set(g.centre[0], g.y, g.centre[1]);
-      grid.renderOrder = -1;
-    }
-    this.ground.add(floor, minor, major);
-    this.groundInfo = { ...g, lines: n };
+    this.ground.add(groundMesh(g));
+    this.groundInfo = { ...g };
     this.dirty = true;
   }
 
@@ -550,13 +508,14 @@ export class Player {
     else if (k === 'ArrowLeft') e.shiftKey ? this.seek(this.time - 1) : this.step(-1);
     else if (k === 'Home') this.seek(0);
     else if (k === 'End') this.seek(Math.floor(this.duration * fps + 1e-6) / fps);
-    else if (k === '[' || k === ']') {
+    else if (['[', ']', '-', '+', '='].includes(k)) {
       const i = SPEEDS.indexOf(this.speed);
-      const j = Math.min(SPEEDS.length - 1, Math.max(0, (i < 0 ? SPEEDS.indexOf(1) : i) + (k === ']' ? 1 : -1)));
+      const up = k === ']' || k === '+' || k === '=';
+      const j = Math.min(SPEEDS.length - 1, Math.max(0, (i < 0 ? SPEEDS.indexOf(1) : i) + (up ? 1 : -1)));
       this.setSpeed(SPEEDS[j]);
     } else if (k === 'l' || k === 'L') this.setLoop(!this.loop);
-    else if (k === 'f' || k === 'F') this.setFollow(!this.follow);
-    else if (k === 'r' || k === 'R') this.resetCamera();
+    else if (k === 'c' || k === 'C') this.setFollow(!this.follow);
+    else if (k === 'f' || k === 'F' || k === 'r' || k === 'R') this.resetCamera();
     else if (k === 'k' || k === 'K') this.setSkeletonVisible(!this.showSkeleton);
     else if (k === 'm' || k === 'M') this.setMeshVisible(!this.showMesh);
     else if (k === 'x' || k === 'X') this.setXray(!this.xray);

@@ -26,10 +26,10 @@ export const KEYS = [
   ['Space', 'play / pause'],
   ['← →', 'one frame back / forward (Shift: 1 s)'],
   ['Home End', 'first / last frame'],
-  ['[ ]', 'slower / faster'],
+  ['[ ] - +', 'slower / faster'],
   ['L', 'loop on / off'],
-  ['F', 'camera follows the figure'],
-  ['R', 'reset the camera'],
+  ['C', 'camera follows the first figure'],
+  ['F R', 'frame the motion again (reset the camera)'],
   ['K', 'skeleton on / off'],
   ['M', 'mesh on / off'],
   ['X', 'skeleton in front of the mesh'],
@@ -76,7 +76,7 @@ export class Controls {
     this.speed = el('select', { class: 'qt-speed', title: 'speed ([ ])' }, bar);
     for (const s of SPEEDS) el('option', { value: String(s), text: `${s}×` }, this.speed);
     this.loop = el('button', { class: 'qt-loop', title: 'loop (L)', text: 'loop' }, bar);
-    this.follow = el('button', { class: 'qt-follow', title: 'camera follows the figure (F)', text: 'follow' }, bar);
+    this.follow = el('button', { class: 'qt-follow', title: 'camera follows the first figure (C)', text: 'follow' }, bar);
     this.skinning = el('select', { class: 'qt-skinning', title: 'skinning (D)' }, bar);
     el('option', { value: 'lbs', text: 'LBS' }, this.skinning);
     el('option', { value: 'dqs', text: 'DQS' }, this.skinning);

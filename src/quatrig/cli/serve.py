@@ -32,8 +32,8 @@ def player_options(args) -> dict:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("serve", help="play files in the browser (local server, 127.0.0.1)",
-                       description=__doc__.splitlines()[0] + "  Serves only the player and the given files.")  # fmt: skip
+    what = __doc__.splitlines()[0] + "  Serves only the player and the given files."
+    p = sub.add_parser("serve", help="play files in the browser (local server, 127.0.0.1)", description=what)
     add_player_options(p)
     p.add_argument("--port", type=int, default=8765, help="port (default 8765; a free one when busy; 0: any)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine only)")

@@ -86,8 +86,7 @@ def player_config(motions: list[Motion], *, camera=None, ui: bool = True, title:
         "title": title,
         "items": items,
         "bounds": [_finite(lo), _finite(hi)],
-        "ground": {"y": float(ground_y), "centre": _finite(centre), "half": float(half),
-                   "spacing": float(scene.grid_spacing())},  # fmt: skip
+        "ground": dict(y=float(ground_y), centre=_finite(centre), half=float(half), spacing=scene.grid_spacing()),
         "camera": camera_config(camera) or view,
         "ui": bool(ui),
         "state": {k: v for k, v in state.items() if v is not None},

@@ -13,7 +13,7 @@ import html
 from .export import as_motions
 from .page import player_config, standalone_html
 
-__all__ = ["show", "QuatrigWidget", "HTMLPlayer", "widget_class"]
+__all__ = ["show", "HTMLPlayer", "widget_class"]
 
 _CLASS = None
 
