@@ -29,7 +29,9 @@ import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 const r = new WebGLRenderer(); const s = new Scene(); const c = new PerspectiveCamera();
 new OrbitControls(c, r.domElement); s.add(new HemisphereLight());
-new GLTFLoader().parse(new ArrayBuffer(0), '', (g) => { const m = new AnimationMixer(g.scene); r.render(s, c); m.update(0); });
+new GLTFLoader().parse(new ArrayBuffer(0), '', (g) => {
+  const m = new AnimationMixer(g.scene); r.render(s, c); m.update(0);
+});
 """
 
 
@@ -101,7 +103,8 @@ def main() -> None:
     if fox.is_file():
         fm = motion(fox)
         cases += [("Fox (skinned, textured)", fm, 1), ("Fox (skinned, textured)", fm, 20)]
-    print("\n| motion | characters | start-up ms | fps | fps without MSAA | glb KB each |\n|---|---:|---:|---:|---:|---:|")
+    print("\n| motion | characters | start-up ms | fps | fps without MSAA | glb KB each |")
+    print("|---|---:|---:|---:|---:|---:|")
     with sync_playwright() as pw, tempfile.TemporaryDirectory() as d:
         browser = pw.chromium.launch(executable_path=exe, args=ARGS)
         for label, m, n in cases:

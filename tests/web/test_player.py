@@ -14,7 +14,7 @@ from quatrig.render.camera import Camera
 from quatrig.web.motion import motion
 from quatrig.web.page import player_config, standalone_html
 from quatrig.web.server import PlayerServer
-from support import CORPUS
+from support import CORPUS, FIXTURES
 from web.clips import travelling_wave, two_animations
 
 W, H = 960, 540
@@ -186,4 +186,35 @@ def test_dqs_keeps_the_volume_lbs_loses_at_a_twist(new_page, tmp_path):
     # LBS: the cross-section at the joint shrinks to cos(75°) ≈ 0.26 of the diameter; DQS keeps it
     assert lbs < 0.5 * diameter, (lbs, dqs, diameter)
     assert abs(dqs - diameter) < 0.08 * diameter + 2, (lbs, dqs, diameter)
+    assert p.errors == []
+
+
+def test_two_files_side_by_side_follow_and_speed(new_page, tmp_path, walk):
+    other = motion(FIXTURES / "bvh" / "simple.bvh")
+    config = player_config([walk, other], playing=False)
+    off = [np.array(it["offset"]) for it in config["items"]]
+    assert abs(off[0][0] - off[1][0]) > 0.1  # placed apart along X, as the window places them
+    f = tmp_path / "two.html"
+    f.write_text(standalone_html([walk, other], config), encoding="utf-8")
+    p = new_page(width=W, height=H)
+    p.open(f.as_uri())
+    assert [it["name"] for it in p.state()["items"]] == ["travel", "simple.bvh"]
+    p.js("window.quatrigPlayer.seek(0.5)")
+    for k, m in enumerate([walk, other]):
+        got = np.array(p.js(f"window.quatrigPlayer.jointWorldPositions({k})"))
+        t = min(0.5, m.clips[0].duration) if not config["state"].get("loop", True) else 0.5
+        want = m.clips[0].fk(m.clips[0].start + (t % m.clips[0].duration if t > m.clips[0].duration else t))
+        np.testing.assert_allclose(got, want.positions + off[k], atol=1e-4)
+    # follow: the camera's target moves with the first figure's hips (0.4 units/s along X)
+    p.page.keyboard.press("c")
+    assert p.state()["follow"] is True
+    before = np.array(p.state()["camera"]["target"])
+    p.js("window.quatrigPlayer.seek(1.5)")
+    after = np.array(p.state()["camera"]["target"])
+    np.testing.assert_allclose(after - before, [0.4, 0.0, 0.0], atol=2e-3)
+    # speed: ] doubles from 1× to 1.5×, the menu shows it; playing at 2× advances twice the wall time
+    p.page.keyboard.press("]")
+    assert p.state()["speed"] == 1.5
+    p.page.locator("select.qt-speed").select_option("2")
+    assert p.state()["speed"] == 2
     assert p.errors == []
