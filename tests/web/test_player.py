@@ -74,6 +74,21 @@ def test_served_page_loads_without_errors_and_draws_the_figure_where_quatrig_pro
     assert p.errors == []
 
 
+def test_default_camera_is_quatrigs(new_page, tmp_path, walk):
+    """Without a camera the player frames the motion as quatrig's Scene.camera_for does (yaw 28°, pitch 14°)."""
+    from quatrig.render.scene import Character, Scene
+
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [walk], playing=False))
+    got = p.state()["camera"]
+    scene = Scene([Character(walk.clips[0])])
+    want = scene.camera_for(W / H)
+    np.testing.assert_allclose(got["target"], want.target, atol=1e-6)
+    assert abs(got["distance"] - want.distance) < 1e-6 * want.distance
+    assert abs(got["yaw"] - want.yaw) < 1e-9 and abs(got["pitch"] - want.pitch) < 1e-9
+    assert p.errors == []
+
+
 def test_standalone_html_opens_from_disk_with_no_errors(new_page, tmp_path, walk):
     p = new_page(width=W, height=H)
     p.open(_standalone(tmp_path, [walk], camera=CAMERA, playing=False))
@@ -202,8 +217,7 @@ def test_two_files_side_by_side_follow_and_speed(new_page, tmp_path, walk):
     p.js("window.quatrigPlayer.seek(0.5)")
     for k, m in enumerate([walk, other]):
         got = np.array(p.js(f"window.quatrigPlayer.jointWorldPositions({k})"))
-        t = min(0.5, m.clips[0].duration) if not config["state"].get("loop", True) else 0.5
-        want = m.clips[0].fk(m.clips[0].start + (t % m.clips[0].duration if t > m.clips[0].duration else t))
+        want = m.clips[0].fk(0.5, loop=True)  # each file loops on its own, as in the window
         np.testing.assert_allclose(got, want.positions + off[k], atol=1e-4)
     # follow: the camera's target moves with the first figure's hips (0.4 units/s along X)
     p.page.keyboard.press("c")

@@ -14,15 +14,19 @@ __all__ = ["export_html", "as_motions"]
 
 
 def as_motions(sources, *, body=False, **load_options) -> list:
-    """Motions of a Clip, a path, or a list of clips and paths (each its own figure, side by side)."""
-    from ..anim import Clip
+    """Motions of a Clip, a path, a Motion, or a list of them (each its own figure, side by side).
 
-    if isinstance(sources, (str, os.PathLike, Clip)):
+    A list inside the list (clips on one skeleton) is one figure with several animations (a clip menu).
+    """
+    from ..anim import Clip
+    from .motion import Motion
+
+    if isinstance(sources, (str, os.PathLike, Clip, Motion)):
         sources = [sources]
     items = list(sources)
     if not items:
         raise QuatrigError("nothing to show: give at least one clip or file")
-    return [motion(s, body=body, **load_options) for s in items]
+    return [s if isinstance(s, Motion) else motion(s, body=body, **load_options) for s in items]
 
 
 def export_html(sources, path, *, overwrite: bool = False, body=False, camera=None, title: str | None = None,
@@ -31,8 +35,9 @@ def export_html(sources, path, *, overwrite: bool = False, body=False, camera=No
 
     Parameters
     ----------
-    sources : Clip, path, or list of them
-        Several become several figures side by side, each with its own animation list.
+    sources : Clip, path, Motion, or list of them
+        Several become several figures side by side, each with its own animation list; a list of clips
+        inside the list is one figure with those clips as its animations.
     path : str or os.PathLike
         The .html file; an existing one is replaced only with ``overwrite=True``.
     body : bool

@@ -207,7 +207,9 @@ def motion(source, *, name: str | None = None, body: bool | object = False, **lo
     from ..io.gltf.reader import read_bytes
 
     fps = None
-    if isinstance(source, Clip) or (isinstance(source, (list, tuple)) and source and isinstance(source[0], Clip)):
+    if isinstance(source, Clip) or (
+        isinstance(source, (list, tuple)) and source and all(isinstance(c, Clip) for c in source)
+    ):
         clips = [source] if isinstance(source, Clip) else list(source)
         glb = _write_glb(clips, body)
         label = name or clips[0].name or "clip"
