@@ -232,3 +232,39 @@ def test_two_files_side_by_side_follow_and_speed(new_page, tmp_path, walk):
     p.page.locator("select.qt-speed").select_option("2")
     assert p.state()["speed"] == 2
     assert p.errors == []
+
+
+def test_silhouette_matches_quatrigs_offscreen_render(new_page, tmp_path, walk):
+    """The same clip, time and camera through quatrig's OpenGL renderer and the page: the figures overlap."""
+    pytest.importorskip("moderngl")
+    from quatrig.errors import RenderError
+    from quatrig.render import OffscreenRenderer
+    from quatrig.render.scene import Character, Scene
+
+    try:
+        ours = OffscreenRenderer((W, H), samples=0)
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL context: {exc}")
+    t = 1.0
+    try:
+        scene = Scene([Character(walk.clips[0])], show_grid=False, show_shadows=False)
+        theirs_img = ours.render(scene, t, CAMERA)
+        empty = Scene([], show_grid=False, show_shadows=False)
+        background = ours.render(empty, t, CAMERA)
+    finally:
+        ours.release()
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [walk], camera=CAMERA, playing=False, time=t))
+    p.page.keyboard.press("g")  # no ground, as in our scene
+    page_img = p.canvas_pixels()
+
+    a = np.abs(theirs_img[..., :3].astype(int) - background[..., :3].astype(int)).max(axis=2) > 24
+    b = page_img[..., 3] > 96  # the canvas is clear where nothing is drawn (the page's gradient shows)
+    iou = (a & b).sum() / (a | b).sum()
+    print(f"silhouette IoU {iou:.3f}")
+    from PIL import Image
+
+    Image.fromarray(np.concatenate([theirs_img[..., :3], page_img[..., :3]], axis=1)).save(tmp_path / "both.png")
+    assert a.sum() > 2000 and b.sum() > 2000
+    assert iou > 0.85, iou  # (measured 0.90: the same bones and spheres, edges anti-aliased differently)
+    assert p.errors == []
