@@ -156,8 +156,18 @@ def test_fox_animations_and_dqs(new_page, tmp_path):
     if not fox.is_file():
         pytest.skip(f"corpus file {fox} not found")
     m = motion(fox)
+    srv = PlayerServer([m], "127.0.0.1", 0, playing=False)  # served: textures load under the page's CSP
+    srv.start()
     p = new_page(width=W, height=H)
-    p.open(_standalone(tmp_path, [m], playing=False))
+    try:
+        _fox_checks(p, srv, m)
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+def _fox_checks(p, srv, m) -> None:
+    p.open(srv.url)
     st = p.state()
     assert st["items"][0]["animations"] == ["Survey", "Walk", "Run"]
     assert st["items"][0]["skinned"] == 1
@@ -214,10 +224,10 @@ def test_two_files_side_by_side_follow_and_speed(new_page, tmp_path, walk):
     p = new_page(width=W, height=H)
     p.open(f.as_uri())
     assert [it["name"] for it in p.state()["items"]] == ["travel", "simple.bvh"]
-    p.js("window.quatrigPlayer.seek(0.5)")
+    p.js("window.quatrigPlayer.seek(0.8)")  # simple.bvh lasts 0.5 s: it is in its second loop
     for k, m in enumerate([walk, other]):
         got = np.array(p.js(f"window.quatrigPlayer.jointWorldPositions({k})"))
-        want = m.clips[0].fk(0.5, loop=True)  # each file loops on its own, as in the window
+        want = m.clips[0].fk(0.8, loop=True)  # each file loops on its own, as in the window
         np.testing.assert_allclose(got, want.positions + off[k], atol=1e-4)
     # follow: the camera's target moves with the first figure's hips (0.4 units/s along X)
     p.page.keyboard.press("c")
@@ -225,7 +235,7 @@ def test_two_files_side_by_side_follow_and_speed(new_page, tmp_path, walk):
     before = np.array(p.state()["camera"]["target"])
     p.js("window.quatrigPlayer.seek(1.5)")
     after = np.array(p.state()["camera"]["target"])
-    np.testing.assert_allclose(after - before, [0.4, 0.0, 0.0], atol=2e-3)
+    np.testing.assert_allclose(after - before, [0.4 * (1.5 - 0.8), 0.0, 0.0], atol=2e-3)
     # speed: ] doubles from 1× to 1.5×, the menu shows it; playing at 2× advances twice the wall time
     p.page.keyboard.press("]")
     assert p.state()["speed"] == 1.5

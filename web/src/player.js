@@ -108,6 +108,13 @@ export class Player {
     root.addEventListener('keydown', this._onKey);
     this._resize = new ResizeObserver(() => this.resize());
     this._resize.observe(root);
+    // off screen (a notebook scrolled past the widget): the clock runs, nothing is drawn
+    this.visible = true;
+    this._seen = new IntersectionObserver((entries) => {
+      this.visible = entries[entries.length - 1].isIntersecting;
+      this.dirty = true;
+    });
+    this._seen.observe(root);
     this.resize();
     this.ready = new Promise((resolve, reject) => {
       this._resolveReady = resolve;
@@ -284,6 +291,7 @@ export class Player {
     };
     this.ground.add(groundMesh(g));
     this.groundInfo = { ...g };
+    this.ui.setGrid(g.spacing);
     this.dirty = true;
   }
 
@@ -560,7 +568,7 @@ export class Player {
       this.applyTime();
       this.emit('tick');
     }
-    if (this.dirty) this.renderNow();
+    if (this.dirty && this.visible) this.renderNow();
   }
 
   renderNow() {
@@ -633,6 +641,7 @@ export class Player {
   dispose() {
     if (this._raf) cancelAnimationFrame(this._raf);
     this._resize.disconnect();
+    this._seen.disconnect();
     this.root.removeEventListener('keydown', this._onKey);
     this.controls.dispose();
     for (const it of this.items) it.overlay.dispose();

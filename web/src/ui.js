@@ -11,6 +11,7 @@ const CSS = `
 .qt-bar button.qt-on{background:#3d6ea8;border-color:#5b8cc6}
 .qt-bar input[type=range]{flex:1;min-width:120px;accent-color:#4c9be8}
 .qt-time{font-variant-numeric:tabular-nums;min-width:150px;text-align:right}
+.qt-grid{opacity:.7;font-size:12px}
 .qt-list{position:absolute;left:8px;top:8px;display:flex;flex-direction:column;gap:4px;max-width:45%}
 .qt-item{background:rgba(16,18,22,.6);border-radius:4px;padding:3px 7px;display:flex;gap:6px;align-items:center}
 .qt-swatch{width:10px;height:10px;border-radius:2px;flex:none}
@@ -82,6 +83,7 @@ export class Controls {
     el('option', { value: 'dqs', text: 'DQS' }, this.skinning);
     this.skeleton = el('button', { class: 'qt-skeleton', title: 'skeleton (K)', text: 'skeleton' }, bar);
     this.mesh = el('button', { class: 'qt-mesh', title: 'mesh (M)', text: 'mesh' }, bar);
+    this.grid = el('span', { class: 'qt-grid', title: 'ground grid spacing (G hides the ground)' }, bar);
     this.helpButton = el('button', { class: 'qt-help-button', title: 'keys (H)', text: '?' }, bar);
     this.list = el('div', { class: 'qt-list' }, root);
     this.help = el('div', { class: 'qt-help' }, root);
@@ -126,6 +128,14 @@ export class Controls {
     });
     this.skinning.style.display = items.some((it) => it.skinned) ? '' : 'none';
     this.mesh.style.display = items.some((it) => it.hasMesh) ? '' : 'none';
+  }
+
+  /** The minor grid spacing, in glTF's metres: "grid 0.2 m", "grid 5 cm". */
+  setGrid(spacing) {
+    let text = `${Number(spacing.toPrecision(3))} m`;
+    if (spacing < 0.01) text = `${Number((spacing * 1000).toPrecision(3))} mm`;
+    else if (spacing < 1) text = `${Number((spacing * 100).toPrecision(3))} cm`;
+    this.grid.textContent = `grid ${text}`;
   }
 
   message(text) {

@@ -99,13 +99,20 @@ def _json_script(obj) -> str:
     return s.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
+#: The standalone page may not reach the network at all: its only script is inline, data comes from the page.
+_OFFLINE_CSP = (
+    '\n<meta http-equiv="Content-Security-Policy" content="default-src \'none\'; '
+    "script-src 'unsafe-inline'; connect-src blob: data:; img-src blob: data:; "
+    "style-src 'unsafe-inline'; base-uri 'none'; form-action 'none'\">"
+)
+
 _PAGE = """<!doctype html>
 <html lang="en">
 <head>
 <meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{title}</title>
-<link rel="icon" href="data:,">
+<link rel="icon" href="data:,">{csp}
 <style>html,body{{margin:0;height:100%;background:#1a1c21}}#quatrig-player{{position:fixed;inset:0}}</style>
 </head>
 <body>
@@ -119,8 +126,9 @@ _PAGE = """<!doctype html>
 
 def page_html(config: dict, player_url: str = "player.js") -> str:
     """The page ``quatrig serve`` sends: the config inline, the player and the glb files by URL."""
-    return _PAGE.format(title=html.escape(config.get("title", "quatrig")), config=_json_script(config), data="",
-                        player=f'<script type="module" src="{html.escape(player_url)}"></script>')  # fmt: skip
+    title = html.escape(config.get("title", "quatrig"))
+    script = f'<script type="module" src="{html.escape(player_url)}"></script>'
+    return _PAGE.format(title=title, config=_json_script(config), data="", csp="", player=script)
 
 
 def standalone_html(motions: list[Motion], config: dict | None = None, **options) -> str:
@@ -136,4 +144,4 @@ def standalone_html(motions: list[Motion], config: dict | None = None, **options
         for i, m in enumerate(motions)
     )
     return _PAGE.format(title=html.escape(config.get("title", "quatrig")), config=_json_script(config), data=data,
-                        player=f'<script type="module">\n{js}\n</script>')  # fmt: skip
+                        csp=_OFFLINE_CSP, player=f'<script type="module">\n{js}\n</script>')  # fmt: skip
