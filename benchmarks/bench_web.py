@@ -57,7 +57,8 @@ def measure(browser, url: str, seconds: float) -> tuple[float, float]:
     """(ms from navigation to the first frame with the motion, frames per second while playing)."""
     page = browser.new_page(viewport={"width": 1280, "height": 720})
     page.goto(url)
-    page.wait_for_function("window.quatrigPlayer && window.quatrigPlayer.isReady", timeout=120_000)
+    while not page.evaluate("window.quatrigPlayer && window.quatrigPlayer.isReady"):  # no wait_for_function:
+        page.wait_for_timeout(50)  # its polling uses eval, which the page's CSP forbids
     start = page.evaluate("window.quatrigPlayer.firstFrameAt")
     page.evaluate("window.quatrigPlayer.play()")
     page.wait_for_timeout(500)

@@ -50,11 +50,12 @@ class Page:
         self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
         self.page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))
 
-    def open(self, url: str, timeout: float = 30_000) -> None:
+    def open(self, url: str, timeout: float = 30.0) -> None:
+        from web.browser import wait_js
+
         self.page.goto(url)
-        self.page.wait_for_function(
-            "window.quatrigPlayer && (window.quatrigPlayer.isReady || window.quatrigPlayer.error)", timeout=timeout
-        )
+        wait_js(self.page, "window.quatrigPlayer && (window.quatrigPlayer.isReady || window.quatrigPlayer.error)",
+                timeout)  # fmt: skip
         err = self.page.evaluate("window.quatrigPlayer.error")
         assert err is None, err
 

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from web.browser import wait_js
+
 ROOT = Path(__file__).resolve().parents[2]
 
 CELLS = [
@@ -107,7 +109,7 @@ def _check(p, page, lab) -> None:
         pass
     page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=30_000)
     _run_cell(page, 0)
-    page.wait_for_function("window.quatrigPlayer && window.quatrigPlayer.isReady", timeout=30_000)
+    wait_js(page, "window.quatrigPlayer && window.quatrigPlayer.isReady", 30)
     st = page.evaluate("window.quatrigPlayer.state()")
     assert st["items"][0]["joints"] == 31 and st["playing"] is False
     w, h = st["canvas"]
@@ -119,7 +121,7 @@ def _check(p, page, lab) -> None:
     before = np.array(page.evaluate("window.quatrigPlayer.jointWorldPositions(0)"))
     # Python → widget: w.time = 1.5 moves the figure
     _run_cell(page, 1)
-    page.wait_for_function("Math.abs(window.quatrigPlayer.time - 1.5) < 1e-6", timeout=15_000)
+    wait_js(page, "Math.abs(window.quatrigPlayer.time - 1.5) < 1e-6", 15)
     after = np.array(page.evaluate("window.quatrigPlayer.jointWorldPositions(0)"))
     assert abs((after - before)[0, 0] - 0.4 * 1.5) < 1e-3  # the hips travel 0.4 units/s along X
     # widget → Python: a seek in the page reaches w.time

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 import quatrig
+from web.browser import wait_js
 from web.clips import travelling_wave, two_animations
 
 
@@ -63,7 +64,7 @@ def test_html_fallback_plays_in_an_iframe(bundle, new_page, monkeypatch):
     p = new_page()
     p.page.set_content(f"<!doctype html><body style='margin:0'>{html}</body>")
     frame = p.page.frames[1]
-    frame.wait_for_function("window.quatrigPlayer && window.quatrigPlayer.isReady", timeout=30_000)
+    wait_js(frame, "window.quatrigPlayer && window.quatrigPlayer.isReady", 30)
     st = frame.evaluate("window.quatrigPlayer.state()")
     assert st["time"] == 1.0 and st["playing"] is False and st["items"][0]["joints"] == 31
     assert p.errors == []

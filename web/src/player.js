@@ -19,6 +19,7 @@ import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { applyOrbit, frameBox, orbitOf } from './camera.js';
 import { dqsMaterial } from './dqs.js';
 import { groundMesh } from './ground.js';
+import { ContactShadows } from './shadows.js';
 import { SkeletonOverlay } from './skeleton.js';
 import { Controls, SPEEDS } from './ui.js';
 
@@ -290,6 +291,8 @@ export class Player {
       spacing: gridSpacing(size),
     };
     this.ground.add(groundMesh(g));
+    this.shadows = new ContactShadows(this.items, g.y);
+    this.ground.add(this.shadows.mesh);
     this.groundInfo = { ...g };
     this.ui.setGrid(g.spacing);
     this.dirty = true;
@@ -360,6 +363,7 @@ export class Player {
     }
     this.scene.updateMatrixWorld(true);
     for (const it of this.items) it.overlay.update();
+    this.shadows?.update();
     if (this.follow) this.followStep();
     this.dirty = true;
   }
