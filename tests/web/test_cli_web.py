@@ -69,3 +69,14 @@ def test_serve_help_lists_the_options(capsys):
     text = capsys.readouterr().out
     for opt in ("--port", "--host", "--no-browser", "127.0.0.1"):
         assert opt in text
+
+
+def test_export_html_reads_timelines_and_refuses_bad_files(tmp_path, bundle, capsys):
+    assert main(["export-html", str(ROOT / "examples" / "wave.toml"), "-o", str(tmp_path / "wave.html")]) == 0
+    assert "wave.toml" in (tmp_path / "wave.html").read_text(encoding="utf-8")
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(b"glTF\x02\x00\x00\x00garbage")
+    assert main(["export-html", str(bad), "-o", str(tmp_path / "bad.html")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("quatrig export-html: error:") and "\n" not in err
+    assert not (tmp_path / "bad.html").exists()

@@ -43,6 +43,8 @@ def test_widget_traits_carry_the_glb_and_the_state(bundle):
     bundle_, _ = w._repr_mimebundle_()
     assert "application/vnd.jupyter.widget-view+json" in bundle_
     assert bundle_["text/html"].startswith("<iframe srcdoc=")
+    lean = quatrig.show(clips[0], fallback=False)._repr_mimebundle_()[0]
+    assert "text/html" not in lean and "application/vnd.jupyter.widget-view+json" in lean
 
 
 def test_clip_show_is_quatrig_show(bundle):

@@ -12,7 +12,7 @@ import binascii
 import json
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -55,7 +55,6 @@ class Motion:
     joint_nodes: list[int]
     fps: float = 30.0
     source: str = "clip"
-    info: dict = field(default_factory=dict)
 
     @property
     def animations(self) -> list[str]:

@@ -58,8 +58,9 @@ def widget_class():
         clip = traitlets.Union([traitlets.Int(), traitlets.Unicode()], default_value=0).tag(sync=True)
         height = traitlets.Int(420).tag(sync=True)
 
-        def __init__(self, motions, config: dict, **kwargs) -> None:
+        def __init__(self, motions, config: dict, fallback: bool = True, **kwargs) -> None:
             self._motions = motions
+            self._fallback = fallback
             super().__init__(glb=motions[0].glb, more_glbs=[m.glb for m in motions[1:]], _config=config, **kwargs)
 
         @property
@@ -74,7 +75,7 @@ def widget_class():
         def _repr_mimebundle_(self, **kwargs):
             data = super()._repr_mimebundle_(**kwargs)
             bundle, meta = data if isinstance(data, tuple) else (data, {})
-            if bundle is not None:
+            if bundle is not None and self._fallback:
                 cfg = dict(self._config, state={**self._config.get("state", {}), "time": self.time,
                                                 "playing": self.playing, "speed": self.speed})  # fmt: skip
                 bundle["text/html"] = _iframe(standalone_html(self._motions, cfg), self.height)
@@ -91,7 +92,8 @@ def __getattr__(name: str):
 
 
 def show(source, *, height: int = 420, body=False, camera=None, time: float = 0.0, playing: bool = True,
-         speed: float = 1.0, clip=0, loop: bool = True, skinning: str | None = None, **load_options):  # fmt: skip
+         speed: float = 1.0, clip=0, loop: bool = True, skinning: str | None = None, fallback: bool = True,
+         **load_options):  # fmt: skip
     """Show clips or files in a notebook: a player widget (anywidget), else an HTML page.
 
     Parameters
@@ -104,6 +106,9 @@ def show(source, *, height: int = 420, body=False, camera=None, time: float = 0.
         As in :func:`~quatrig.web.export_html`.
     time, playing, speed, clip, loop, skinning
         Initial state; ``time``, ``playing``, ``speed`` and ``clip`` stay in sync with the player.
+    fallback : bool
+        Also put the standalone page (player and motion, ~1 MB) in the output as ``text/html``, for viewers
+        without widgets (a saved notebook grows by that much); False keeps only the widget.
 
     Returns
     -------
@@ -116,5 +121,5 @@ def show(source, *, height: int = 420, body=False, camera=None, time: float = 0.
         cls = widget_class()
     except ImportError:
         return HTMLPlayer(motions, config, height)
-    return cls(motions, config, time=float(time), playing=bool(playing), speed=float(speed), clip=clip,
+    return cls(motions, config, fallback, time=float(time), playing=bool(playing), speed=float(speed), clip=clip,
                height=int(height))  # fmt: skip
