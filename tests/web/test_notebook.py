@@ -131,5 +131,12 @@ def _check(p, page, lab) -> None:
     out = page.locator(".jp-Notebook .jp-Cell").nth(2).locator(".jp-OutputArea-output")
     out.wait_for(timeout=15_000)
     assert "TIME=0.750" in out.inner_text()
+    # keys in the widget are the player's: Space pauses/plays, and D D does not delete the notebook's cell
+    page.locator(".qt-root canvas").click()
+    page.keyboard.press("Space")
+    assert page.evaluate("window.quatrigPlayer.playing") is True
+    page.keyboard.press("d")
+    page.keyboard.press("d")
+    assert page.locator(".jp-Notebook .jp-Cell").count() == len(CELLS)
     errors = [e for e in p.errors if "quatrig" in e.lower() or "pageerror" in e]
     assert errors == []

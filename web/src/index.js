@@ -89,6 +89,9 @@ function render({ model, el }) {
   const root = document.createElement('div');
   root.style.width = '100%';
   root.style.height = `${model.get('height') || 420}px`;
+  // keys pressed in the player are the player's, not JupyterLab's (D D would delete the cell)
+  root.setAttribute('data-lm-suppress-shortcuts', 'true');
+  root.setAttribute('data-p-suppress-shortcuts', 'true');
   el.appendChild(root);
   const config = model.get('_config') || {};
   const state = {
