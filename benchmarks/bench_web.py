@@ -54,14 +54,17 @@ def plain_three_bundle() -> tuple[float, float] | None:
 
 
 def measure(browser, url: str, seconds: float) -> tuple[float, float]:
-    """(ms from navigation to the first frame with the motion, frames per second while playing)."""
+    """(ms from navigation to the first frame with the motion, frames per second while playing, warmed up)."""
     page = browser.new_page(viewport={"width": 1280, "height": 720})
     page.goto(url)
     while not page.evaluate("window.quatrigPlayer && window.quatrigPlayer.isReady"):  # no wait_for_function:
         page.wait_for_timeout(50)  # its polling uses eval, which the page's CSP forbids
     start = page.evaluate("window.quatrigPlayer.firstFrameAt")
     page.evaluate("window.quatrigPlayer.play()")
-    page.wait_for_timeout(500)
+    # warm up: the first frames upload textures and bone data (20 Foxes: seconds in software GL)
+    f_start, t_start = page.evaluate("[window.quatrigPlayer.frames, performance.now()]")
+    while page.evaluate(f"window.quatrigPlayer.frames < {f_start} + 3 && performance.now() < {t_start} + 20000"):
+        page.wait_for_timeout(100)
     f0, t0 = page.evaluate("[window.quatrigPlayer.frames, performance.now()]")
     page.wait_for_timeout(seconds * 1000)
     f1, t1 = page.evaluate("[window.quatrigPlayer.frames, performance.now()]")
