@@ -167,6 +167,12 @@ def pack_gltf(path) -> bytes:
 def _write_glb(clips: list[Clip], body) -> bytes:
     from ..io.gltf import write
 
+    try:
+        import pygltflib  # noqa: F401 - quatrig's glTF writer needs it
+    except ImportError:
+        msg = "showing BVH files, timelines and clips needs pygltflib: pip install 'quatrig[gltf]'"
+        raise QuatrigError(msg) from None
+
     with tempfile.TemporaryDirectory(prefix="quatrig-web-") as d:
         out = Path(d) / "motion.glb"
         write(clips if len(clips) > 1 else clips[0], out, mesh=body, progress=False)
