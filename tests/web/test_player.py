@@ -15,6 +15,7 @@ from quatrig.web.motion import motion
 from quatrig.web.page import player_config, standalone_html
 from quatrig.web.server import PlayerServer
 from support import CORPUS, FIXTURES
+from web.browser import wait_js
 from web.clips import travelling_wave, two_animations
 
 W, H = 960, 540
@@ -86,6 +87,11 @@ def test_default_camera_is_quatrigs(new_page, tmp_path, walk):
     np.testing.assert_allclose(got["target"], want.target, atol=1e-6)
     assert abs(got["distance"] - want.distance) < 1e-6 * want.distance
     assert abs(got["yaw"] - want.yaw) < 1e-9 and abs(got["pitch"] - want.pitch) < 1e-9
+    # a new shape (a narrow notebook column) frames it again, until the user moves the camera
+    p.page.set_viewport_size({"width": 360, "height": 720})
+    narrow = scene.camera_for(360 / 720)
+    wait_js(p.page, f"Math.abs(window.quatrigPlayer.state().camera.distance - {narrow.distance}) < 1e-5", 10)
+    assert narrow.distance > 1.2 * want.distance
     assert p.errors == []
 
 

@@ -72,6 +72,10 @@ export class Player {
       this.cameraMoves += 1;
     });
     this.cameraMoves = 0;
+    this.userMovedCamera = false; // until then, a resize frames the motion again for the new shape
+    this.controls.addEventListener('start', () => {
+      this.userMovedCamera = true;
+    });
     this.scene.add(new HemisphereLight(0xdfe8ff, 0x30343a, 1.6));
     this.scene.add(new AmbientLight(0xffffff, 0.25));
     const key = new DirectionalLight(0xffffff, 2.2);
@@ -336,6 +340,7 @@ export class Player {
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
+    if (this.isReady && !this.userMovedCamera && !this.follow) this.resetCamera();
     this.dirty = true;
   }
 
