@@ -7,7 +7,8 @@ from .serve import add_player_options, player_options
 
 def register(sub) -> None:
     p = sub.add_parser("export-html", help="write a self-contained HTML player (opens from disk, offline)",
-                       description=__doc__.splitlines()[0])  # fmt: skip
+                       description="Write one HTML file with the player and the motion inlined: it opens from "
+                       "disk, offline, and can be mailed to someone.")  # fmt: skip
     add_player_options(p)
     p.add_argument("-o", "--output", required=True, help="the .html file to write")
     p.add_argument("--force", action="store_true", help="replace an existing file")

@@ -32,7 +32,10 @@ def player_options(args) -> dict:
 
 
 def register(sub) -> None:
-    what = __doc__.splitlines()[0] + "  Serves only the player and the given files."
+    what = (
+        "Play files in the browser from a local server (127.0.0.1 unless --host says otherwise). It serves "
+        "only the player and the given files, converted to glb in memory."
+    )
     p = sub.add_parser("serve", help="play files in the browser (local server, 127.0.0.1)", description=what)
     add_player_options(p)
     p.add_argument("--port", type=int, default=8765, help="port (default 8765; a free one when busy; 0: any)")
