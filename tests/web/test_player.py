@@ -277,10 +277,78 @@ def test_silhouette_matches_quatrigs_offscreen_render(new_page, tmp_path, walk):
     a = np.abs(theirs_img[..., :3].astype(int) - background[..., :3].astype(int)).max(axis=2) > 24
     b = page_img[..., 3] > 96  # the canvas is clear where nothing is drawn (the page's gradient shows)
     iou = (a & b).sum() / (a | b).sum()
-    print(f"silhouette IoU {iou:.3f}")
     from PIL import Image
 
     Image.fromarray(np.concatenate([theirs_img[..., :3], page_img[..., :3]], axis=1)).save(tmp_path / "both.png")
     assert a.sum() > 2000 and b.sum() > 2000
     assert iou > 0.85, iou  # (measured 0.90: the same bones and spheres, edges anti-aliased differently)
+    assert p.errors == []
+
+
+def _skin_fox(clip, t: float, dqs: bool) -> np.ndarray:
+    """World positions of Fox's vertices at ``t``: glTF LBS Σ wᵢ·Jᵢ·IBMᵢ·v, or DQS of the same Jᵢ·IBMᵢ
+    (Kavan: unit dual quaternions blended with signs against the largest-weight influence), in numpy."""
+    from quatrig.quat import from_matrix, to_matrix
+
+    g = clip.metadata["gltf"]
+    skin, prim = g["skins"][0], g["meshes"][0]["primitives"][0]
+    wp = clip.fk(t)
+    world = np.zeros((len(clip.skeleton), 4, 4))
+    world[:, :3, :3], world[:, :3, 3], world[:, 3, 3] = to_matrix(wp.rotations), wp.positions, 1.0
+    mats = np.zeros_like(world)
+    order = np.asarray(skin["joints"])
+    mats[order] = world[order] @ skin["inverse_bind_matrices"]
+    v, jnt, w = prim["positions"], prim["joints"], prim["weights"] / prim["weights"].sum(1, keepdims=True)
+    if not dqs:
+        return np.einsum("vk,vkij,vj->vi", w, mats[jnt], np.c_[v, np.ones(len(v))])[:, :3]
+    r = from_matrix(mats[:, :3, :3])  # (J, 4) w, x, y, z
+    tq = np.concatenate([np.zeros((len(r), 1)), mats[:, :3, 3]], axis=1)
+
+    def mul(a, b):
+        return np.concatenate([a[..., :1] * b[..., :1] - np.sum(a[..., 1:] * b[..., 1:], -1, keepdims=True),
+                               a[..., :1] * b[..., 1:] + b[..., :1] * a[..., 1:] + np.cross(a[..., 1:], b[..., 1:])],
+                              -1)  # fmt: skip
+
+    d = 0.5 * mul(tq, r)
+    rv, dv = r[jnt], d[jnt]  # (V, 4, 4)
+    pivot = rv[np.arange(len(v)), np.argmax(w, 1)]
+    sw = w * np.sign(np.sum(rv * pivot[:, None], -1) + 1e-300)
+    br, bd = np.einsum("vk,vkq->vq", sw, rv), np.einsum("vk,vkq->vq", sw, dv)
+    n = np.linalg.norm(br, axis=1, keepdims=True)
+    br, bd = br / n, bd / n
+    conj = br * [1, -1, -1, -1]
+    trans = 2 * mul(bd, conj)[:, 1:]
+    u, s = br[:, 1:], br[:, :1]
+    return v + 2 * np.cross(u, np.cross(u, v) + s * v) + trans
+
+
+def test_fox_mesh_is_skinned_where_numpy_skins_it_lbs_and_dqs(new_page, tmp_path):
+    """Fox's textured mesh in the page covers what an independent numpy LBS (and DQS) of the glTF covers."""
+    from PIL import Image, ImageDraw
+
+    from quatrig.io.gltf import read
+
+    fox = CORPUS / "gltf" / "Fox.glb"
+    if not fox.is_file():
+        pytest.skip(f"corpus file {fox} not found")
+    clip = read(fox, animation="Walk")
+    t = 0.4
+    cam = Camera(target=(0.0, 40.0, 0.0), distance=260.0, yaw=1.2, pitch=0.25)
+    m = motion(fox)
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [m], camera=cam, playing=False, clip="Walk", skeleton=False))
+    p.js(f"window.quatrigPlayer.seek({t})")
+    p.page.keyboard.press("g")
+    for mode in ("lbs", "dqs"):
+        p.js(f"window.quatrigPlayer.setSkinning('{mode}')")
+        page_mask = p.canvas_pixels()[..., 3] > 128
+        px = cam.project(_skin_fox(clip, t, dqs=mode == "dqs"), W, H).reshape(-1, 3, 2)
+        img = Image.new("L", (W, H), 0)
+        draw = ImageDraw.Draw(img)
+        for tri in px:
+            draw.polygon([tuple(q) for q in tri], fill=255)
+        ours = np.asarray(img) > 128
+        iou = (ours & page_mask).sum() / (ours | page_mask).sum()
+        assert ours.sum() > 5000, ours.sum()
+        assert iou > 0.96, (mode, iou)  # measured 0.98 for both; the pose 0.2 s later gives 0.66
     assert p.errors == []
