@@ -2,18 +2,8 @@
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pytest
-
-#: WebGL2 on SwiftShader in headless Chromium (``--use-gl=swiftshader`` gives no WebGL at all).
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-                 "--disable-background-networking", "--disable-gpu-sandbox", "--mute-audio"]  # fmt: skip
-
-
-def chromium_path() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def need_bundle() -> None:
@@ -26,18 +16,11 @@ def need_bundle() -> None:
 @pytest.fixture(scope="session")
 def browser():
     """A headless Chromium (session-wide)."""
+    from web.browser import launch
+
     need_bundle()
-    exe = chromium_path()
-    if exe is None:
-        pytest.skip("chromium is not installed (apt-get install chromium)")
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        pytest.skip("playwright is not installed (pip install playwright)")
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
+    with launch() as b:
         yield b
-        b.close()
 
 
 class Page:

@@ -352,3 +352,19 @@ def test_fox_mesh_is_skinned_where_numpy_skins_it_lbs_and_dqs(new_page, tmp_path
         assert ours.sum() > 5000, ours.sum()
         assert iou > 0.96, (mode, iou)  # measured 0.98 for both; the pose 0.2 s later gives 0.66
     assert p.errors == []
+
+
+def test_without_webgl_the_page_says_so(browser, tmp_path, walk):
+    from web.browser import CHROMIUM_ARGS, chromium_path
+
+    no_gl = browser.browser_type.launch(executable_path=chromium_path(), args=[*CHROMIUM_ARGS, "--disable-3d-apis"])
+    try:
+        page = no_gl.new_page()
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(_standalone(tmp_path, [walk]))
+        msg = wait_js(page, "window.quatrigPlayer && window.quatrigPlayer.error", 20)
+        assert "WebGL 2" in msg and "WebGL 2" in page.inner_text("#quatrig-player")
+        assert errors == []
+    finally:
+        no_gl.close()

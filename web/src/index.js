@@ -57,12 +57,29 @@ async function bytesOf(item) {
   return r.arrayBuffer();
 }
 
+/** A Player, or null after writing why there is none (no WebGL 2 in this browser) into `root`. */
+function create(root, config) {
+  try {
+    return register(new Player(root, config));
+  } catch (err) {
+    const msg = document.createElement('div');
+    msg.style.cssText = 'padding:1em;font:14px system-ui,sans-serif;color:#e8eaed;background:#1a1c21';
+    msg.textContent =
+      'quatrig: this browser cannot draw the player (it needs WebGL 2; check that hardware acceleration ' +
+      `or WebGL is enabled): ${err?.message ?? err}`;
+    root.replaceChildren(msg);
+    window.quatrigPlayer = { isReady: false, error: msg.textContent };
+    return null;
+  }
+}
+
 async function bootPage() {
   const node = document.getElementById('quatrig-config');
   const root = document.getElementById('quatrig-player');
   if (!node || !root) return;
   const config = fromQuery(JSON.parse(node.textContent), window.location.search);
-  const p = register(new Player(root, config));
+  const p = create(root, config);
+  if (!p) return;
   window.addEventListener('keydown', (e) => {
     if (e.target === document.body || e.target === document.documentElement) p.key(e);
   });
@@ -100,7 +117,8 @@ function render({ model, el }) {
     playing: model.get('playing'),
     speed: model.get('speed'),
   };
-  const p = register(new Player(root, { ...config, state }));
+  const p = create(root, { ...config, state });
+  if (!p) return () => {};
   const datas = [model.get('glb'), ...(model.get('more_glbs') || [])];
   const sources = (config.items ?? []).map((it, i) => ({ ...it, data: datas[i] }));
   let lastSent = 0;
