@@ -14,6 +14,7 @@ import socket
 import pytest
 
 from quatrig.errors import FormatError, RenderError
+from quatrig.io.gltf._container import unpack_glb
 from quatrig.web.motion import motion, pack_gltf
 from quatrig.web.server import PlayerServer, is_loopback
 from support import FIXTURES
@@ -132,6 +133,17 @@ def test_gltf_resources_stay_in_their_folder(tmp_path):
         return f
 
     assert pack_gltf(gltf("inside.bin"))[:4] == b"glTF"
+    # images too: beside the .gltf they are inlined (bufferView + mimeType), elsewhere refused
+    (tmp_path / "d" / "skin.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 16)
+    f = tmp_path / "d" / "img.gltf"
+    for uri, ok in (("skin.png", True), ("../secret.bin", False), (str(tmp_path / "d" / "skin.png"), False)):
+        f.write_text(json.dumps({"asset": {"version": "2.0"}, "images": [{"uri": uri}]}))
+        if ok:
+            doc = json.loads(unpack_glb(pack_gltf(f))[0])
+            assert doc["images"][0] == {"bufferView": 0, "mimeType": "image/png"}
+        else:
+            with pytest.raises(FormatError, match="refusing"):
+                pack_gltf(f)
     for uri in ("../secret.bin", "%2e%2e/secret.bin", str(secret), "file:///etc/passwd", "link.bin",
                 "sub/../../secret.bin"):  # fmt: skip
         with pytest.raises(FormatError, match="refusing"):
