@@ -6,7 +6,7 @@ every function broadcasts over leading axes.  ``quatrig.quat`` has the algebra,
 :func:`load` / :func:`save` the files.
 """
 
-from . import figures, quat
+from . import dualquat, figures, quat
 from .anim import Clip, FrameClip, KeyframeClip, Track
 from .errors import FormatError, QuatError, QuatrigError, RenderError, SkeletonError
 from .io import load, save
@@ -15,17 +15,24 @@ from .skeleton import Pose, Skeleton, WorldPose
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "quat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
-    "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
-    "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__", "show",
-]  # fmt: skip
+#: Public names imported on first use (``quatrig.retarget`` is a callable package; ``show`` is the notebook
+#: player, which ``import quatrig`` never loads).
+_LAZY = {"retarget": ".retarget", "mirror": ".retarget.mirror", "split_root": ".retarget.root",
+         "join_root": ".retarget.root", "align": ".retarget.root", "show": ".web.widget"}  # fmt: skip
 
 
 def __getattr__(name: str):
-    """``quatrig.show`` imports the notebook player on first use (``import quatrig`` stays numpy-only)."""
-    if name == "show":
-        from .web.widget import show
+    if name in _LAZY:
+        import importlib
 
-        return show
+        mod = importlib.import_module(_LAZY[name], __name__)
+        return mod if name == "retarget" else getattr(mod, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = [
+    "quat", "dualquat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
+    "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
+    "retarget", "mirror", "split_root", "join_root", "align",
+    "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__", "show",
+]  # fmt: skip

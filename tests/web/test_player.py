@@ -368,3 +368,24 @@ def test_without_webgl_the_page_says_so(browser, tmp_path, walk):
         assert errors == []
     finally:
         no_gl.close()
+
+
+def test_a_clip_read_from_fox_shows_with_its_textured_mesh(new_page, tmp_path):
+    """quatrig.load(Fox) → clip.show()/export: quatrig's writer keeps the clip's own mesh and texture."""
+    import quatrig
+
+    fox = CORPUS / "gltf" / "Fox.glb"
+    if not fox.is_file():
+        pytest.skip(f"corpus file {fox} not found")
+    clips = quatrig.load(fox, animation="all")
+    if not getattr(clips[0], "meshes", None):
+        pytest.skip("this quatrig reads no meshes into clips")
+    m = motion(clips)
+    p = new_page(width=W, height=H)
+    p.open(_standalone(tmp_path, [m], playing=False, clip="Run"))
+    it = p.state()["items"][0]
+    assert (it["skinned"], it["textured"], it["animation"]) == (1, 1, "Run")
+    p.js("window.quatrigPlayer.seek(0.3)")
+    got = np.array(p.js("window.quatrigPlayer.jointWorldPositions(0)"))
+    np.testing.assert_allclose(got, clips[2].fk(0.3).positions, atol=1e-3)
+    assert p.errors == []

@@ -622,6 +622,7 @@ export class Player {
         joints: it.joints.length,
         skinned: it.skinned.length,
         meshes: it.meshes.length,
+        textured: it.meshes.filter((m) => [m.material].flat().some((x) => x && x.map)).length,
         size: it.size,
       })),
       canvas: [this.canvas.clientWidth, this.canvas.clientHeight],

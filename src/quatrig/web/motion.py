@@ -173,9 +173,11 @@ def _write_glb(clips: list[Clip], body) -> bytes:
         msg = "showing BVH files, timelines and clips needs pygltflib: pip install 'quatrig[gltf]'"
         raise QuatrigError(msg) from None
 
+    # a clip with meshes of its own (read from glTF: UVs, materials, textures) keeps them
+    mesh = True if body is False and getattr(clips[0], "meshes", None) else body
     with tempfile.TemporaryDirectory(prefix="quatrig-web-") as d:
         out = Path(d) / "motion.glb"
-        write(clips if len(clips) > 1 else clips[0], out, mesh=body, progress=False)
+        write(clips if len(clips) > 1 else clips[0], out, mesh=mesh, progress=False)
         return out.read_bytes()
 
 
@@ -205,6 +207,7 @@ def motion(source, *, name: str | None = None, body: bool | object = False, **lo
     body : bool or SkinnedMesh
         For clips and files without a mesh of their own: False (default) draws the skeleton only, as
         quatrig's window does; True adds quatrig's generated capsule body; a SkinnedMesh is used as given.
+        Clips with meshes of their own (``clip.meshes``, read from glTF) keep them.
     **load_options
         Passed to ``quatrig.load`` (e.g. ``strict=False`` for BVH).
     """
