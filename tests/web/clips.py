@@ -56,7 +56,7 @@ def twisted_cylinder(degrees: float = 150.0, radius: float = 0.15, sides: int = 
     joints[:, 1] = 1
     weights = np.zeros((rings * sides, 4))
     weights[:, 0], weights[:, 1] = 1 - w, w
-    mesh = SkinnedMesh(pos.reshape(-1, 3), nrm.reshape(-1, 3), np.array(tri), joints, weights)
+    mesh = SkinnedMesh.from_bind_pose(pos.reshape(-1, 3), nrm.reshape(-1, 3), np.array(tri), joints, weights, sk.fk())
     rot = np.tile(sk.rest_rotations, (2, 1, 1))
     rot[:, 1] = quat.from_axis_angle([0.0, 1.0, 0.0], np.radians(degrees))
     return FrameClip(sk, rot, fps=1.0, name="twist"), mesh
