@@ -351,6 +351,16 @@ def test_fox_mesh_is_skinned_where_numpy_skins_it_lbs_and_dqs(new_page, tmp_path
         iou = (ours & page_mask).sum() / (ours | page_mask).sum()
         assert ours.sum() > 5000, ours.sum()
         assert iou > 0.96, (mode, iou)  # measured 0.98 for both; the pose 0.2 s later gives 0.66
+        own = getattr(clip, "meshes", None)
+        if own and hasattr(own[0], "deform"):  # and quatrig's own skinning of the mesh it read agrees
+            body = own[0]
+            px = cam.project(body.deform(clip.fk(t), method=mode), W, H)[np.asarray(body.indices)]
+            img = Image.new("L", (W, H), 0)
+            draw = ImageDraw.Draw(img)
+            for tri in px:
+                draw.polygon([tuple(q) for q in tri], fill=255)
+            theirs = np.asarray(img) > 128
+            assert (theirs & page_mask).sum() / (theirs | page_mask).sum() > 0.96, mode
     assert p.errors == []
 
 
