@@ -34,6 +34,7 @@ def test_export_html_writes_one_self_contained_file(tmp_path, bundle, capsys):
     assert page.count('<script type="module">') == 1 and 'src="' not in page  # nothing fetched
     assert "https://" not in page.split("quatrig-config")[1][:2000]
     assert re.search(r'id="quatrig-glb-0">\s*Z2xURg', page)  # base64 of b"glTF"
+    assert str(BVH.parent) not in page  # a mailed page does not tell where the file was
     # never overwritten without --force
     assert main(["export-html", str(BVH), "-o", str(out)]) == 1
     assert "--force" in capsys.readouterr().err

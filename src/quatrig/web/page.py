@@ -78,7 +78,6 @@ def player_config(motions: list[Motion], *, camera=None, ui: bool = True, title:
             "animations": m.animations,
             "durations": [float(c.duration) for c in m.clips],
             "bounds": [_finite(clo), _finite(chi)],
-            "source": m.source,
         })  # fmt: skip
     view = {"yaw": float(scene.view_angles[0]), "pitch": float(scene.view_angles[1]), "margin": float(scene.margin)}
     return {
