@@ -16,9 +16,11 @@ from .skeleton import Pose, Skeleton, WorldPose
 __version__ = "0.1.0"
 
 #: Public names imported on first use (``quatrig.retarget`` is a callable package; ``quatrig.ik`` joint limits
-#: and inverse kinematics; ``quatrig.dataset`` needs zarr, and dask for clusters, when used).
+#: and inverse kinematics; ``quatrig.dataset`` needs zarr, and dask for clusters, when used; ``show`` is the
+#: notebook player, which ``import quatrig`` never loads).
 _LAZY = {"retarget": ".retarget", "mirror": ".retarget.mirror", "split_root": ".retarget.root",
-         "join_root": ".retarget.root", "align": ".retarget.root", "ik": ".ik", "dataset": ".dataset"}  # fmt: skip
+         "join_root": ".retarget.root", "align": ".retarget.root", "ik": ".ik", "dataset": ".dataset",
+         "show": ".web.widget"}  # fmt: skip
 
 
 def __getattr__(name: str):
@@ -33,6 +35,6 @@ def __getattr__(name: str):
 __all__ = [
     "quat", "dualquat", "figures", "Quaternion", "Skeleton", "Pose", "WorldPose",
     "Clip", "FrameClip", "KeyframeClip", "Track", "load", "save",
-    "retarget", "mirror", "split_root", "join_root", "align", "ik", "dataset",
+    "retarget", "mirror", "split_root", "join_root", "align", "ik", "dataset", "show",
     "QuatrigError", "QuatError", "SkeletonError", "FormatError", "RenderError", "__version__",
 ]  # fmt: skip

@@ -181,6 +181,12 @@ class Clip:
 
         return trim_idle(self, threshold, keep=keep, joints=joints)
 
+    def show(self, **options):
+        """Play this clip in a Jupyter notebook (``quatrig.web.show``; needs ``pip install quatrig[notebook]``)."""
+        from ..web.widget import show
+
+        return show(self, **options)
+
     def reduce(self, tolerance: float) -> KeyframeClip:
         """Fewer keys, every joint's world position within ``tolerance`` at every original frame.
 
