@@ -70,6 +70,8 @@ def main() -> int:
             runs = [[cmd, "--help"]]
             if cmd in real:
                 runs.append(real[cmd])
+                if f"{cmd} info" in real:
+                    runs.append(real[f"{cmd} info"])
             else:
                 failures.append(f"{cmd}: no real invocation in tools/check_user_env.py (add one)")
             for argv in runs:
@@ -109,15 +111,46 @@ def _extra_invocations(work: Path, bvh: Path) -> dict[str, list[str]]:
     return {
         "retarget": ["retarget", str(bvh), "--to", str(bvh), "-o", str(work / "re.bvh")],
         "export_html": ["export-html", str(bvh), "-o", str(work / "clip.html")],
-        "serve": ["serve", str(bvh), "--port", "0", "--no-browser", "--quit-after", "1"],
+        "serve": ["serve", str(bvh), "--port", "0", "--no-browser"],
         "batch": ["batch", str(bvh), "-o", str(store), "--workers", "1"],
+        "batch info": ["info", str(store)],
     }
 
 
 def _quatrig(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
     exe = shutil.which("quatrig")
     cmd = [exe] if exe else [sys.executable, "-m", "quatrig"]
+    if argv[0] == "serve" and "--help" not in argv:
+        return _serve_once(cmd + argv, cwd)
     return subprocess.run(cmd + argv, capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+def _serve_once(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    """Start ``quatrig serve``, fetch the page at the URL it prints, stop it; returncode 0 when the page came."""
+    import re
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd)
+    lines, code, url = [], 1, None
+    deadline = time.monotonic() + 120
+    try:
+        while url is None and time.monotonic() < deadline and proc.poll() is None:
+            line = proc.stdout.readline()
+            lines.append(line)
+            m = re.search(r"http://[^\s]+", line)
+            url = m.group(0) if m else None
+        if url:
+            with urllib.request.urlopen(url, timeout=30) as resp:
+                code = 0 if resp.status == 200 and b"<html" in resp.read().lower() else 1
+    finally:
+        proc.terminate()
+        try:
+            _, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+    return subprocess.CompletedProcess(cmd, code, "".join(lines), err if code else "")
 
 
 if __name__ == "__main__":
