@@ -10,7 +10,7 @@ import pytest
 import quatrig
 from support import ROOT
 
-DOCS = ["README.md", "docs/quaternions.md", "docs/skeleton.md", "docs/rendering.md"]
+DOCS = ["README.md", "docs/quaternions.md", "docs/skeleton.md", "docs/rendering.md", "docs/web.md"]
 NEEDS_DISPLAY = "# needs a display"
 
 
