@@ -71,6 +71,7 @@ def test_hinge_respected_and_untouched_joints_identical():
     r = ik.two_bone(sk, base, "LeftFoot", targets, pole=hip + [0, -0.4, 1.0])
     knee = sk.index("LeftLowerLeg")
     assert sk.limits.violations(r)[:, knee].max() < 1e-9  # a hinge, bent within 0..135°
+    assert sk.limits.violations(r).max() < 1e-9  # and every other joint, every frame
     changed = {sk.index("LeftUpperLeg"), knee}
     others = [j for j in range(len(sk)) if j not in changed]
     assert np.array_equal(r[:, others], base[:, others])
