@@ -190,3 +190,15 @@ def test_rest_pose_not_standing_needs_a_pose():
     assert np.array_equal(lim.rest, clip.rotations[0] / np.linalg.norm(clip.rotations[0], axis=1, keepdims=True))
     knee = clip.skeleton.index("LowerLeg_L")
     assert np.percentile(lim.violations(clip.rotations)[:, knee], 90) < np.radians(5)
+
+
+@pytest.mark.parametrize("degrees", [False, True])
+def test_to_dict_round_trip(degrees):
+    from quatrig.ik.limits import limit_from_dict
+
+    sk = humanoid()
+    lim = sk.limits
+    again = ik.Limits(sk, {n: limit_from_dict(d) for n, d in lim.to_dict(degrees=degrees).items()})
+    assert again == lim
+    rot = quatrig.quat.random((20, len(sk)), rng=4)
+    assert np.allclose(again.clamp(rot), lim.clamp(rot), atol=1e-12)
