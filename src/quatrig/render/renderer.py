@@ -124,6 +124,16 @@ class Renderer:
             self.p_rect, [(self.vbo_unit, "2f", "in_corner"), (self.rect_inst.buffer, "4f 4f/i", "in_rect", "in_color")]
         )
         self._atlases: dict[int, tuple[GlyphAtlas, object]] = {}
+        self._skinned = None
+
+    @property
+    def skinned(self):
+        """The :class:`~quatrig.render.skinned.SkinnedMeshDrawer` of this context (made on first use)."""
+        if self._skinned is None:
+            from .skinned import SkinnedMeshDrawer
+
+            self._skinned = SkinnedMeshDrawer(self.ctx)
+        return self._skinned
 
     # -- helpers ----------------------------------------------------------------------------------
     def atlas(self, size: int) -> tuple[GlyphAtlas, object]:
@@ -136,7 +146,9 @@ class Renderer:
             self._atlases[size] = (a, tex)
         return self._atlases[size]
 
-    def _draw_lit(self, key: str, models: np.ndarray, colors: np.ndarray) -> None:
+    def _draw_lit(self, key: str, models: np.ndarray, colors: np.ndarray, mask=None) -> None:
+        if mask is not None and len(mask) == len(models):
+            models, colors = models[mask], colors[mask]
         n = len(models)
         if n == 0:
             return
@@ -227,7 +239,10 @@ class Renderer:
         ctx.disable(mgl.BLEND)
 
     def release_targets(self) -> None:
-        """Free the cached background and multisample framebuffers."""
+        """Free the cached background and multisample framebuffers (and the skinned meshes' GL objects)."""
+        if self._skinned is not None:
+            self._skinned.release()
+            self._skinned = None
         for cache in (self._bg, self._msaa):
             fbo = cache.get("fbo")
             if fbo is not None:
@@ -313,20 +328,34 @@ class Renderer:
         ctx.enable(mgl.DEPTH_TEST)
         ctx.disable(mgl.BLEND)
         ctx.front_face = "cw" if self.flip else "ccw"
+        v = camera.view()
+        light = v[2, :3] * 0.45 + np.array([0.0, 1.0, 0.0]) * 0.8 - v[0, :3] * 0.6
+        light = light / np.linalg.norm(light)
+        if frame.skins:  # GPU-skinned meshes first
+            self.skinned.draw(frame.skins, vp, camera.eye, light)
+            ctx.enable(mgl.DEPTH_TEST)
+            ctx.disable(mgl.BLEND)
         p = self.p_lit
         p["view_proj"].write(_mat(vp))
         p["eye"].value = tuple(camera.eye)
-        v = camera.view()
-        light = v[2, :3] * 0.45 + np.array([0.0, 1.0, 0.0]) * 0.8 - v[0, :3] * 0.6
-        p["light_dir"].value = tuple(light / np.linalg.norm(light))
+        p["light_dir"].value = tuple(light)
         p["emissive"].value = 0.0
-        self._draw_lit("bone", frame.bone_models, frame.bone_colors)
         # small spheres (a few pixels) as icosahedra: llvmpipe pays per triangle, and 80 faces show no better
         jm = frame.joint_models
         small = len(jm) and float(np.median(jm[:, 0, 0])) < 9.0 * pixel
-        self._draw_lit("joint_small" if small else "joint", jm, frame.joint_colors)
+        joint = "joint_small" if small else "joint"
+        bf, jf = frame.bone_front, frame.joint_front
+        p["in_front"].value = 0.0
+        self._draw_lit("bone", frame.bone_models, frame.bone_colors, ~bf if len(bf) else None)
+        self._draw_lit(joint, jm, frame.joint_colors, ~jf if len(jf) else None)
         p["emissive"].value = 0.25
         self._draw_lit("tube", frame.tube_models, frame.tube_colors)
+        if bf.any() or jf.any():  # bones over the meshes: depth-tested among themselves, in front of the rest
+            p["emissive"].value = 0.0
+            p["in_front"].value = 1.0
+            self._draw_lit("bone", frame.bone_models, frame.bone_colors, bf)
+            self._draw_lit(joint, jm, frame.joint_colors, jf)
+            p["in_front"].value = 0.0
         ctx.front_face = "ccw"
 
     def draw_text(self, items, view_proj, viewport: tuple[int, int], screen_space: bool) -> None:
@@ -408,6 +437,8 @@ def _merge_rects(rects: np.ndarray) -> np.ndarray:
 def _screen_box(frame, camera: Camera, size: tuple[int, int], pad: float):
     """(x, y, w, h) pixel box (y down) holding every mesh of ``frame``, or None when nothing is drawn."""
     pts = [m[:, :3, 3] for m in (frame.bone_models, frame.joint_models, frame.tube_models) if len(m)]
+    if len(frame.mesh_points):
+        pts.append(np.asarray(frame.mesh_points, dtype=np.float64))
     pts += [m[:, :3, 3] + m[:, :3, 1] for m in (frame.bone_models, frame.tube_models) if len(m)]
     if not pts:
         return None

@@ -67,6 +67,11 @@ class Character:
         Uniform display scale about the world origin (to show clips in different units together).
     thickness : float
         Multiplies the bone and joint thickness (1 suits a human figure).
+    meshes : 'auto', None or sequence of SkinnedMesh
+        Skinned meshes drawn on the skeleton (GPU-skinned): 'auto' takes the file's own (``clip.meshes``),
+        None draws none.
+    body : bool
+        Draw the generated capsule body (:func:`quatrig.mesh.body_mesh`) instead of the file's meshes.
     """
 
     clip: Clip
@@ -76,12 +81,25 @@ class Character:
     name: str = ""
     scale: float = 1.0
     thickness: float = 1.0
+    meshes: object = "auto"
+    body: bool = False
 
     def __post_init__(self) -> None:
+        from .skinning import body_of, bound_to, meshes_of
+
         if not isinstance(self.clip, Clip):
             raise RenderError(f"a Character needs a quatrig Clip, got {type(self.clip).__name__}")
         self.offset = np.asarray(self.offset, dtype=np.float64).reshape(3)
         sk = self.clip.skeleton
+        if self.body:
+            self.meshes = (body_of(sk),)
+        elif isinstance(self.meshes, str) and self.meshes == "auto":
+            self.meshes = tuple(bound_to(m, sk) for m in meshes_of(self.clip))
+        elif self.meshes is None:
+            self.meshes = ()
+        else:
+            self.meshes = tuple(bound_to(m, sk) for m in self.meshes)
+        self._samples = [_mesh_samples(m) for m in self.meshes]
         self.parents = np.asarray(sk.parents)
         self.end_sites = np.asarray(getattr(sk, "end_sites", np.zeros(len(sk), bool)), dtype=bool)
         self.name = self.name or self.clip.name
@@ -141,13 +159,48 @@ class Character:
         return r[0], p[0]
 
     def all_positions(self, max_samples: int = 600, times=None) -> np.ndarray:
-        """(T, J', 3) world positions of the drawn joints over the clip, or at ``times`` (at most ``max_samples``)."""
+        """(T, J' + S, 3) world positions of the drawn joints, and of S sample vertices of the meshes (their
+        extremes), over the clip or at ``times`` (at most ``max_samples``)."""
         ft = np.asarray(self.clip.frame_times if times is None else times, dtype=np.float64).reshape(-1)
         if len(ft) == 0:
             ft = np.array([self.clip.start])
         if len(ft) > max_samples:
             ft = ft[np.linspace(0, len(ft) - 1, max_samples).astype(int)]
-        return self.world_at(ft)[1][:, ~self.hidden]
+        r, p = self.raw_at(ft)
+        joints = p[:, ~self.hidden] * self.scale + self.offset
+        if not self.meshes:
+            return joints
+        return np.concatenate([joints, self.mesh_points(r, p)], axis=1)
+
+    def mesh_points(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """(T, S, 3) world positions (offset and scale applied) of the meshes' sample vertices in raw world
+        poses (T, J, ·) — the points the camera frames a skinned figure by."""
+        from ..skeleton.skeleton import WorldPose
+        from .skinning import lbs_points, mesh_skin_matrices
+
+        wp = WorldPose(rotations, positions)
+        pts = [lbs_points(mesh_skin_matrices(m, wp), *smp) for m, smp in zip(self.meshes, self._samples, strict=True)]
+        return np.concatenate(pts, axis=-2) * self.scale + self.offset
+
+    def model_matrix(self) -> np.ndarray:
+        """(4, 4) placement of the figure in the scene: translation by ``offset`` after uniform ``scale``."""
+        m = np.diag([self.scale, self.scale, self.scale, 1.0])
+        m[:3, 3] = self.offset
+        return m
+
+
+def _mesh_samples(mesh, n_random: int = 48) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, joints and weights of a mesh's extreme vertices along 26 directions, plus a few at random."""
+    pos = np.asarray(mesh.positions, dtype=np.float64)
+    d = np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)])
+    pick = np.argmax(pos @ d.T, axis=0)
+    rng = np.random.default_rng(0)
+    pick = np.unique(np.concatenate([pick, rng.integers(0, len(pos), min(n_random, len(pos)))]))
+    w = np.asarray(mesh.weights, dtype=np.float64)[pick]
+    s = w.sum(axis=1, keepdims=True)
+    j = np.asarray(mesh.joints, dtype=np.int64)[pick]
+    w = np.where(s > 0, w / np.where(s > 0, s, 1.0), np.eye(w.shape[1])[0])
+    return pos[pick], j, w
 
 
 def _descendants(parents: np.ndarray, j: int) -> int:
@@ -232,10 +285,10 @@ class Path:
 
 @dataclass
 class Label:
-    """Text anchored at a world position (drawn on top, centred)."""
+    """Text anchored at a world position (drawn on top, centred); ``text`` may be a function of the time."""
 
     position: np.ndarray
-    text: str
+    text: object
     color: object = "#ffffff"
     size: int = 18
 
@@ -254,6 +307,19 @@ class Frame:
     names: list  # [(position (3,), text, colour (4,), priority)] (higher priority wins where names overlap)
     labels: list  # [Label]
     shadow_boxes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # (C, 4) x0, z0, x1, z1 per figure
+    #: skinned meshes: (mesh, palette (J, 5, 4) float32, model (4, 4), linear colour (4,) or None, dqs bool)
+    skins: list = field(default_factory=list)
+    mesh_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (S, 3) sample vertices (framing)
+    bone_front: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (B,) drawn over the meshes
+    joint_front: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (N,)
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """(4,) sRGB-encoded RGBA (alpha linear) → linear RGBA."""
+    c = np.asarray(c, dtype=np.float64).copy()
+    rgb = c[:3]
+    c[:3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    return c
 
 
 def _translate_scale(pos: np.ndarray, radius: np.ndarray) -> np.ndarray:
@@ -360,13 +426,24 @@ class Scene:
     show_axes, show_names, show_grid, show_shadows : bool
         Local joint axes (red X, green Y, blue Z), joint names, the ground grid, contact shadows.
     paths, labels : sequences of :class:`Path`, :class:`Label`
+    skin : {'dqs', 'lbs'}
+        How the GPU skins the characters' meshes: dual-quaternion (Kavan 2008) or linear blend skinning.
+    show_bones : bool
+        Draw the skeleton of characters that have meshes too, over the mesh (seen through it).  Characters
+        without a mesh always show their bones.
+    show_meshes : bool
+        Draw the characters' meshes (False: bones only).
     """
 
     def __init__(self, characters=(), *, show_axes: bool = False, show_names: bool = False, show_grid: bool = True,
-                 show_shadows: bool = True, paths=(), labels=(), title: str = "") -> None:  # fmt: skip
+                 show_shadows: bool = True, paths=(), labels=(), title: str = "", skin: str = "dqs",
+                 show_bones: bool = False, show_meshes: bool = True) -> None:  # fmt: skip
         self.characters: list[Character] = []
         for c in characters:
             self.add(c)
+        self.skin = skin
+        self.show_bones = show_bones
+        self.show_meshes = show_meshes
         self.show_axes = show_axes
         self.show_names = show_names
         self.show_grid = show_grid
@@ -411,6 +488,23 @@ class Scene:
             ch.offset[0] -= shift
             ch._cache = None
         self._bounds = None
+
+    @property
+    def skin(self) -> str:
+        """'dqs' or 'lbs': how meshes are skinned."""
+        return self._skin
+
+    @skin.setter
+    def skin(self, value: str) -> None:
+        v = str(value).lower()
+        if v not in ("dqs", "lbs"):
+            raise RenderError(f"skin must be 'dqs' or 'lbs', got {value!r}")
+        self._skin = v
+
+    @property
+    def has_meshes(self) -> bool:
+        """True when some character has a mesh."""
+        return any(ch.meshes for ch in self.characters)
 
     # -- time -----------------------------------------------------------------------------------
     @property
@@ -522,9 +616,15 @@ class Scene:
         tm, tc = [], []
         names: list = []
         boxes = np.zeros((0, 4))
+        skins: list = []
+        mesh_pts = np.zeros((0, 3))
+        bone_front = joint_front = np.zeros(0, bool)
         if self.characters:
             lay = self._layout()
             rot, pos = self._world(time)
+            skins, mesh_pts, skinned = self._skins(time)
+            # per character: 0 bones hidden (mesh shown), 1 bones as usual, 2 bones drawn over the mesh
+            mode = np.where(skinned, 2 if self.show_bones else 0, 1)
             head, tail = pos[lay.bone_parent], pos[lay.bone_child]
             length = np.linalg.norm(tail - head, axis=1)
             keep = length > lay.bone_eps
@@ -537,6 +637,7 @@ class Scene:
             jpos = pos[lay.joint]
             jm = _translate_scale(jpos, lay.joint_radius)
             jc = lay.joint_color
+            bmode, jmode = mode[lay.bone_char[keep]], mode[lay.joint_char]
             sh = np.concatenate([
                 np.concatenate([head, tail, lay.bone_shadow[keep, None]], axis=1),
                 np.concatenate([jpos, jpos, lay.joint_radius[:, None]], axis=1),
@@ -560,6 +661,13 @@ class Scene:
             if self.show_names:
                 white = np.ones(4)
                 names = [(jpos[k], lay.joint_names[k], white, lay.joint_priority[k]) for k in range(len(jpos))]
+            # the shadows above come from every bone; hidden bones are dropped from the drawn instances only
+            bm, bc, jm, jc = bm[bmode > 0], bc[bmode > 0], jm[jmode > 0], jc[jmode > 0]
+            bone_front, joint_front = bmode[bmode > 0] == 2, jmode[jmode > 0] == 2
+            if bone_front.any() or joint_front.any():  # light bones over the mesh
+                bc, jc = bc.copy(), jc.copy()
+                bc[bone_front, :3] = 0.55 + 0.45 * bc[bone_front, :3]
+                jc[joint_front, :3] = 0.7 + 0.3 * jc[joint_front, :3]
         else:
             bm, bc, jm, jc, sh = (np.zeros((0, 4, 4)), np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 4)),
                                   np.zeros((0, 7)))  # fmt: skip
@@ -578,8 +686,41 @@ class Scene:
             tc.append(np.broadcast_to(p._color, (len(a), 4)))
         tmodels = np.concatenate(tm).astype(f32) if tm else np.zeros((0, 4, 4), f32)
         tcolors = np.concatenate(tc).astype(f32) if tc else np.zeros((0, 4), f32)
+        labels = [lb if not callable(lb.text) else Label(lb.position, lb.text(time), lb.color, lb.size)
+                  for lb in self.labels]  # fmt: skip
         return Frame(bm.astype(f32), bc.astype(f32), jm.astype(f32), jc.astype(f32), tmodels, tcolors,
-                     sh.astype(f32), names, list(self.labels), boxes)  # fmt: skip
+                     sh.astype(f32), names, labels, boxes, skins, mesh_pts, bone_front, joint_front)  # fmt: skip
+
+    def _skins(self, time: float) -> tuple[list, np.ndarray, np.ndarray]:
+        """The skinned meshes to draw at ``time``: palettes, sample points, and which characters have them."""
+        from ..skeleton.skeleton import WorldPose
+        from .skinning import mesh_skin_dualquats, mesh_skin_matrices, palette_texels
+
+        skinned = np.zeros(len(self.characters), bool)
+        if not self.show_meshes:
+            return [], np.zeros((0, 3)), skinned
+        items, pts = [], []
+        dqs = self.skin == "dqs"
+        seen: dict = {}
+        for c, ch in enumerate(self.characters):
+            if not ch.meshes:
+                continue
+            skinned[c] = True
+            t = float(ch.wrap(time)[0])
+            r, p = ch.raw_at([t])
+            wp = WorldPose(r[0], p[0])
+            model = ch.model_matrix()
+            colour = None
+            for mesh in ch.meshes:
+                key = (id(mesh), id(ch.clip), t)
+                if key not in seen:
+                    m = mesh_skin_matrices(mesh, wp)
+                    seen[key] = palette_texels(m, mesh_skin_dualquats(mesh, wp, m))
+                if getattr(mesh, "material", None) is None:  # the generated body: the character's colour
+                    colour = tuple(_srgb_to_linear(parse_color(ch.color)))
+                items.append((mesh, seen[key], model, colour, dqs))
+            pts.append(ch.mesh_points(r, p)[0])
+        return items, (np.concatenate(pts) if pts else np.zeros((0, 3))), skinned
 
     def camera_for(self, aspect: float = 16 / 9, times=None, yaw: float | None = None, pitch: float | None = None):
         """A camera at the scene's view angles (or ``yaw``/``pitch``) framing the motion at ``times`` (default all)."""

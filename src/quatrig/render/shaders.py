@@ -43,6 +43,7 @@ in vec3 in_normal;
 in mat4 in_model;
 in vec4 in_color;
 uniform mat4 view_proj;
+uniform float in_front;     // 1: squeeze depth into the nearest 0.2 % (bones drawn over the meshes, x-ray)
 out vec3 v_world;
 out vec3 v_normal;
 out vec4 v_color;
@@ -54,6 +55,7 @@ void main() {
     v_normal = mat3(m[0] / dot(m[0], m[0]), m[1] / dot(m[1], m[1]), m[2] / dot(m[2], m[2])) * in_normal;
     v_color = in_color;
     gl_Position = view_proj * w;
+    if (in_front > 0.5) gl_Position.z = (gl_Position.z / gl_Position.w * 0.002 - 0.998) * gl_Position.w;
 }
 """
 )

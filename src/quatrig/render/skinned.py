@@ -1,0 +1,283 @@
+"""GPU skinning, the OpenGL half: skinned meshes uploaded once, a joint palette texture per frame, and a
+transform-feedback read-back of the very vertex shader that draws (for tests and tools).
+
+A :class:`SkinnedMeshDrawer` belongs to one :class:`~quatrig.render.renderer.Renderer` (one context).  Mesh
+buffers and textures are made the first time a mesh is drawn and kept (keyed by the mesh object) — per frame
+only the palettes of all drawn meshes go up, in one texture upload.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import RenderError
+from .skinning import (
+    PALETTE_WIDTH,
+    SKINNED_FS,
+    TEXELS_PER_JOINT,
+    Material,
+    influence_sets,
+    skinned_vertex_shader,
+)
+
+__all__ = ["SkinnedMeshDrawer", "GpuMesh", "mesh_normals"]
+
+_SRGB8_ALPHA8 = 0x8C43  # GL_SRGB8_ALPHA8: the sampler decodes sRGB to linear
+_ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
+
+
+def mesh_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """(V, 3) smooth unit normals: area-weighted face normals summed at each vertex (for meshes without any)."""
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(indices, dtype=np.int64).reshape(-1, 3)
+    face = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
+    acc = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(acc, t[:, k], face)
+    n = np.linalg.norm(acc, axis=1, keepdims=True)
+    return acc / np.where(n > 0, n, 1.0)
+
+
+def _material(mesh) -> Material:
+    m = getattr(mesh, "material", None)
+    return Material() if m is None else m
+
+
+class GpuMesh:
+    """One skinned mesh's vertex buffers, index buffer and base colour texture in one context."""
+
+    def __init__(self, ctx, mesh) -> None:
+        import moderngl
+
+        pos = np.asarray(mesh.positions, dtype=np.float64)
+        idx = np.asarray(mesh.indices, dtype=np.int64).reshape(-1)
+        if len(idx) == 0:
+            idx = np.arange(len(pos) - len(pos) % 3)
+        nrm = getattr(mesh, "normals", None)
+        nrm = mesh_normals(pos, idx) if nrm is None else np.asarray(nrm, dtype=np.float64)
+        uvs = getattr(mesh, "uvs", None)
+        joints, weights = influence_sets(mesh.joints, mesh.weights)
+        self.n_sets = joints.shape[1] // 4
+        self.n_vertices = len(pos)
+        self.n_indices = len(idx)
+        self.n_joints = int(np.asarray(mesh.inverse_bind).shape[0]) if hasattr(mesh, "inverse_bind") else None
+        mat = _material(mesh)
+        self.material = mat
+        self.base_color = tuple(float(c) for c in np.asarray(mat.base_color, dtype=np.float64).reshape(4))
+        self.alpha_mode = _ALPHA_MODES.get(str(mat.alpha_mode).upper(), 0)
+        self.alpha_cutoff = float(mat.alpha_cutoff if mat.alpha_cutoff is not None else 0.5)
+        self.double_sided = bool(mat.double_sided)
+        self.has_uvs = uvs is not None
+        uv = np.zeros((len(pos), 2)) if uvs is None else np.asarray(uvs, dtype=np.float64)
+        f32 = np.float32
+        self.buffers = {
+            "pos": ctx.buffer(np.ascontiguousarray(pos, f32).tobytes()),
+            "normal": ctx.buffer(np.ascontiguousarray(nrm, f32).tobytes()),
+            "uv": ctx.buffer(np.ascontiguousarray(uv, f32).tobytes()),
+            "joints": ctx.buffer(joints.tobytes()),
+            "weights": ctx.buffer(weights.tobytes()),
+        }
+        self.index = ctx.buffer(np.ascontiguousarray(idx, np.uint32).tobytes())
+        self.texture = None
+        tex = getattr(mat, "texture", None)
+        if tex is not None and self.has_uvs:
+            img = np.ascontiguousarray(np.asarray(tex, dtype=np.uint8))
+            if img.ndim != 3 or img.shape[2] != 4:
+                raise RenderError(f"expected a base colour texture of shape (H, W, 4) uint8, got {img.shape}")
+            h, w = img.shape[:2]
+            # glTF's first image row is v = 0, and so is OpenGL's first uploaded row: no flip
+            t = ctx.texture((w, h), 4, img.tobytes(), internal_format=_SRGB8_ALPHA8)
+            t.build_mipmaps()
+            t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            t.repeat_x = t.repeat_y = True
+            try:
+                t.anisotropy = 8.0
+            except Exception:  # pragma: no cover - drivers without the extension
+                pass
+            self.texture = t
+        self._vaos: dict = {}
+
+    def vao(self, ctx, program, key):
+        """The vertex array binding this mesh to ``program`` (made once per program)."""
+        if key not in self._vaos:
+            s = self.n_sets
+            b = self.buffers
+            content = [(b["pos"], "3f", "in_pos"), (b["normal"], "3f", "in_normal")]
+            names = set(program)
+            if "in_uv" in names:
+                content.append((b["uv"], "2f", "in_uv"))
+            content.append((b["joints"], " ".join(["4i"] * s), *[f"in_joints{k}" for k in range(s)]))
+            content.append((b["weights"], " ".join(["4f"] * s), *[f"in_weights{k}" for k in range(s)]))
+            self._vaos[key] = ctx.vertex_array(program, content, index_buffer=self.index, index_element_size=4)
+        return self._vaos[key]
+
+    def release(self) -> None:
+        for v in self._vaos.values():
+            v.release()
+        for b in self.buffers.values():
+            b.release()
+        self.index.release()
+        if self.texture is not None:
+            self.texture.release()
+
+
+class SkinnedMeshDrawer:
+    """Draws skinned meshes in one context: programs per influence-set count, mesh cache, palette texture."""
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        self._programs: dict[int, object] = {}
+        self._capture: dict[int, object] = {}
+        self._meshes: dict[int, tuple[object, GpuMesh]] = {}  # by id; the mesh is kept alive with its buffers
+        self.palette = None
+        self._palette_rows = 0
+        self._white = ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
+
+    def program(self, n_sets: int):
+        if n_sets not in self._programs:
+            self._programs[n_sets] = self.ctx.program(vertex_shader=skinned_vertex_shader(n_sets),
+                                                      fragment_shader=SKINNED_FS)  # fmt: skip
+        return self._programs[n_sets]
+
+    def capture_program(self, n_sets: int):
+        """The drawing vertex shader itself, compiled to capture ``v_world`` and ``v_normal``."""
+        if n_sets not in self._capture:
+            self._capture[n_sets] = self.ctx.program(vertex_shader=skinned_vertex_shader(n_sets),
+                                                     varyings=["v_world", "v_normal"])  # fmt: skip
+        return self._capture[n_sets]
+
+    def gpu(self, mesh) -> GpuMesh:
+        """The uploaded buffers of ``mesh`` (made on first use)."""
+        entry = self._meshes.get(id(mesh))
+        if entry is None:
+            entry = self._meshes[id(mesh)] = (mesh, GpuMesh(self.ctx, mesh))
+        return entry[1]
+
+    def upload_palettes(self, palettes) -> list[int]:
+        """Write (J, 5, 4) palettes into the palette texture; returns each one's first texel."""
+        bases, total = [], 0
+        for p in palettes:
+            bases.append(total)
+            total += p.shape[0] * TEXELS_PER_JOINT
+        rows = max((total + PALETTE_WIDTH - 1) // PALETTE_WIDTH, 1)
+        if self.palette is None or rows > self._palette_rows:
+            if self.palette is not None:
+                self.palette.release()
+            self._palette_rows = max(rows, 2 * self._palette_rows)
+            self.palette = self.ctx.texture((PALETTE_WIDTH, self._palette_rows), 4, dtype="f4")
+            import moderngl
+
+            self.palette.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        data = np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32)
+        if palettes:
+            data[:total] = np.concatenate([p.reshape(-1, 4) for p in palettes])
+        self.palette.write(data.tobytes(), viewport=(0, 0, PALETTE_WIDTH, rows))
+        return bases
+
+    def _set_common(self, prog, base: int, dqs: bool, model) -> None:
+        self.palette.use(1)
+        prog["palette"].value = 1
+        prog["palette_base"].value = int(base)
+        prog["skin_dqs"].value = 1 if dqs else 0
+        prog["model"].write(np.ascontiguousarray(np.asarray(model, np.float32).T).tobytes())
+
+    def draw(self, items, view_proj: np.ndarray, eye, light_dir, flip: bool = False, opacity: float = 1.0) -> None:
+        """Draw ``items``: (mesh, palette (J, 5, 4), model (4, 4), colour (4,) linear or None, dqs bool).
+
+        Opaque and masked meshes first, then blended ones (no depth writes).  Single-sided materials cull
+        back faces; the colour replaces the material's base colour factor when given (the generated body).
+        """
+        import moderngl
+
+        ctx = self.ctx
+        if not items:
+            return
+        bases = self.upload_palettes([it[1] for it in items])
+        vp = np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes()
+        drawn = [(self.gpu(it[0]), base, it) for it, base in zip(items, bases, strict=True)]
+        ctx.enable(moderngl.DEPTH_TEST)
+        fbo = ctx.fbo
+        see_through = opacity < 1.0
+        for blend_pass in (False, True):
+            for g, base, (_, _, model, colour, dqs) in drawn:
+                blended = g.alpha_mode == 2 or see_through
+                if blended != blend_pass:
+                    continue
+                prog = self.program(g.n_sets)
+                prog["view_proj"].write(vp)
+                prog["eye"].value = tuple(float(x) for x in eye)
+                prog["light_dir"].value = tuple(float(x) for x in light_dir)
+                self._set_common(prog, base, dqs, model)
+                prog["base_color"].value = tuple(colour) if colour is not None else g.base_color
+                prog["alpha_mode"].value = g.alpha_mode
+                prog["alpha_cutoff"].value = g.alpha_cutoff
+                prog["opacity"].value = float(opacity)
+                tex = g.texture if g.texture is not None else self._white
+                tex.use(2)
+                prog["base_texture"].value = 2
+                prog["has_texture"].value = 1 if g.texture is not None else 0
+                if g.double_sided or see_through:
+                    ctx.disable(moderngl.CULL_FACE)
+                else:
+                    ctx.enable(moderngl.CULL_FACE)
+                    ctx.cull_face = "back"
+                if blended:
+                    ctx.enable(moderngl.BLEND)
+                    ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+                    fbo.depth_mask = False
+                g.vao(ctx, prog, ("draw", g.n_sets)).render(moderngl.TRIANGLES, vertices=g.n_indices)
+                if blended:
+                    fbo.depth_mask = True
+                    ctx.disable(moderngl.BLEND)
+        ctx.disable(moderngl.CULL_FACE)
+
+    def capture(self, mesh, palette: np.ndarray, dqs: bool, model=None) -> tuple[np.ndarray, np.ndarray]:
+        """GPU-skinned world positions (V, 3) and unit normals (V, 3), read back by transform feedback.
+
+        Runs the drawing vertex shader once per vertex (points, no rasterisation) with ``palette``.
+        """
+        import moderngl
+
+        g = self.gpu(mesh)
+        prog = self.capture_program(g.n_sets)
+        bases = self.upload_palettes([np.asarray(palette, np.float32)])
+        self._set_common(prog, bases[0], dqs, np.eye(4) if model is None else model)
+        if "view_proj" in prog:
+            prog["view_proj"].write(np.eye(4, dtype=np.float32).tobytes())
+        out = self.ctx.buffer(reserve=g.n_vertices * 6 * 4)
+        vao = self.ctx.vertex_array(
+            prog,
+            [(g.buffers["pos"], "3f", "in_pos"), (g.buffers["normal"], "3f", "in_normal"),
+             (g.buffers["joints"], " ".join(["4i"] * g.n_sets), *[f"in_joints{k}" for k in range(g.n_sets)]),
+             (g.buffers["weights"], " ".join(["4f"] * g.n_sets), *[f"in_weights{k}" for k in range(g.n_sets)])]
+            + ([(g.buffers["uv"], "2f", "in_uv")] if "in_uv" in prog else []),
+        )  # fmt: skip
+        # a standalone context has no default framebuffer, and drawing (even rasteriser-discarded) needs one
+        previous = self.ctx.fbo
+        fbo = self.ctx.simple_framebuffer((1, 1))
+        try:
+            fbo.use()
+            vao.transform(out, mode=moderngl.POINTS, vertices=g.n_vertices)
+            data = np.frombuffer(out.read(), dtype=np.float32).reshape(g.n_vertices, 6).astype(np.float64)
+        finally:
+            vao.release()
+            out.release()
+            fbo.release()
+            if previous is not None and type(previous.mglo).__name__ != "InvalidObject":
+                previous.use()
+        n = data[:, 3:]
+        n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+        return data[:, :3], n
+
+    def release(self) -> None:
+        for _, g in self._meshes.values():
+            g.release()
+        self._meshes.clear()
+        for p in (*self._programs.values(), *self._capture.values()):
+            p.release()
+        self._programs.clear()
+        self._capture.clear()
+        if self.palette is not None:
+            self.palette.release()
+            self.palette = None
+        self._white.release()

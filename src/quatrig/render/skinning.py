@@ -1,0 +1,374 @@
+"""GPU skinning, the numpy half: influence sets, joint palettes and the vertex shader that blends them.
+
+The renderer skins on the GPU.  Per frame the CPU computes each mesh's joint palette — the skin matrices
+Sⱼ = Mⱼ·Bⱼ (world matrix of joint j times its inverse bind matrix) and their dual quaternions — and
+uploads it into one RGBA32F texture, :data:`TEXELS_PER_JOINT` texels a joint (three rows of Sⱼ, then the
+real and the dual part of its dual quaternion, both (w, x, y, z)).  The vertex shader
+(:func:`skinned_vertex_shader`) reads the palette with ``texelFetch`` (a texture has no uniform-block size
+limit, so any number of joints works) and blends:
+
+- **LBS** (glTF): v' = (Σᵢ wᵢ Sᵢ) v; normals by the cofactor of the blended 3×3 (exact for scale and shear).
+- **DQS** (Kavan et al. 2008): b = Σᵢ sᵢ wᵢ q̂ᵢ with sᵢ = sign(q₀·qᵢ) against the largest-weight influence
+  (the pivot of the CPU ``mesh.deform``), b/‖b₀‖, then v' = rotate(b₀, v) + translation(b).
+
+Influences: any number K per vertex.  :func:`influence_sets` sorts each vertex's influences by weight
+(largest first, ties in stored order, so influence 0 is the CPU's pivot), drops the columns that are zero
+on every vertex, renormalises the weights to sum 1 and gives a vertex whose weights are all zero weight 1
+on its first joint (three.js does the same), then pads to whole sets of 4 — one ``ivec4`` + ``vec4``
+attribute pair per set (a body of ≤ 4 influences uses 1 set, 8 influences 2).
+
+numpy only here; the GL objects live in :mod:`quatrig.render.skinned`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import RenderError
+
+__all__ = [
+    "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "Material", "influence_sets", "mesh_skin_matrices",
+    "mesh_skin_dualquats", "matrices_to_dualquats", "palette_texels", "lbs_points", "meshes_of", "bound_to", "body_of",
+    "skinned_vertex_shader", "SKINNED_FS",
+]  # fmt: skip
+
+#: Texels of the palette texture per joint: 3 rows of the skin matrix, the dual quaternion's real and dual part.
+TEXELS_PER_JOINT = 5
+#: Width of the palette texture in texels (texel i is at (i mod width, i div width)).
+PALETTE_WIDTH = 1024
+#: Most influence sets (of 4) one vertex may use: 3 attributes (position, normal, UV) + 2 per set ≤ 16.
+MAX_SETS = 6
+_SHIFT = PALETTE_WIDTH.bit_length() - 1  # i >> _SHIFT == i // PALETTE_WIDTH
+
+
+@dataclass(frozen=True)
+class Material:
+    """What the mesh shader needs of a material when a mesh carries none (the generated body)."""
+
+    base_color: tuple = (1.0, 1.0, 1.0, 1.0)
+    texture: np.ndarray | None = None
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    double_sided: bool = False
+    name: str = ""
+
+
+def influence_sets(joints, weights, max_sets: int = MAX_SETS) -> tuple[np.ndarray, np.ndarray]:
+    """Influences ready for the vertex shader: (V, 4n) int32 joints and (V, 4n) float32 weights.
+
+    Parameters
+    ----------
+    joints : (V, K) array_like of int
+        Skeleton joint of each influence.
+    weights : (V, K) array_like of float
+        Their weights (≥ 0; normalised here: Σ = 1, all-zero rows → weight 1 on the first joint).
+    max_sets : int
+        At most this many sets of 4; a vertex with more non-zero influences keeps its largest ones
+        (renormalised) and a RenderError is *not* raised — the CPU result then differs where that happens.
+
+    Returns
+    -------
+    joints : (V, 4n) int32, weights : (V, 4n) float32
+        Sorted by weight, largest first (stable: equal weights keep their stored order), zero-padded.
+
+    Examples
+    --------
+    >>> j, w = influence_sets([[3, 5, 0, 0, 7, 0, 0, 0]], [[0.25, 0.5, 0, 0, 0.25, 0, 0, 0]])
+    >>> j.tolist(), w.tolist()
+    ([[5, 3, 7, 0]], [[0.5, 0.25, 0.25, 0.0]])
+    >>> influence_sets([[2, 4, 0, 0]], [[0, 0, 0, 0]])[1].tolist()        # all zero: the first joint
+    [[1.0, 0.0, 0.0, 0.0]]
+    """
+    j = np.asarray(joints, dtype=np.int64)
+    w = np.asarray(weights, dtype=np.float64)
+    if j.ndim != 2 or j.shape != w.shape:
+        raise RenderError(f"expected joints and weights of the same shape (V, K), got {j.shape} and {w.shape}")
+    w = np.where(np.isfinite(w) & (w > 0), w, 0.0)
+    total = w.sum(axis=1, keepdims=True)
+    zero = total[:, 0] <= 0
+    if np.any(zero):
+        w[zero, 0] = 1.0
+        total[zero] = 1.0
+    order = np.argsort(-w, axis=1, kind="stable")
+    j = np.take_along_axis(j, order, 1)
+    w = np.take_along_axis(w, order, 1) / total
+    used = int(np.max(np.count_nonzero(w, axis=1))) if len(w) else 1
+    k = min(max(used, 1), 4 * max_sets)
+    j, w = j[:, :k], w[:, :k]
+    if used > k:
+        w = w / w.sum(axis=1, keepdims=True)
+    pad = (-k) % 4
+    j = np.where(w > 0, j, 0)
+    if pad:
+        j = np.concatenate([j, np.zeros((len(j), pad), np.int64)], axis=1)
+        w = np.concatenate([w, np.zeros((len(w), pad))], axis=1)
+    return np.ascontiguousarray(j, dtype=np.int32), np.ascontiguousarray(w, dtype=np.float32)
+
+
+def _world_matrices(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    from ..quat import to_matrix
+
+    m = np.zeros(rotations.shape[:-1] + (4, 4))
+    m[..., :3, :3] = to_matrix(rotations)
+    m[..., :3, 3] = positions
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def mesh_skin_matrices(mesh, world_pose) -> np.ndarray:
+    """(..., J, 4, 4) skin matrices Sⱼ = Mⱼ·Bⱼ of ``mesh`` in ``world_pose`` (rotations, positions).
+
+    Uses ``mesh.skin_matrices`` when the mesh has it (the CPU deform's own), else ``mesh.inverse_bind``.
+    """
+    if hasattr(mesh, "skin_matrices"):
+        return np.asarray(mesh.skin_matrices(world_pose), dtype=np.float64)
+    return _world_matrices(np.asarray(world_pose.rotations), np.asarray(world_pose.positions)) @ mesh.inverse_bind
+
+
+def matrices_to_dualquats(matrices) -> np.ndarray:
+    """(..., 8) unit dual quaternions (real w, x, y, z, then dual) of the rigid part of (..., 4, 4) matrices.
+
+    The rotation is the nearest one to the 3×3 block (scale dropped), the translation the last column:
+    q̂ = r + ε ½ (0, t) r.
+
+    Examples
+    --------
+    >>> m = np.eye(4); m[:3, 3] = [2, 0, 0]
+    >>> matrices_to_dualquats(m).round(6).tolist()
+    [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]
+    """
+    from ..quat import from_matrix, mul
+
+    m = np.asarray(matrices, dtype=np.float64)
+    r = from_matrix(m[..., :3, :3], orthogonalize=True)
+    t = np.concatenate([np.zeros(m.shape[:-2] + (1,)), m[..., :3, 3]], axis=-1)
+    return np.concatenate([r, 0.5 * mul(t, r)], axis=-1)
+
+
+def mesh_skin_dualquats(mesh, world_pose, matrices=None) -> np.ndarray:
+    """(..., J, 8) skin dual quaternions of ``mesh`` (``mesh.skin_dualquats`` when it has it)."""
+    if hasattr(mesh, "skin_dualquats"):
+        return np.asarray(mesh.skin_dualquats(world_pose), dtype=np.float64)
+    return matrices_to_dualquats(mesh_skin_matrices(mesh, world_pose) if matrices is None else matrices)
+
+
+def palette_texels(matrices, dualquats) -> np.ndarray:
+    """(J, 5, 4) float32 palette rows of one mesh: rows 0–2 of each skin matrix, then the dual quaternion.
+
+    Examples
+    --------
+    >>> palette_texels(np.eye(4)[None], np.array([[1.0, 0, 0, 0, 0, 0, 0, 0]])).shape
+    (1, 5, 4)
+    """
+    m = np.asarray(matrices, dtype=np.float64)
+    d = np.asarray(dualquats, dtype=np.float64)
+    out = np.empty((m.shape[0], TEXELS_PER_JOINT, 4), dtype=np.float32)
+    out[:, :3] = m[:, :3, :]
+    out[:, 3] = d[:, :4]
+    out[:, 4] = d[:, 4:]
+    return out
+
+
+def lbs_points(matrices: np.ndarray, positions: np.ndarray, joints: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(..., P, 3) linear-blend-skinned ``positions`` (P, 3) with influences (P, K) under (..., J, 4, 4) matrices.
+
+    numpy, for the few points the camera frames a skinned figure by (not the drawn vertices).
+    """
+    m = matrices[..., joints, :3, :]  # (..., P, K, 3, 4)
+    blended = np.einsum("pk,...pkij->...pij", weights, m)
+    return np.einsum("...pij,pj->...pi", blended[..., :3], positions) + blended[..., 3]
+
+
+@dataclass(frozen=True)
+class _FileMesh:
+    """A skinned primitive from a glTF file's metadata (until ``clip.meshes`` carries SkinnedMesh objects)."""
+
+    positions: np.ndarray
+    normals: np.ndarray | None
+    indices: np.ndarray
+    joints: np.ndarray
+    weights: np.ndarray
+    inverse_bind: np.ndarray
+    uvs: np.ndarray | None = None
+    material: Material | None = None
+    name: str = ""
+    node: int = -1
+    primitive: int = 0
+
+
+def meshes_of(clip) -> tuple:
+    """The skinned meshes of ``clip``'s file: ``clip.meshes``, else those in its glTF metadata (else ())."""
+    own = getattr(clip, "meshes", None)
+    if own is not None:
+        return tuple(own)
+    g = (getattr(clip, "metadata", None) or {}).get("gltf") or {}
+    skins = g.get("skins") or []
+    n = len(clip.skeleton)
+    out = []
+    for entry in g.get("meshes") or []:
+        skin = entry.get("skin")
+        if skin is None or skin >= len(skins) or "inverse_bind_matrices" not in skins[skin]:
+            continue
+        ib = np.tile(np.eye(4), (n, 1, 1))
+        ib[np.asarray(skins[skin]["joints"])] = skins[skin]["inverse_bind_matrices"]
+        for p, prim in enumerate(entry.get("primitives") or []):
+            if "joints" not in prim or "positions" not in prim or prim.get("mode", 4) != 4:
+                continue
+            v = len(prim["positions"])
+            idx = prim.get("indices")
+            idx = np.arange(v) if idx is None or len(idx) == 0 else np.asarray(idx)
+            out.append(_FileMesh(np.asarray(prim["positions"], np.float64), prim.get("normals"),
+                                 idx.reshape(-1, 3).astype(np.int64), prim["joints"], prim["weights"], ib,
+                                 name=entry.get("name", ""), node=entry.get("node", -1), primitive=p))  # fmt: skip
+    return tuple(out)
+
+
+def bound_to(mesh, skeleton):
+    """``mesh`` with ``inverse_bind`` (J, 4, 4): its own, or the inverse rest world matrices of ``skeleton``.
+
+    (A mesh made around the rest pose — the generated body — is bound there.)
+    """
+    if hasattr(mesh, "inverse_bind"):
+        return mesh
+    rest = skeleton.fk()
+    ib = np.linalg.inv(_world_matrices(np.asarray(rest.rotations), np.asarray(rest.positions)))
+    return _FileMesh(np.asarray(mesh.positions), getattr(mesh, "normals", None), np.asarray(mesh.indices),
+                     np.asarray(mesh.joints), np.asarray(mesh.weights), ib, getattr(mesh, "uvs", None),
+                     getattr(mesh, "material", None), name=getattr(mesh, "name", "") or "body")  # fmt: skip
+
+
+def body_of(skeleton):
+    """The generated capsule body of ``skeleton`` (:func:`quatrig.mesh.body_mesh`), bound in the rest pose."""
+    from ..mesh import body_mesh
+
+    return bound_to(body_mesh(skeleton), skeleton)
+
+
+def skinned_vertex_shader(n_sets: int) -> str:
+    """GLSL 3.30 vertex shader skinning with ``n_sets`` influence sets of 4 (LBS or DQS by ``skin_dqs``).
+
+    Outputs ``v_world`` and ``v_normal`` (world space, after ``model``) — the varyings a transform-feedback
+    capture of the same shader reads back — and ``v_uv``.
+    """
+    if not 1 <= n_sets <= MAX_SETS:
+        raise RenderError(f"expected 1 to {MAX_SETS} influence sets, got {n_sets}")
+    ins = "".join(f"in ivec4 in_joints{s};\nin vec4 in_weights{s};\n" for s in range(n_sets))
+    js = ", ".join(f"in_joints{s}" for s in range(n_sets))
+    ws = ", ".join(f"in_weights{s}" for s in range(n_sets))
+    return f"""#version 330 core
+#define N_SETS {n_sets}
+in vec3 in_pos;
+in vec3 in_normal;
+in vec2 in_uv;
+{ins}
+uniform sampler2D palette;   // RGBA32F, {TEXELS_PER_JOINT} texels per joint: S rows 0-2, dq real, dq dual (w,x,y,z)
+uniform int palette_base;    // first texel of this mesh's palette
+uniform int skin_dqs;        // 0: linear blend skinning, 1: dual-quaternion skinning
+uniform mat4 model;          // placement of the character (offset, uniform scale)
+uniform mat4 view_proj;
+out vec3 v_world;
+out vec3 v_normal;
+out vec2 v_uv;
+
+vec4 texel(int i) {{ return texelFetch(palette, ivec2(i & {PALETTE_WIDTH - 1}, i >> {_SHIFT}), 0); }}
+
+// rotate v by the unit quaternion q = (w, x, y, z) stored as (q.x, q.yzw)
+vec3 qrot(vec4 q, vec3 v) {{ return v + 2.0 * cross(q.yzw, cross(q.yzw, v) + q.x * v); }}
+
+void main() {{
+    ivec4 J[N_SETS] = ivec4[N_SETS]({js});
+    vec4 W[N_SETS] = vec4[N_SETS]({ws});
+    vec3 p;
+    vec3 n;
+    if (skin_dqs == 1) {{
+        vec4 pivot = texel(palette_base + J[0].x * {TEXELS_PER_JOINT} + 3);
+        vec4 br = vec4(0.0);
+        vec4 bd = vec4(0.0);
+        for (int s = 0; s < N_SETS; ++s) {{
+            for (int k = 0; k < 4; ++k) {{
+                float w = W[s][k];
+                int b = palette_base + J[s][k] * {TEXELS_PER_JOINT};
+                vec4 r = texel(b + 3);
+                if (dot(r, pivot) < 0.0) w = -w;    // antipodality: same hemisphere as the pivot
+                br += w * r;
+                bd += w * texel(b + 4);
+            }}
+        }}
+        float len = length(br);
+        br /= len;
+        bd /= len;
+        // translation 2 (w_r d_v - w_d r_v + r_v x d_v)
+        p = qrot(br, in_pos) + 2.0 * (br.x * bd.yzw - bd.x * br.yzw + cross(br.yzw, bd.yzw));
+        n = qrot(br, in_normal);
+    }} else {{
+        vec4 m0 = vec4(0.0);
+        vec4 m1 = vec4(0.0);
+        vec4 m2 = vec4(0.0);
+        for (int s = 0; s < N_SETS; ++s) {{
+            for (int k = 0; k < 4; ++k) {{
+                float w = W[s][k];
+                int b = palette_base + J[s][k] * {TEXELS_PER_JOINT};
+                m0 += w * texel(b);
+                m1 += w * texel(b + 1);
+                m2 += w * texel(b + 2);
+            }}
+        }}
+        vec4 v = vec4(in_pos, 1.0);
+        p = vec3(dot(m0, v), dot(m1, v), dot(m2, v));
+        vec3 c0 = vec3(m0.x, m1.x, m2.x);
+        vec3 c1 = vec3(m0.y, m1.y, m2.y);
+        vec3 c2 = vec3(m0.z, m1.z, m2.z);
+        n = mat3(cross(c1, c2), cross(c2, c0), cross(c0, c1)) * in_normal;   // cofactor: (M^-1)^T det M
+    }}
+    vec4 w4 = model * vec4(p, 1.0);
+    v_world = w4.xyz;
+    v_normal = mat3(model) * n;
+    v_uv = in_uv;
+    gl_Position = view_proj * w4;
+}}
+"""
+
+
+# Lit, textured skinned meshes.  Colours are linear: the base colour texture is an sRGB texture (decoded by
+# the sampler), times the linear base colour factor; lit in linear light, written out sRGB-encoded.
+SKINNED_FS = """#version 330 core
+in vec3 v_world;
+in vec3 v_normal;
+in vec2 v_uv;
+uniform vec3 eye;
+uniform vec3 light_dir;
+uniform vec4 base_color;      // linear RGBA
+uniform int has_texture;
+uniform sampler2D base_texture;
+uniform int alpha_mode;       // 0 OPAQUE, 1 MASK, 2 BLEND
+uniform float alpha_cutoff;
+uniform float opacity;        // < 1 draws the mesh see-through (x-ray)
+out vec4 color;
+
+vec3 to_linear(vec3 c) { return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(0.04045, c)); }
+vec3 to_srgb(vec3 c) {
+    c = clamp(c, 0.0, 1.0);
+    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
+}
+
+void main() {
+    vec4 base = base_color;
+    if (has_texture == 1) base *= texture(base_texture, v_uv);
+    if (alpha_mode == 1 && base.a < alpha_cutoff) discard;
+    vec3 n = normalize(v_normal);
+    if (!gl_FrontFacing) n = -n;
+    vec3 v = normalize(eye - v_world);
+    vec3 l = normalize(light_dir);
+    float diff = max(dot(n, l), 0.0);
+    float hemi = 0.5 + 0.5 * n.y;
+    vec3 ambient = to_linear(mix(vec3(0.16, 0.15, 0.15), vec3(0.42, 0.46, 0.52), hemi));
+    vec3 h = normalize(l + v);
+    float spec = pow(max(dot(n, h), 0.0), 48.0) * 0.12;
+    float rim = pow(1.0 - max(dot(n, v), 0.0), 3.0) * 0.12;
+    vec3 lit = base.rgb * (ambient + 0.85 * diff) + vec3(spec) + rim * to_linear(vec3(0.75, 0.82, 1.0));
+    float a = alpha_mode == 2 ? base.a : 1.0;
+    color = vec4(to_srgb(lit), a * opacity);
+}
+"""
