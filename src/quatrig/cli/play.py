@@ -28,7 +28,9 @@ def register(sub) -> None:
         description="Open a window on one or more motion files (anything quatrig.load reads). Mouse: left-drag "
         "orbit, right/middle-drag pan, wheel zoom, drag the timeline bar to scrub. Keys: space play/pause, "
         "left/right step a frame, [ ] or -/+ speed, Home restart, L loop, A axes, N names, G grid, F frame the "
-        "figure, S screenshot, Esc quit. With no display, use --out to render to a file instead. Several files (or "
+        "figure, K skinning (DQS/LBS), B bones over the mesh, S screenshot, Esc quit. A file's own skinned meshes "
+        "are drawn (GPU-skinned; --skin, --bones, --body, --no-mesh). "
+        "With no display, use --out to render to a file instead. Several files (or "
         "--animation all on a glTF file) play side by side.",
     )
     p.add_argument("files", nargs="+", metavar="FILE", help="motion file(s)")

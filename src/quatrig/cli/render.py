@@ -22,6 +22,15 @@ def add_view_options(p) -> None:
     g.add_argument("--no-grid", dest="grid", action="store_false", help="hide the ground grid")
     g.add_argument("--color", action="append", metavar="#RRGGBB", type=_args.color,
                    help="character colour, '#rrggbb' or a name (repeat: at most one per figure)")  # fmt: skip
+    g = p.add_argument_group("skinned meshes (a file's own meshes are drawn, GPU-skinned)")
+    g.add_argument("--skin", choices=("dqs", "lbs"), default="dqs",
+                   help="dqs: dual-quaternion skinning (keeps volume at twisted joints, default); lbs: linear "
+                   "blend skinning (the glTF formula)")  # fmt: skip
+    g.add_argument("--bones", action="store_true", help="draw the skeleton over the mesh (seen through it)")
+    g.add_argument("--body", action="store_true",
+                   help="put the generated capsule body on the skeleton (for files without a mesh, e.g. BVH; "
+                   "replaces a file's own meshes)")  # fmt: skip
+    g.add_argument("--no-mesh", dest="mesh", action="store_false", help="bones only: do not draw any mesh")
 
 
 def add_output_options(p, default_size: str = "1280x720") -> None:
@@ -49,7 +58,8 @@ def add_input_options(p) -> None:
                    help="BVH: load what a damaged file holds (the complete frames of a truncated one)")  # fmt: skip
 
 
-def build_scene(clips, args):
+def build_scene(clips, args, body: bool = False, bones: bool = False):
+    """The scene of ``clips`` side by side, with the view options of ``args`` (``body``/``bones``: defaults)."""
     from ..render.scene import Character, Scene
 
     colors = list(getattr(args, "color", None) or [])
@@ -58,7 +68,8 @@ def build_scene(clips, args):
             f"{len(colors)} --color for {len(clips)} figure{'s' if len(clips) != 1 else ''}: give at most one "
             "colour per figure"
         )
-    chars = [Character(c, color=colors[k] if k < len(colors) else None) for k, c in enumerate(clips)]
+    body = body or bool(getattr(args, "body", False))
+    chars = [Character(c, color=colors[k] if k < len(colors) else None, body=body) for k, c in enumerate(clips)]
     sizes = [ch.size for ch in chars]
     if len(chars) > 1 and max(sizes) > 2.5 * min(sizes):
         # different units (cm, m, inches): show them at the first figure's size
@@ -69,7 +80,9 @@ def build_scene(clips, args):
             f"note: figures of different sizes ({', '.join(f'{s:.3g}' for s in sizes)}) shown at the first's size",
             file=sys.stderr,
         )
-    scene = Scene(chars, show_axes=args.axes, show_names=args.names, show_grid=args.grid)
+    scene = Scene(chars, show_axes=args.axes, show_names=args.names, show_grid=args.grid,
+                  skin=getattr(args, "skin", "dqs"), show_bones=bones or bool(getattr(args, "bones", False)),
+                  show_meshes=bool(getattr(args, "mesh", True)))  # fmt: skip
     scene.arrange()
     return scene
 
@@ -154,7 +167,9 @@ def register(sub) -> None:
         "side by side. A .png gets one frame: --frame N (default the first).",
         epilog="examples:\n  quatrig render walk.bvh -o walk.mp4\n  quatrig render walk.bvh --frame 40 -o shot.png\n"
         "  quatrig render a.bvh b.bvh -o both.gif --size 640x360 --frames 0:120\n"
-        "  quatrig render Fox.glb --animation all -o fox.mp4\n\n"
+        "  quatrig render Fox.glb --animation all -o fox.mp4\n"
+        "  quatrig render CesiumMan.glb --skin lbs --bones -o man.png\n"
+        "  quatrig render walk.bvh --body --bones -o body.mp4\n\n"
         "exit status: 0 written, 1 error (one line), 2 usage error",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

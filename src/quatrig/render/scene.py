@@ -72,6 +72,8 @@ class Character:
         None draws none.
     body : bool
         Draw the generated capsule body (:func:`quatrig.mesh.body_mesh`) instead of the file's meshes.
+    skin : {'dqs', 'lbs'}, optional
+        This figure's skinning method (default: the scene's).
     """
 
     clip: Clip
@@ -83,6 +85,7 @@ class Character:
     thickness: float = 1.0
     meshes: object = "auto"
     body: bool = False
+    skin: str | None = None
 
     def __post_init__(self) -> None:
         from .skinning import body_of, bound_to, meshes_of
@@ -100,6 +103,8 @@ class Character:
         else:
             self.meshes = tuple(bound_to(m, sk) for m in self.meshes)
         self._samples = [_mesh_samples(m) for m in self.meshes]
+        if self.skin is not None and self.skin not in ("dqs", "lbs"):
+            raise RenderError(f"skin must be 'dqs' or 'lbs', got {self.skin!r}")
         self.parents = np.asarray(sk.parents)
         self.end_sites = np.asarray(getattr(sk, "end_sites", np.zeros(len(sk), bool)), dtype=bool)
         self.name = self.name or self.clip.name
@@ -312,6 +317,14 @@ class Frame:
     mesh_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (S, 3) sample vertices (framing)
     bone_front: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (B,) drawn over the meshes
     joint_front: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (N,)
+
+
+def _plain(mesh) -> bool:
+    """True for a mesh drawn in its character's colour: no material, or a plain white one with no texture."""
+    m = getattr(mesh, "material", None)
+    if m is None:
+        return True
+    return getattr(m, "texture", None) is None and np.allclose(np.asarray(m.base_color, dtype=float), 1.0)
 
 
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -664,8 +677,11 @@ class Scene:
             # the shadows above come from every bone; hidden bones are dropped from the drawn instances only
             bm, bc, jm, jc = bm[bmode > 0], bc[bmode > 0], jm[jmode > 0], jc[jmode > 0]
             bone_front, joint_front = bmode[bmode > 0] == 2, jmode[jmode > 0] == 2
-            if bone_front.any() or joint_front.any():  # light bones over the mesh
-                bc, jc = bc.copy(), jc.copy()
+            if bone_front.any() or joint_front.any():  # light, thin bones over the mesh (it stays visible)
+                bm, jm, bc, jc = bm.copy(), jm.copy(), bc.copy(), jc.copy()
+                bm[bone_front, :3, 0] *= 0.4
+                bm[bone_front, :3, 2] *= 0.4
+                jm[joint_front, :3, :3] *= 0.5
                 bc[bone_front, :3] = 0.55 + 0.45 * bc[bone_front, :3]
                 jc[joint_front, :3] = 0.7 + 0.3 * jc[joint_front, :3]
         else:
@@ -700,7 +716,6 @@ class Scene:
         if not self.show_meshes:
             return [], np.zeros((0, 3)), skinned
         items, pts = [], []
-        dqs = self.skin == "dqs"
         seen: dict = {}
         for c, ch in enumerate(self.characters):
             if not ch.meshes:
@@ -710,14 +725,13 @@ class Scene:
             r, p = ch.raw_at([t])
             wp = WorldPose(r[0], p[0])
             model = ch.model_matrix()
-            colour = None
+            dqs = (ch.skin or self.skin) == "dqs"
             for mesh in ch.meshes:
                 key = (id(mesh), id(ch.clip), t)
                 if key not in seen:
                     m = mesh_skin_matrices(mesh, wp)
                     seen[key] = palette_texels(m, mesh_skin_dualquats(mesh, wp, m))
-                if getattr(mesh, "material", None) is None:  # the generated body: the character's colour
-                    colour = tuple(_srgb_to_linear(parse_color(ch.color)))
+                colour = tuple(_srgb_to_linear(parse_color(ch.color))) if _plain(mesh) else None
                 items.append((mesh, seen[key], model, colour, dqs))
             pts.append(ch.mesh_points(r, p)[0])
         return items, (np.concatenate(pts) if pts else np.zeros((0, 3))), skinned

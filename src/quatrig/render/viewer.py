@@ -1,7 +1,8 @@
 """The interactive window (glfw + moderngl): orbit/pan/zoom, playback keys, a timeline bar and a HUD.
 
 Keys: space play/pause, ←/→ step a frame, [ ] or -/+ speed, Home restart, L loop, A axes, N names,
-G grid, F frame the figure, S screenshot (PNG in the current folder), Esc or Q quit.
+G grid, F frame the figure, K skinning (DQS ⇄ LBS), B bones over the meshes, S screenshot (PNG in the
+current folder), Esc or Q quit.
 Mouse: left-drag orbit, right/middle-drag pan, wheel zoom, click/drag the timeline bar to scrub.
 Playback follows the wall clock (the clip's own timing), whatever the render rate.
 """
@@ -22,7 +23,8 @@ from .scene import Scene
 
 __all__ = ["Viewer", "play", "HELP"]
 
-HELP = "space play  <- -> step  [ ] speed  Home restart  L loop  A axes  N names  G grid  F frame  S shot  Esc quit"
+HELP = ("space play  <- -> step  [ ] speed  Home restart  L loop  A axes  N names  G grid  F frame  K skin  B bones  "
+        "S shot  Esc quit")  # fmt: skip
 _BAR_H = 26  # timeline bar height in pixels
 
 
@@ -156,6 +158,10 @@ class Viewer:
             self.scene.show_names = not self.scene.show_names
         elif key == glfw.KEY_G:
             self.scene.show_grid = not self.scene.show_grid
+        elif key == glfw.KEY_K:  # skinning method of the meshes: dual quaternions <-> linear blend
+            self.scene.skin = "lbs" if self.scene.skin == "dqs" else "dqs"
+        elif key == glfw.KEY_B:  # the skeleton over the meshes
+            self.scene.show_bones = not self.scene.show_bones
         elif key == glfw.KEY_F:  # frame the pose shown, from the current direction
             w, h = self.framebuffer_size
             self.camera = self.scene.camera_for(w / max(h, 1), times=[p.time], yaw=self.camera.yaw,
@@ -222,6 +228,8 @@ class Viewer:
         line1 = (f"frame {min(p.frame, p.n_frames - 1):>5d}/{p.n_frames - 1}   {p.time - p.start:6.2f} s / "
                  f"{p.duration:.2f} s   clip {p.fps:.4g} fps   draw {self._render_fps:5.1f} fps   "
                  f"{p.speed:g}x   {state}{'   loop' if p.loop else ''}")  # fmt: skip
+        if self.scene.has_meshes and self.scene.show_meshes:
+            line1 += f"   skin {self.scene.skin.upper()}{'   bones' if self.scene.show_bones else ''}"
         white, grey = (0.95, 0.96, 0.98, 1.0), (0.70, 0.74, 0.80, 1.0)
         items = [((14 * s, 12 * s, 0), line1, white, int(15 * s), "left", (0, 0)),
                  ((14 * s, 33 * s, 0), HELP, grey, int(12 * s), "left", (0, 0))]  # fmt: skip
