@@ -77,6 +77,13 @@ class GpuMesh:
             "joints": ctx.buffer(joints.tobytes()),
             "weights": ctx.buffer(weights.tobytes()),
         }
+        # two-phase DQS: the bind vertices after the non-rigid residual of the inverse binds (the CPU's own)
+        dqs_input = getattr(mesh, "_dqs_input", None)
+        if dqs_input is not None:
+            dp, dn = dqs_input()
+            if dp is not mesh.positions:
+                self.buffers["dqs_pos"] = ctx.buffer(np.ascontiguousarray(dp, f32).tobytes())
+                self.buffers["dqs_normal"] = ctx.buffer(np.ascontiguousarray(dn, f32).tobytes())
         self.index = ctx.buffer(np.ascontiguousarray(idx, np.uint32).tobytes())
         self.texture = None
         tex = getattr(mat, "texture", None)
@@ -97,17 +104,24 @@ class GpuMesh:
             self.texture = t
         self._vaos: dict = {}
 
-    def vao(self, ctx, program, key):
-        """The vertex array binding this mesh to ``program`` (made once per program)."""
+    def attributes(self, program, dqs: bool) -> list:
+        """The (buffer, format, names...) list binding this mesh's vertices to ``program``."""
+        s = self.n_sets
+        b = self.buffers
+        two_phase = dqs and "dqs_pos" in b
+        content = [(b["dqs_pos" if two_phase else "pos"], "3f", "in_pos"),
+                   (b["dqs_normal" if two_phase else "normal"], "3f", "in_normal")]  # fmt: skip
+        if "in_uv" in set(program):
+            content.append((b["uv"], "2f", "in_uv"))
+        content.append((b["joints"], " ".join(["4i"] * s), *[f"in_joints{k}" for k in range(s)]))
+        content.append((b["weights"], " ".join(["4f"] * s), *[f"in_weights{k}" for k in range(s)]))
+        return content
+
+    def vao(self, ctx, program, key, dqs: bool):
+        """The vertex array binding this mesh to ``program`` (made once per program and method)."""
+        key = (key, dqs and "dqs_pos" in self.buffers)
         if key not in self._vaos:
-            s = self.n_sets
-            b = self.buffers
-            content = [(b["pos"], "3f", "in_pos"), (b["normal"], "3f", "in_normal")]
-            names = set(program)
-            if "in_uv" in names:
-                content.append((b["uv"], "2f", "in_uv"))
-            content.append((b["joints"], " ".join(["4i"] * s), *[f"in_joints{k}" for k in range(s)]))
-            content.append((b["weights"], " ".join(["4f"] * s), *[f"in_weights{k}" for k in range(s)]))
+            content = self.attributes(program, dqs)
             self._vaos[key] = ctx.vertex_array(program, content, index_buffer=self.index, index_element_size=4)
         return self._vaos[key]
 
@@ -225,7 +239,7 @@ class SkinnedMeshDrawer:
                     ctx.enable(moderngl.BLEND)
                     ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
                     fbo.depth_mask = False
-                g.vao(ctx, prog, ("draw", g.n_sets)).render(moderngl.TRIANGLES, vertices=g.n_indices)
+                g.vao(ctx, prog, ("draw", g.n_sets), dqs).render(moderngl.TRIANGLES, vertices=g.n_indices)
                 if blended:
                     fbo.depth_mask = True
                     ctx.disable(moderngl.BLEND)
@@ -245,13 +259,7 @@ class SkinnedMeshDrawer:
         if "view_proj" in prog:
             prog["view_proj"].write(np.eye(4, dtype=np.float32).tobytes())
         out = self.ctx.buffer(reserve=g.n_vertices * 6 * 4)
-        vao = self.ctx.vertex_array(
-            prog,
-            [(g.buffers["pos"], "3f", "in_pos"), (g.buffers["normal"], "3f", "in_normal"),
-             (g.buffers["joints"], " ".join(["4i"] * g.n_sets), *[f"in_joints{k}" for k in range(g.n_sets)]),
-             (g.buffers["weights"], " ".join(["4f"] * g.n_sets), *[f"in_weights{k}" for k in range(g.n_sets)])]
-            + ([(g.buffers["uv"], "2f", "in_uv")] if "in_uv" in prog else []),
-        )  # fmt: skip
+        vao = self.ctx.vertex_array(prog, g.attributes(prog, dqs))
         # a standalone context has no default framebuffer, and drawing (even rasteriser-discarded) needs one
         previous = self.ctx.fbo
         fbo = self.ctx.simple_framebuffer((1, 1))

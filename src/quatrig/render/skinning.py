@@ -7,9 +7,11 @@ real and the dual part of its dual quaternion, both (w, x, y, z)).  The vertex s
 (:func:`skinned_vertex_shader`) reads the palette with ``texelFetch`` (a texture has no uniform-block size
 limit, so any number of joints works) and blends:
 
-- **LBS** (glTF): v' = (Σᵢ wᵢ Sᵢ) v; normals by the cofactor of the blended 3×3 (exact for scale and shear).
+- **LBS** (glTF): v' = (Σᵢ wᵢ Sᵢ) v; normals by the blended 3×3, renormalised (as ``mesh.deform`` and three.js).
 - **DQS** (Kavan et al. 2008): b = Σᵢ sᵢ wᵢ q̂ᵢ with sᵢ = sign(q₀·qᵢ) against the largest-weight influence
-  (the pivot of the CPU ``mesh.deform``), b/‖b₀‖, then v' = rotate(b₀, v) + translation(b).
+  (the pivot of the CPU ``mesh.deform``), b/‖b₀‖, then v' = rotate(b₀, v̂) + translation(b).  Where inverse
+  bind matrices are not rigid, v̂ is the bind vertex after their residual (two-phase DQS, as the CPU does:
+  ``SkinnedMesh`` splits each Bⱼ by polar decomposition); otherwise v̂ = v.
 
 Influences: any number K per vertex.  :func:`influence_sets` sorts each vertex's influences by weight
 (largest first, ties in stored order, so influence 0 is the CPU's pivot), drops the columns that are zero
@@ -201,7 +203,7 @@ class _FileMesh:
 def meshes_of(clip) -> tuple:
     """The skinned meshes of ``clip``'s file: ``clip.meshes``, else those in its glTF metadata (else ())."""
     own = getattr(clip, "meshes", None)
-    if own is not None:
+    if own:
         return tuple(own)
     g = (getattr(clip, "metadata", None) or {}).get("gltf") or {}
     skins = g.get("skins") or []
@@ -320,7 +322,7 @@ void main() {{
         vec3 c0 = vec3(m0.x, m1.x, m2.x);
         vec3 c1 = vec3(m0.y, m1.y, m2.y);
         vec3 c2 = vec3(m0.z, m1.z, m2.z);
-        n = mat3(cross(c1, c2), cross(c2, c0), cross(c0, c1)) * in_normal;   // cofactor: (M^-1)^T det M
+        n = mat3(c0, c1, c2) * in_normal;   // the blended linear part, as the CPU deform and three.js
     }}
     vec4 w4 = model * vec4(p, 1.0);
     v_world = w4.xyz;
