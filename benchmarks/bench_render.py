@@ -1,6 +1,8 @@
 """Offscreen rendering speed at 1280x720 on this machine's OpenGL (llvmpipe here): 1 and 20 characters.
 
-Targets (issue 5): >= 60 fps for one character, >= 30 fps for 20.  "draw" is one frame's work finished
+Targets (issue 5): >= 60 fps for one character, >= 30 fps for 20.  Skinned meshes (issue 10, GPU skinning):
+CesiumMan >= 60 fps, 20 skinned characters >= 30 fps — DQS and LBS, the joint palette computed on the CPU
+and uploaded every frame, the vertices skinned in the vertex shader.  "draw" is one frame's work finished
 on the GPU (ctx.finish): FK look-up, instancing, background copy, shadows, meshes; "draw+read" also
 reads the image back to numpy, as writing a video does.  FK of the frames is evaluated once upfront,
 as ``render_file`` does.  Each row is timed per frame; the fps shown is 1 / median frame time, and
@@ -27,14 +29,43 @@ def _scene(n_chars: int):
     return scene, clip
 
 
-def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720)) -> dict:
-    """Per-frame times (seconds) of drawing, and of drawing plus reading back, at ``samples``."""
+def _skinned_scene(n_chars: int, what: str, skin: str):
+    """``n_chars`` CesiumMan (the corpus file) or generated bodies on the wave demo, side by side."""
+    import quatrig
+    from quatrig.anim.demos import DEMOS
+    from quatrig.render.scene import Character, Scene
+
+    if what == "CesiumMan":
+        from pathlib import Path
+
+        corpus = Path(os.environ.get("QUATRIG_CORPUS", Path(__file__).resolve().parents[2] / "shared" / "corpus"))
+        path = corpus / "gltf" / "CesiumMan.glb"
+        if not path.exists():
+            return None, None
+        clip = quatrig.load(path)
+    else:
+        clip = DEMOS["wave"]()
+    proto = Character(clip, body=what == "body")
+    scene = Scene(skin=skin)
+    step = 1.2 * proto.size
+    for k in range(n_chars):
+        scene.add(Character(clip, meshes=proto.meshes, offset=((k % 5) * step, 0.0, (k // 5) * step)))
+    return scene, clip
+
+
+def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720), skinned=None) -> dict:
+    """Per-frame times (seconds) of drawing, and of drawing plus reading back, at ``samples``.
+
+    ``skinned``: (what, skin) — 'CesiumMan' or 'body' meshes skinned by 'dqs' or 'lbs'; None: bones only.
+    """
     from quatrig.render.offscreen import OffscreenRenderer
 
-    scene, clip = _scene(n_chars)
+    scene, clip = _scene(n_chars) if skinned is None else _skinned_scene(n_chars, *skinned)
+    if scene is None:
+        return {}
     r = OffscreenRenderer(size, samples=samples)
     cam = scene.default_camera(size[0] / size[1])
-    times = clip.start + np.arange(frames) / 60.0
+    times = clip.start + (np.arange(frames) / 60.0) % max(clip.duration, 1e-9)
     scene.precompute(times)
     r.render(scene, 0.0, cam)  # warm up: shaders, buffers, the cached background
     out = {}
@@ -76,6 +107,24 @@ def main() -> None:
                   f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f}")  # fmt: skip
 
     print("* = the default")
+    print()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"GPU-skinned meshes, 1280x720, default samples ({default}); load average {load:.1f}")
+    print(f"{'mesh':>10} {'chars':>5} {'skin':>5} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} {'(best)':>7} "
+          f"{'target':>7} {'ratio':>6} {'ms/frame':>9}")  # fmt: skip
+    for what, n_chars, target in (("CesiumMan", 1, 60.0), ("CesiumMan", 20, 30.0), ("body", 1, 60.0),
+                                  ("body", 20, 30.0)):  # fmt: skip
+        for skin in ("dqs", "lbs"):
+            m = measure(n_chars, default, frames=60, skinned=(what, skin))
+            if not m:
+                print(f"{what:>10} (not in the corpus: skipped)")
+                break
+            d, r = m["draw"], m["read"]
+            fd, fr = 1 / np.median(d), 1 / np.median(r)
+            print(f"{what:>10} {n_chars:>5} {skin:>5} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} {1 / r.min():>7.1f} "
+                  f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f}")  # fmt: skip
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"load average at the end: {load:.1f}")
 
 
 if __name__ == "__main__":

@@ -187,6 +187,14 @@ class Character:
         pts = [lbs_points(mesh_skin_matrices(m, wp), *smp) for m, smp in zip(self.meshes, self._samples, strict=True)]
         return np.concatenate(pts, axis=-2) * self.scale + self.offset
 
+    def _mesh_colour(self, mesh):
+        """The linear base colour a mesh is drawn in: the figure's for a plain mesh (the body), else None."""
+        key = (id(mesh), str(self.color))
+        cache = self.__dict__.setdefault("_colours", {})
+        if key not in cache:
+            cache[key] = tuple(_srgb_to_linear(parse_color(self.color))) if _plain(mesh) else None
+        return cache[key]
+
     def model_matrix(self) -> np.ndarray:
         """(4, 4) placement of the figure in the scene: translation by ``offset`` after uniform ``scale``."""
         m = np.diag([self.scale, self.scale, self.scale, 1.0])
@@ -320,9 +328,10 @@ class Frame:
 
 
 def _plain(mesh) -> bool:
-    """True for a mesh drawn in its character's colour: no material, or a plain white one with no texture."""
+    """True for a mesh drawn in its character's colour (so figures side by side stay apart): the generated body,
+    a mesh with no material, or a plain white one with no texture."""
     m = getattr(mesh, "material", None)
-    if m is None:
+    if m is None or getattr(m, "name", "") == "body":
         return True
     return getattr(m, "texture", None) is None and np.allclose(np.asarray(m.base_color, dtype=float), 1.0)
 
@@ -710,7 +719,7 @@ class Scene:
     def _skins(self, time: float) -> tuple[list, np.ndarray, np.ndarray]:
         """The skinned meshes to draw at ``time``: palettes, sample points, and which characters have them."""
         from ..skeleton.skeleton import WorldPose
-        from .skinning import mesh_skin_dualquats, mesh_skin_matrices, palette_texels
+        from .skinning import lbs_points, mesh_skin_dualquats, mesh_skin_matrices, palette_texels
 
         skinned = np.zeros(len(self.characters), bool)
         if not self.show_meshes:
@@ -722,18 +731,20 @@ class Scene:
                 continue
             skinned[c] = True
             t = float(ch.wrap(time)[0])
-            r, p = ch.raw_at([t])
-            wp = WorldPose(r[0], p[0])
             model = ch.model_matrix()
             dqs = (ch.skin or self.skin) == "dqs"
-            for mesh in ch.meshes:
-                key = (id(mesh), id(ch.clip), t)
+            wp = None
+            for mesh, smp in zip(ch.meshes, ch._samples, strict=True):
+                key = (id(mesh), id(ch.clip), t)  # characters sharing a clip and a mesh share the palette
                 if key not in seen:
+                    if wp is None:
+                        r, p = ch.raw_at([t])
+                        wp = WorldPose(r[0], p[0])
                     m = mesh_skin_matrices(mesh, wp)
-                    seen[key] = palette_texels(m, mesh_skin_dualquats(mesh, wp, m))
-                colour = tuple(_srgb_to_linear(parse_color(ch.color))) if _plain(mesh) else None
-                items.append((mesh, seen[key], model, colour, dqs))
-            pts.append(ch.mesh_points(r, p)[0])
+                    seen[key] = (palette_texels(m, mesh_skin_dualquats(mesh, wp, m)), lbs_points(m, *smp))
+                palette, points = seen[key]
+                items.append((mesh, palette, model, ch._mesh_colour(mesh), dqs))
+                pts.append(points * ch.scale + ch.offset)
         return items, (np.concatenate(pts) if pts else np.zeros((0, 3))), skinned
 
     def camera_for(self, aspect: float = 16 / 9, times=None, yaw: float | None = None, pitch: float | None = None):

@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import RenderError
 from .skinning import (
     PALETTE_WIDTH,
+    SKINNED_DRAW_VS,
     SKINNED_FS,
     TEXELS_PER_JOINT,
     Material,
@@ -103,6 +104,7 @@ class GpuMesh:
                 pass
             self.texture = t
         self._vaos: dict = {}
+        self._slots: list[dict] = []
 
     def attributes(self, program, dqs: bool) -> list:
         """The (buffer, format, names...) list binding this mesh's vertices to ``program``."""
@@ -117,17 +119,32 @@ class GpuMesh:
         content.append((b["weights"], " ".join(["4f"] * s), *[f"in_weights{k}" for k in range(s)]))
         return content
 
-    def vao(self, ctx, program, key, dqs: bool):
-        """The vertex array binding this mesh to ``program`` (made once per program and method)."""
-        key = (key, dqs and "dqs_pos" in self.buffers)
+    def tf_vao(self, ctx, program, dqs: bool):
+        """The vertex array feeding the skinning shader ``program`` (transform feedback, no index buffer)."""
+        key = (id(program), dqs and "dqs_pos" in self.buffers)
         if key not in self._vaos:
-            content = self.attributes(program, dqs)
-            self._vaos[key] = ctx.vertex_array(program, content, index_buffer=self.index, index_element_size=4)
+            self._vaos[key] = ctx.vertex_array(program, self.attributes(program, dqs))
         return self._vaos[key]
+
+    def slot(self, ctx, k: int, draw_program) -> dict:
+        """Output buffer ``k`` of this mesh's skinned vertices (one per distinct pose in a frame), with its
+        instance buffer and the vertex array drawing it."""
+        while len(self._slots) <= k:
+            out = ctx.buffer(reserve=self.n_vertices * 24)
+            inst = ctx.buffer(reserve=80 * 4, dynamic=True)
+            content = [(out, "3f 3f", "in_pos", "in_normal"), (inst, "16f 4f/i", "in_model", "in_color")]
+            if "in_uv" in set(draw_program):
+                content.append((self.buffers["uv"], "2f", "in_uv"))
+            vao = ctx.vertex_array(draw_program, content, index_buffer=self.index, index_element_size=4)
+            self._slots.append({"out": out, "inst": inst, "vao": vao})
+        return self._slots[k]
 
     def release(self) -> None:
         for v in self._vaos.values():
             v.release()
+        for slot in self._slots:
+            for obj in slot.values():
+                obj.release()
         for b in self.buffers.values():
             b.release()
         self.index.release()
@@ -140,18 +157,19 @@ class SkinnedMeshDrawer:
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
-        self._programs: dict[int, object] = {}
+        self._programs: dict = {}
         self._capture: dict[int, object] = {}
         self._meshes: dict[int, tuple[object, GpuMesh]] = {}  # by id; the mesh is kept alive with its buffers
         self.palette = None
         self._palette_rows = 0
         self._white = ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
 
-    def program(self, n_sets: int):
-        if n_sets not in self._programs:
-            self._programs[n_sets] = self.ctx.program(vertex_shader=skinned_vertex_shader(n_sets),
-                                                      fragment_shader=SKINNED_FS)  # fmt: skip
-        return self._programs[n_sets]
+    @property
+    def draw_program(self):
+        """The program drawing skinned vertices (instanced: a model matrix and a colour per character)."""
+        if "draw" not in self._programs:
+            self._programs["draw"] = self.ctx.program(vertex_shader=SKINNED_DRAW_VS, fragment_shader=SKINNED_FS)
+        return self._programs["draw"]
 
     def capture_program(self, n_sets: int):
         """The drawing vertex shader itself, compiled to capture ``v_world`` and ``v_normal``."""
@@ -198,37 +216,63 @@ class SkinnedMeshDrawer:
     def draw(self, items, view_proj: np.ndarray, eye, light_dir, flip: bool = False, opacity: float = 1.0) -> None:
         """Draw ``items``: (mesh, palette (J, 5, 4), model (4, 4), colour (4,) linear or None, dqs bool).
 
-        Opaque and masked meshes first, then blended ones (no depth writes).  Single-sided materials cull
-        back faces; the colour replaces the material's base colour factor when given (the generated body).
+        Two passes.  Skinning: each distinct (mesh, palette, method) is skinned once by transform feedback —
+        the vertex shader runs exactly once per vertex (an indexed draw on llvmpipe shades shared vertices
+        several times), and characters in the same pose share the result.  Drawing: the skinned vertices
+        are drawn instanced, one model matrix and colour per character.  Opaque and masked meshes first,
+        then blended ones (no depth writes).  Single-sided materials cull back faces; the colour replaces the
+        material's base colour factor when given (the generated body).
         """
         import moderngl
 
         ctx = self.ctx
         if not items:
             return
-        bases = self.upload_palettes([it[1] for it in items])
-        vp = np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes()
-        drawn = [(self.gpu(it[0]), base, it) for it, base in zip(items, bases, strict=True)]
+        jobs: dict = {}
+        for mesh, palette, model, colour, dqs in items:
+            key = (id(mesh), id(palette), bool(dqs))
+            if key not in jobs:
+                jobs[key] = (mesh, palette, bool(dqs), [])
+            jobs[key][3].append((model, colour))
+        bases = self.upload_palettes([j[1] for j in jobs.values()])
+        # pass 1: skin each job into its own output buffer
+        used: dict[int, int] = {}
+        skinned = []
+        for (mesh, _, dqs, inst), base in zip(jobs.values(), bases, strict=True):
+            g = self.gpu(mesh)
+            k = used.get(id(g), 0)
+            used[id(g)] = k + 1
+            slot = g.slot(ctx, k, self.draw_program)
+            prog = self.capture_program(g.n_sets)
+            self._set_common(prog, base, dqs, np.eye(4))
+            g.tf_vao(ctx, prog, dqs).transform(slot["out"], mode=moderngl.POINTS, vertices=g.n_vertices)
+            skinned.append((g, slot, inst))
+        # pass 2: draw the skinned vertices, instanced
+        prog = self.draw_program
+        prog["view_proj"].write(np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes())
+        prog["eye"].value = tuple(float(x) for x in eye)
+        prog["light_dir"].value = tuple(float(x) for x in light_dir)
+        prog["opacity"].value = float(opacity)
+        prog["base_texture"].value = 2
         ctx.enable(moderngl.DEPTH_TEST)
         fbo = ctx.fbo
         see_through = opacity < 1.0
         for blend_pass in (False, True):
-            for g, base, (_, _, model, colour, dqs) in drawn:
+            for g, slot, inst in skinned:
                 blended = g.alpha_mode == 2 or see_through
                 if blended != blend_pass:
                     continue
-                prog = self.program(g.n_sets)
-                prog["view_proj"].write(vp)
-                prog["eye"].value = tuple(float(x) for x in eye)
-                prog["light_dir"].value = tuple(float(x) for x in light_dir)
-                self._set_common(prog, base, dqs, model)
-                prog["base_color"].value = tuple(colour) if colour is not None else g.base_color
+                data = np.empty((len(inst), 20), dtype=np.float32)
+                for r, (model, colour) in enumerate(inst):
+                    data[r, :16] = np.asarray(model, dtype=np.float64).T.reshape(16)
+                    data[r, 16:] = colour if colour is not None else g.base_color
+                raw = data.tobytes()
+                if len(raw) > slot["inst"].size:
+                    slot["inst"].orphan(max(len(raw), 2 * slot["inst"].size))
+                slot["inst"].write(raw)
                 prog["alpha_mode"].value = g.alpha_mode
                 prog["alpha_cutoff"].value = g.alpha_cutoff
-                prog["opacity"].value = float(opacity)
-                tex = g.texture if g.texture is not None else self._white
-                tex.use(2)
-                prog["base_texture"].value = 2
+                (g.texture if g.texture is not None else self._white).use(2)
                 prog["has_texture"].value = 1 if g.texture is not None else 0
                 if g.double_sided or see_through:
                     ctx.disable(moderngl.CULL_FACE)
@@ -239,7 +283,7 @@ class SkinnedMeshDrawer:
                     ctx.enable(moderngl.BLEND)
                     ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
                     fbo.depth_mask = False
-                g.vao(ctx, prog, ("draw", g.n_sets), dqs).render(moderngl.TRIANGLES, vertices=g.n_indices)
+                slot["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(inst))
                 if blended:
                     fbo.depth_mask = True
                     ctx.disable(moderngl.BLEND)
@@ -259,7 +303,7 @@ class SkinnedMeshDrawer:
         if "view_proj" in prog:
             prog["view_proj"].write(np.eye(4, dtype=np.float32).tobytes())
         out = self.ctx.buffer(reserve=g.n_vertices * 6 * 4)
-        vao = self.ctx.vertex_array(prog, g.attributes(prog, dqs))
+        vao = g.tf_vao(self.ctx, prog, dqs)
         # a standalone context has no default framebuffer, and drawing (even rasteriser-discarded) needs one
         previous = self.ctx.fbo
         fbo = self.ctx.simple_framebuffer((1, 1))
@@ -268,7 +312,6 @@ class SkinnedMeshDrawer:
             vao.transform(out, mode=moderngl.POINTS, vertices=g.n_vertices)
             data = np.frombuffer(out.read(), dtype=np.float32).reshape(g.n_vertices, 6).astype(np.float64)
         finally:
-            vao.release()
             out.release()
             fbo.release()
             if previous is not None and type(previous.mglo).__name__ != "InvalidObject":

@@ -19,6 +19,8 @@ on every vertex, renormalises the weights to sum 1 and gives a vertex whose weig
 on its first joint (three.js does the same), then pads to whole sets of 4 — one ``ivec4`` + ``vec4``
 attribute pair per set (a body of ≤ 4 influences uses 1 set, 8 influences 2).
 
+Per frame each distinct (mesh, pose, method) is skinned once by transform feedback of that shader, and the
+skinned vertices are drawn instanced (:data:`SKINNED_DRAW_VS`, a model matrix and colour per character).
 numpy only here; the GL objects live in :mod:`quatrig.render.skinned`.
 """
 
@@ -33,7 +35,7 @@ from ..errors import RenderError
 __all__ = [
     "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "Material", "influence_sets", "mesh_skin_matrices",
     "mesh_skin_dualquats", "matrices_to_dualquats", "palette_texels", "lbs_points", "meshes_of", "bound_to", "body_of",
-    "skinned_vertex_shader", "SKINNED_FS",
+    "skinned_vertex_shader", "SKINNED_DRAW_VS", "SKINNED_FS",
 ]  # fmt: skip
 
 #: Texels of the palette texture per joint: 3 rows of the skin matrix, the dual quaternion's real and dual part.
@@ -333,15 +335,38 @@ void main() {{
 """
 
 
+# Drawing skinned vertices (already skinned by transform feedback), instanced: per character a model matrix
+# (placement: offset and uniform scale) and a colour (the base colour factor, linear).
+SKINNED_DRAW_VS = """#version 330 core
+in vec3 in_pos;
+in vec3 in_normal;
+in vec2 in_uv;
+in mat4 in_model;
+in vec4 in_color;
+uniform mat4 view_proj;
+out vec3 v_world;
+out vec3 v_normal;
+out vec2 v_uv;
+flat out vec4 v_color;
+void main() {
+    vec4 w = in_model * vec4(in_pos, 1.0);
+    v_world = w.xyz;
+    v_normal = mat3(in_model) * in_normal;
+    v_uv = in_uv;
+    v_color = in_color;
+    gl_Position = view_proj * w;
+}
+"""
+
 # Lit, textured skinned meshes.  Colours are linear: the base colour texture is an sRGB texture (decoded by
 # the sampler), times the linear base colour factor; lit in linear light, written out sRGB-encoded.
 SKINNED_FS = """#version 330 core
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+flat in vec4 v_color;         // base colour factor, linear RGBA
 uniform vec3 eye;
 uniform vec3 light_dir;
-uniform vec4 base_color;      // linear RGBA
 uniform int has_texture;
 uniform sampler2D base_texture;
 uniform int alpha_mode;       // 0 OPAQUE, 1 MASK, 2 BLEND
@@ -349,14 +374,13 @@ uniform float alpha_cutoff;
 uniform float opacity;        // < 1 draws the mesh see-through (x-ray)
 out vec4 color;
 
-vec3 to_linear(vec3 c) { return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(0.04045, c)); }
 vec3 to_srgb(vec3 c) {
     c = clamp(c, 0.0, 1.0);
     return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
 }
 
 void main() {
-    vec4 base = base_color;
+    vec4 base = v_color;
     if (has_texture == 1) base *= texture(base_texture, v_uv);
     if (alpha_mode == 1 && base.a < alpha_cutoff) discard;
     vec3 n = normalize(v_normal);
@@ -365,11 +389,12 @@ void main() {
     vec3 l = normalize(light_dir);
     float diff = max(dot(n, l), 0.0);
     float hemi = 0.5 + 0.5 * n.y;
-    vec3 ambient = to_linear(mix(vec3(0.16, 0.15, 0.15), vec3(0.42, 0.46, 0.52), hemi));
+    // the bones' ambient and rim colours, linearised once (pow per fragment costs on a software renderer)
+    vec3 ambient = mix(vec3(0.0222, 0.0194, 0.0194), vec3(0.147, 0.181, 0.233), hemi);
     vec3 h = normalize(l + v);
     float spec = pow(max(dot(n, h), 0.0), 48.0) * 0.12;
     float rim = pow(1.0 - max(dot(n, v), 0.0), 3.0) * 0.12;
-    vec3 lit = base.rgb * (ambient + 0.85 * diff) + vec3(spec) + rim * to_linear(vec3(0.75, 0.82, 1.0));
+    vec3 lit = base.rgb * (ambient + 0.85 * diff) + vec3(spec) + rim * vec3(0.522, 0.638, 1.0);
     float a = alpha_mode == 2 ? base.a : 1.0;
     color = vec4(to_srgb(lit), a * opacity);
 }
