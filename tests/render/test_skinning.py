@@ -25,9 +25,10 @@ REL = 1e-5
 
 @pytest.fixture(scope="module")
 def drawer(gl_ctx):
-    d = SkinnedMeshDrawer(gl_ctx)
-    yield d
-    d.release()
+    with gl_ctx:  # other test modules make their own contexts current
+        d = SkinnedMeshDrawer(gl_ctx)
+        yield d
+        d.release()
 
 
 # ------------------------------------------------------------------ independent CPU references
