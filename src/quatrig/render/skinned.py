@@ -16,7 +16,6 @@ from .skinning import (
     SKINNED_DRAW_VS,
     SKINNED_FS,
     TEXELS_PER_JOINT,
-    Material,
     influence_sets,
     skinned_vertex_shader,
 )
@@ -39,7 +38,9 @@ def mesh_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
     return acc / np.where(n > 0, n, 1.0)
 
 
-def _material(mesh) -> Material:
+def _material(mesh):
+    from ..mesh import Material
+
     m = getattr(mesh, "material", None)
     return Material() if m is None else m
 

@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import RenderError
 
 __all__ = [
-    "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "Material", "influence_sets", "mesh_skin_matrices",
+    "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "influence_sets", "mesh_skin_matrices",
     "mesh_skin_dualquats", "matrices_to_dualquats", "palette_texels", "lbs_points", "meshes_of", "bound_to", "body_of",
     "skinned_vertex_shader", "SKINNED_DRAW_VS", "SKINNED_FS",
 ]  # fmt: skip
@@ -45,18 +45,6 @@ PALETTE_WIDTH = 1024
 #: Most influence sets (of 4) one vertex may use: 3 attributes (position, normal, UV) + 2 per set ≤ 16.
 MAX_SETS = 6
 _SHIFT = PALETTE_WIDTH.bit_length() - 1  # i >> _SHIFT == i // PALETTE_WIDTH
-
-
-@dataclass(frozen=True)
-class Material:
-    """What the mesh shader needs of a material when a mesh carries none (the generated body)."""
-
-    base_color: tuple = (1.0, 1.0, 1.0, 1.0)
-    texture: np.ndarray | None = None
-    alpha_mode: str = "OPAQUE"
-    alpha_cutoff: float = 0.5
-    double_sided: bool = False
-    name: str = ""
 
 
 def influence_sets(joints, weights, max_sets: int = MAX_SETS) -> tuple[np.ndarray, np.ndarray]:
@@ -196,7 +184,7 @@ class _FileMesh:
     weights: np.ndarray
     inverse_bind: np.ndarray
     uvs: np.ndarray | None = None
-    material: Material | None = None
+    material: object = None
     name: str = ""
     node: int = -1
     primitive: int = 0

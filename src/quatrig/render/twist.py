@@ -18,7 +18,7 @@ import numpy as np
 
 from ..anim import FrameClip
 from ..skeleton import Skeleton
-from .skinning import Material, bound_to, lbs_points, matrices_to_dualquats, mesh_skin_matrices
+from .skinning import lbs_points, matrices_to_dualquats, mesh_skin_matrices
 
 __all__ = ["TwistDemo", "twist_demo", "twist_scene", "twist_curves", "arm_mesh", "arm_skeleton", "mesh_volume",
            "deform", "stripes", "TWIST_DEG", "BEND_DEG"]  # fmt: skip
@@ -56,8 +56,7 @@ def arm_mesh(skeleton: Skeleton, radius: float = 0.09, sides: int = 32, segments
     to the forearm (smoothstep, ½ each at the elbow).  With ``color``, the arm is textured with stripes along
     it (they wind around a twisted arm).  Returns a mesh bound in the rest pose.
     """
-    from ..mesh import SkinnedMesh, capsule
-    from .skinning import _FileMesh
+    from ..mesh import Material, SkinnedMesh, capsule
 
     world = skeleton.fk().positions
     a, b = world[0], world[2]
@@ -67,16 +66,14 @@ def arm_mesh(skeleton: Skeleton, radius: float = 0.09, sides: int = 32, segments
     w_fore = s * s * (3 - 2 * s)
     joints = np.tile([0, 1, 0, 0], (len(pos), 1))
     weights = np.stack([1.0 - w_fore, w_fore, np.zeros_like(s), np.zeros_like(s)], axis=1)
-    mesh = bound_to(SkinnedMesh(pos, nrm, tri, joints, weights), skeleton)
-    if color is None:
-        return mesh
-    axis = (b - a) / np.linalg.norm(b - a)
-    rel = pos - a - np.outer((pos - a) @ axis, axis)
-    u = (np.arctan2(rel[:, 2], rel[:, 1]) / (2 * np.pi)) % 1.0
-    uvs = np.stack([u, np.clip(along, 0, 1)], axis=1)
-    mat = Material(texture=stripes(color), name="stripes")
-    return _FileMesh(mesh.positions, mesh.normals, mesh.indices, mesh.joints, mesh.weights, mesh.inverse_bind,
-                     uvs, mat, name="arm")  # fmt: skip
+    extra = {}
+    if color is not None:
+        axis = (b - a) / np.linalg.norm(b - a)
+        rel = pos - a - np.outer((pos - a) @ axis, axis)
+        u = (np.arctan2(rel[:, 2], rel[:, 1]) / (2 * np.pi)) % 1.0
+        extra = {"uvs": np.stack([u, np.clip(along, 0, 1)], axis=1),
+                 "material": Material(texture=stripes(color), name="stripes")}  # fmt: skip
+    return SkinnedMesh.from_bind_pose(pos, nrm, tri, joints, weights, skeleton.fk(), name="arm", **extra)
 
 
 def mesh_volume(positions, indices) -> np.ndarray:
@@ -88,23 +85,15 @@ def mesh_volume(positions, indices) -> np.ndarray:
     >>> float(mesh_volume(p, [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))
     0.16666666666666666
     """
-    try:
-        from ..mesh import volume
-    except ImportError:
-        volume = None
-    if volume is not None:
-        return np.asarray(volume(positions, indices))
-    p = np.asarray(positions, dtype=np.float64)
-    t = np.asarray(indices, dtype=np.int64)
-    p0, p1, p2 = p[..., t[:, 0], :], p[..., t[:, 1], :], p[..., t[:, 2], :]
-    return np.einsum("...ti,...ti->...", p0, np.cross(p1, p2)) / 6.0
+    from ..mesh import volume
+
+    return np.asarray(volume(positions, indices))
 
 
 def deform(mesh, world_pose, method: str) -> np.ndarray:
-    """(..., V, 3) CPU-skinned positions: ``mesh.deform`` when the mesh has it, else numpy LBS / DQS (Kavan 2008,
-    signs aligned to the largest-weight influence)."""
-    if hasattr(mesh, "deform"):
-        return np.asarray(mesh.deform(world_pose, method=method))
+    """(..., V, 3) CPU-skinned positions, numpy LBS / DQS (Kavan 2008, signs aligned to the largest-weight
+    influence), for rigid inverse binds — the same numbers as ``mesh.deform`` (tested), without compiling its
+    numba kernels for a demo of a few hundred thousand vertex-frames."""
     m = mesh_skin_matrices(mesh, world_pose)
     j, w = np.asarray(mesh.joints), np.asarray(mesh.weights)
     used = np.any(w > 0, axis=0)  # influence columns that are zero everywhere add nothing

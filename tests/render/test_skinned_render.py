@@ -1,0 +1,163 @@
+"""Skinned meshes in pictures: sRGB textures, alpha modes, bones over the mesh, LBS vs DQS, the twist demo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quatrig
+from quatrig.anim import FrameClip
+from quatrig.mesh import Material, SkinnedMesh
+from quatrig.render.offscreen import OffscreenRenderer
+from quatrig.render.scene import Character, Scene
+from quatrig.skeleton import Skeleton
+from support import corpus_files
+
+pytestmark = pytest.mark.gl
+
+W, H = 160, 120
+
+
+@pytest.fixture(scope="module")
+def renderer(gl_ctx):
+    r = OffscreenRenderer((W, H), samples=0, ctx=gl_ctx)
+    yield r
+    r.release()
+
+
+def _srgb_to_linear(c):
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _card(material: Material, uvs=True):
+    """A 1 x 1 square facing +Z at height 1, bound to the one joint of a still clip."""
+    sk = Skeleton(["root"], [-1], [[0.0, 0.0, 0.0]])
+    pos = np.array([[-0.5, 0.5, 0.0], [0.5, 0.5, 0.0], [0.5, 1.5, 0.0], [-0.5, 1.5, 0.0]])
+    mesh = SkinnedMesh(pos, [[0, 0, 1]] * 4, [[0, 1, 2], [0, 2, 3]], [[0]] * 4, [[1.0]] * 4,
+                       inverse_bind=np.eye(4)[None], uvs=[[0, 1], [1, 1], [1, 0], [0, 0]] if uvs else None,
+                       material=material)  # fmt: skip
+    clip = FrameClip(sk, sk.rest_pose((2,)).rotations, fps=1)
+    scene = Scene([Character(clip, meshes=[mesh])], show_grid=False, show_shadows=False)
+    return scene
+
+
+def _shot(renderer, scene):
+    from quatrig.render.camera import Camera
+
+    cam = Camera(yaw=0.0, pitch=0.0, target=np.array([0.0, 1.0, 0.0]), distance=3.0)
+    return renderer.render(scene, 0.0, cam).astype(int)
+
+
+def _texture(rgba) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(np.array(rgba, np.uint8), (8, 8, 4)))
+
+
+def test_base_colour_texture_is_decoded_from_srgb(renderer):
+    srgb = np.array([128, 64, 200])
+    textured = _shot(renderer, _card(Material(texture=_texture([*srgb, 255]))))
+    factor = _shot(renderer, _card(Material(base_color=(*_srgb_to_linear(srgb / 255), 1.0))))
+    naive = _shot(renderer, _card(Material(base_color=(*(srgb / 255), 1.0))))
+    c = textured[H // 2, W // 2]
+    assert np.abs(c - factor[H // 2, W // 2]).max() <= 2  # texel decoded to linear, like the linear factor
+    assert np.abs(c - naive[H // 2, W // 2]).max() >= 20  # not taken as linear values
+    # texture x factor
+    half = _shot(renderer, _card(Material(base_color=(0.5, 0.5, 0.5, 1.0), texture=_texture([*srgb, 255]))))
+    assert np.all(half[H // 2, W // 2] < c)
+
+
+def test_alpha_mask_blend_and_double_sided(renderer):
+    empty = _shot(renderer, Scene([], show_grid=False, show_shadows=False))
+    tex = _texture([230, 40, 40, 255]).copy()
+    tex[:, :4, 3] = 0  # left half transparent
+    masked = _shot(renderer, _card(Material(texture=tex, alpha_mode="MASK", alpha_cutoff=0.5)))
+    left, right = (H // 2, W // 2 - 12), (H // 2, W // 2 + 12)
+    assert np.abs(masked[left] - empty[left]).max() <= 2
+    assert masked[right][0] > 1.5 * masked[right][1]
+    opaque = _shot(renderer, _card(Material(texture=tex, alpha_mode="OPAQUE")))
+    assert opaque[left][0] > 1.5 * opaque[left][1]  # OPAQUE ignores alpha
+    blended = _shot(renderer, _card(Material(base_color=(0.9, 0.1, 0.1, 0.5), alpha_mode="BLEND")))
+    full = _shot(renderer, _card(Material(base_color=(0.9, 0.1, 0.1, 1.0))))
+    b, f, e = blended[right], full[right], empty[right]
+    assert np.all(np.minimum(f, e) - 3 <= b) and np.all(b <= np.maximum(f, e) + 3) and abs(b[0] - f[0]) > 10
+    # seen from behind: culled unless double sided
+    from quatrig.render.camera import Camera
+
+    back = Camera(yaw=np.pi, pitch=0.0, target=np.array([0.0, 1.0, 0.0]), distance=3.0)
+    single = renderer.render(_card(Material(base_color=(0.9, 0.1, 0.1, 1.0))), 0.0, back).astype(int)
+    double = renderer.render(_card(Material(base_color=(0.9, 0.1, 0.1, 1.0), double_sided=True)), 0.0, back)
+    assert np.abs(single[H // 2, W // 2] - empty[H // 2, W // 2]).max() <= 2
+    assert double.astype(int)[H // 2, W // 2][0] > 1.5 * double.astype(int)[H // 2, W // 2][1]
+
+
+def _wave_body_scene(**kw):
+    from quatrig.anim.demos import wave
+
+    return Scene([Character(wave(fps=10), body=True)], show_shadows=False, show_grid=False, **kw)
+
+
+def test_body_bones_and_skinning_switches_change_the_picture(renderer):
+    scene = _wave_body_scene()
+    cam = scene.camera_for(W / H, times=[3.0])
+    body = renderer.render(scene, 3.0, cam).astype(int)
+    scene.show_bones = True
+    bones_over = renderer.render(scene, 3.0, cam).astype(int)
+    scene.show_bones, scene.show_meshes = False, False
+    bones_only = renderer.render(scene, 3.0, cam).astype(int)
+    scene.show_meshes, scene.skin = True, "lbs"
+    lbs = renderer.render(scene, 3.0, cam).astype(int)
+    assert np.mean(np.any(body != bones_over, -1)) > 0.002
+    assert np.mean(np.any(body != bones_only, -1)) > 0.005
+    assert np.any(body != lbs)  # the wave bends elbows: LBS and DQS differ a little
+    # framing: the mesh is inside the picture (framed by its sample vertices, not only the joints)
+    figure = np.any(np.abs(body - renderer.render(Scene([], show_grid=False, show_shadows=False), 3.0, cam)) > 8, -1)
+    assert not figure[0].any() and not figure[-1].any() and not figure[:, 0].any() and not figure[:, -1].any()
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb"])
+def test_corpus_characters_are_drawn_as_meshes(renderer, name):
+    files = [p for p in corpus_files("gltf") if p.name == name]
+    if not files:
+        pytest.skip(f"{name} is not in the corpus")
+    clip = quatrig.load(files[0])
+    scene = Scene([Character(clip, color="#ff1010")], show_grid=False, show_shadows=False)
+    assert scene.has_meshes
+    cam = scene.camera_for(W / H, times=[clip.start])
+    empty = renderer.render(Scene([], show_grid=False, show_shadows=False), 0.0, cam).astype(int)
+    mesh = np.any(np.abs(renderer.render(scene, clip.start, cam).astype(int) - empty) > 8, -1)
+    scene.show_meshes = False
+    bones = np.any(np.abs(renderer.render(scene, clip.start, cam).astype(int) - empty) > 8, -1)
+    assert mesh.mean() > 1.5 * bones.mean() > 0  # a body, not a stick figure
+
+
+def test_twist_demo_keeps_volume_with_dqs_and_not_with_lbs():
+    from quatrig.render.twist import twist_demo
+
+    d = twist_demo(fps=10)
+    (tl, td), (bl, bd) = d.extremes()["twist"], d.extremes()["bend"]
+    assert td >= 0.99 and tl < 0.9  # candy wrapper at 179 degrees of twist
+    assert bd >= 0.99 and bl < 0.97  # elbow bent 135 degrees
+    assert float(d.twist.max()) == pytest.approx(179.0) and float(d.bend.max()) == pytest.approx(135.0)
+    # the demo's numpy skinning is the library's CPU deform
+    from quatrig.render.twist import deform
+
+    sk = d.clip_lbs.skeleton
+    k = int(np.argmax(d.twist))
+    wp = sk.fk(sk.rest_pose()._replace(rotations=d.clip_lbs.rotations[k]))
+    for method in ("lbs", "dqs"):
+        assert np.allclose(deform(d.mesh, wp, method), d.mesh.deform(wp, method=method), atol=1e-12)
+
+
+def test_twist_scene_renders_side_by_side_with_volume_labels(renderer):
+    from quatrig.render.twist import twist_scene
+
+    scene, d = twist_scene()
+    assert [c.skin for c in scene.characters] == ["lbs", "dqs"]
+    t = float(d.times[np.argmax(d.twist)])
+    labels = scene.frame(t).labels
+    kept = d.kept_at(t)
+    assert f"{100 * kept[0]:.1f} %" in labels[0].text and f"{100 * kept[1]:.1f} %" in labels[1].text
+    img = renderer.render(scene, t, scene.camera_for(W / H)).astype(int)
+    orange = (img[..., 0] > img[..., 2] + 40).mean()
+    blue = (img[..., 2] > img[..., 0] + 40).mean()
+    assert orange > 0.005 and blue > 0.005
