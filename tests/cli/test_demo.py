@@ -69,3 +69,15 @@ def test_list_and_unknown(capsys):
     assert "wave" in names and "gimbal" in names
     assert main(["demo", "moonwalk"]) == 1
     assert "no demo 'moonwalk'" in capsys.readouterr().err
+
+
+def test_twist_demo_to_png_with_its_plot(tmp_path, capsys):
+    out = tmp_path / "twist.png"
+    assert main(["demo", "twist", "--out", str(out), "--size", "320x180", "--frames", "180:181", "-q"]) == 0
+    img = iio.imread(out)[..., :3].astype(int)
+    assert img.shape == (180, 320, 3)
+    assert (img[..., 0] > img[..., 2] + 40).mean() > 0.005 and (img[..., 2] > img[..., 0] + 40).mean() > 0.005
+    assert (tmp_path / "twist-curves.png").stat().st_size > 5000
+    assert "volume kept by LBS and DQS" in capsys.readouterr().out
+    names = (main(["demo", "--list"]), capsys.readouterr().out.split())[1]
+    assert "twist" in names

@@ -269,3 +269,53 @@ def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+@pytest.mark.window
+def test_k_and_b_keys_switch_skinning_and_bones(xvfb, tmp_path):
+    if shutil.which("xdotool") is None:
+        pytest.skip("xdotool is not installed (apt-get install xdotool)")
+    env = _env(xvfb)
+    cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--body", "--window-size", "320x240", "--paused",
+           "--quit-after", "90"]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def key(name: str) -> None:
+        subprocess.run(["xdotool", "search", "--name", "quatrig", "windowfocus", "key", name], env=env,
+                       capture_output=True, timeout=10)  # fmt: skip
+
+    def shot() -> np.ndarray:
+        before = set(tmp_path.glob("quatrig-*.png"))
+        deadline = time.time() + 20
+        while time.time() < deadline:
+            key("s")
+            time.sleep(0.4)
+            new = sorted(set(tmp_path.glob("quatrig-*.png")) - before)
+            if new:
+                time.sleep(0.2)
+                return _scene_part(new[0])
+        raise AssertionError("pressing S did not save a screenshot")
+
+    try:
+        _wait_for_window(env, proc)
+        for _ in range(8):  # to a pose with bent arms
+            key("Right")
+        time.sleep(0.3)
+        dqs = shot()
+        key("k")
+        time.sleep(0.3)
+        lbs = shot()
+        assert not np.array_equal(dqs, lbs)  # K: DQS -> LBS
+        key("k")
+        time.sleep(0.3)
+        assert np.array_equal(shot(), dqs)  # and back
+        key("b")
+        time.sleep(0.3)
+        assert np.mean(np.any(shot() != dqs, -1)) > 0.002  # B: the bones over the body
+        key("Escape")
+        proc.wait(15)
+        assert proc.returncode == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

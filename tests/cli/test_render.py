@@ -170,3 +170,38 @@ def test_animation_all_renders_every_glTF_animation_side_by_side(tmp_path, capsy
     assert len(orange_cols(both)) > 10 and orange_cols(both).min() > blue.max()  # a second one, to its right
     assert main(["render", str(glb), "-o", str(tmp_path / "x.png"), "--animation", "C"]) == 1
     assert "no animation named 'C'" in capsys.readouterr().err
+
+
+def _figure_pixels(path: Path, ref: Path) -> int:
+    a, b = iio.imread(path)[..., :3].astype(int), iio.imread(ref)[..., :3].astype(int)
+    return int(np.sum(np.abs(a - b).max(-1) > 8))
+
+
+def test_body_and_bones_on_a_bvh(tmp_path, capsys):
+    """--body puts the generated body on a file without a mesh; --bones draws the skeleton over it."""
+    outs = {}
+    for name, extra in (("bones", []), ("body", ["--body"]), ("both", ["--body", "--bones"]),
+                        ("lbs", ["--body", "--skin", "lbs"])):  # fmt: skip
+        outs[name] = tmp_path / f"{name}.png"
+        argv = ["render", str(FIXTURE), "--frame", "8", "--size", "240x180", "-q", "-o", str(outs[name]), *extra]
+        assert main(argv) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert _figure_pixels(outs["body"], outs["bones"]) > 200  # a body, not the octahedral bones
+    assert _figure_pixels(outs["both"], outs["body"]) > 50  # the bones drawn over it
+    assert _figure_pixels(outs["lbs"], outs["body"]) > 0  # LBS is not DQS where the arms bend
+
+
+def test_skin_option_is_checked(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["render", str(FIXTURE), "-o", "x.png", "--skin", "cubic"])
+    assert e.value.code == 2 and "--skin" in capsys.readouterr().err
+
+
+def test_gltf_meshes_by_default_and_no_mesh(tmp_path):
+    files = corpus_files("gltf", "CesiumMan.glb")
+    if not files:
+        pytest.skip("CesiumMan.glb is not in the corpus")
+    mesh, bones = tmp_path / "mesh.png", tmp_path / "bones.png"
+    assert main(["render", str(files[0]), "--size", "240x180", "-q", "-o", str(mesh)]) == 0
+    assert main(["render", str(files[0]), "--size", "240x180", "-q", "--no-mesh", "-o", str(bones)]) == 0
+    assert _figure_pixels(mesh, bones) > 500
