@@ -207,9 +207,11 @@ def twist_scene(demo: TwistDemo | None = None, show_bones: bool = True):
     d = demo if demo is not None else twist_demo()
     lbs_col, dqs_col = "#f28e2b", "#4c9be8"
     sk = d.clip_lbs.skeleton
-    scene = Scene([Character(d.clip_lbs, color=lbs_col, meshes=[arm_mesh(sk, color=lbs_col)], skin="lbs"),
-                   Character(d.clip_dqs, color=dqs_col, meshes=[arm_mesh(sk, color=dqs_col)], skin="dqs")],
-                  show_bones=show_bones, title="candy wrapper: LBS vs DQS")  # fmt: skip
+    arms = [
+        Character(d.clip_lbs, color=lbs_col, meshes=[arm_mesh(sk, color=lbs_col)], skin="lbs", thickness=2.5),
+        Character(d.clip_dqs, color=dqs_col, meshes=[arm_mesh(sk, color=dqs_col)], skin="dqs", thickness=2.5),
+    ]
+    scene = Scene(arms, show_bones=show_bones, title="candy wrapper: LBS vs DQS")
     x_l = float(d.clip_lbs.translations[0, 0, 0]) + 0.5
     x_d = float(d.clip_dqs.translations[0, 0, 0]) + 0.5
 
