@@ -48,7 +48,7 @@ def _material(mesh):
 class GpuMesh:
     """One skinned mesh's vertex buffers, index buffer and base colour texture in one context."""
 
-    def __init__(self, ctx, mesh) -> None:
+    def __init__(self, ctx, mesh, software: bool = False) -> None:
         import moderngl
 
         pos = np.asarray(mesh.positions, dtype=np.float64)
@@ -88,6 +88,7 @@ class GpuMesh:
                 self.buffers["dqs_normal"] = ctx.buffer(np.ascontiguousarray(dn, f32).tobytes())
         self.index = ctx.buffer(np.ascontiguousarray(idx, np.uint32).tobytes())
         self.texture = None
+        self.decode_in_shader = False
         tex = getattr(mat, "texture", None)
         if tex is not None and self.has_uvs:
             img = np.ascontiguousarray(np.asarray(tex, dtype=np.uint8))
@@ -95,7 +96,11 @@ class GpuMesh:
                 raise RenderError(f"expected a base colour texture of shape (H, W, 4) uint8, got {img.shape}")
             h, w = img.shape[:2]
             # glTF's first image row is v = 0, and so is OpenGL's first uploaded row: no flip
-            t = ctx.texture((w, h), 4, img.tobytes(), internal_format=_SRGB8_ALPHA8)
+            # an sRGB texture decodes every texel before filtering: exact, free on a GPU, but it costs ~1.7x the
+            # whole frame on llvmpipe — there the texture is plain RGBA8 and the shader decodes after filtering
+            self.decode_in_shader = software
+            fmt = {} if software else {"internal_format": _SRGB8_ALPHA8}
+            t = ctx.texture((w, h), 4, img.tobytes(), **fmt)
             t.build_mipmaps()
             t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
             t.repeat_x = t.repeat_y = True
@@ -164,6 +169,9 @@ class SkinnedMeshDrawer:
         self.palette = None
         self._palette_rows = 0
         self._white = ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
+        renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
+        #: a software renderer (llvmpipe): sRGB textures are decoded in the shader, after filtering
+        self.software = any(k in renderer for k in ("llvmpipe", "softpipe", "swrast", "software"))
 
     @property
     def draw_program(self):
@@ -183,7 +191,7 @@ class SkinnedMeshDrawer:
         """The uploaded buffers of ``mesh`` (made on first use)."""
         entry = self._meshes.get(id(mesh))
         if entry is None:
-            entry = self._meshes[id(mesh)] = (mesh, GpuMesh(self.ctx, mesh))
+            entry = self._meshes[id(mesh)] = (mesh, GpuMesh(self.ctx, mesh, self.software))
         return entry[1]
 
     def upload_palettes(self, palettes) -> list[int]:
@@ -274,7 +282,7 @@ class SkinnedMeshDrawer:
                 prog["alpha_mode"].value = g.alpha_mode
                 prog["alpha_cutoff"].value = g.alpha_cutoff
                 (g.texture if g.texture is not None else self._white).use(2)
-                prog["has_texture"].value = 1 if g.texture is not None else 0
+                prog["has_texture"].value = (2 if g.decode_in_shader else 1) if g.texture is not None else 0
                 if g.double_sided or see_through:
                     ctx.disable(moderngl.CULL_FACE)
                 else:

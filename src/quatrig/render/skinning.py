@@ -355,7 +355,7 @@ in vec2 v_uv;
 flat in vec4 v_color;         // base colour factor, linear RGBA
 uniform vec3 eye;
 uniform vec3 light_dir;
-uniform int has_texture;
+uniform int has_texture;     // 0 none, 1 sRGB texture, 2 sRGB values in a plain texture
 uniform sampler2D base_texture;
 uniform int alpha_mode;       // 0 OPAQUE, 1 MASK, 2 BLEND
 uniform float alpha_cutoff;
@@ -369,7 +369,11 @@ vec3 to_srgb(vec3 c) {
 
 void main() {
     vec4 base = v_color;
-    if (has_texture == 1) base *= texture(base_texture, v_uv);
+    if (has_texture == 1) base *= texture(base_texture, v_uv);     // an sRGB texture: decoded by the sampler
+    if (has_texture == 2) {                                        // plain RGBA8 holding sRGB: decode here
+        vec4 t = texture(base_texture, v_uv);
+        base *= vec4(mix(t.rgb / 12.92, pow((t.rgb + 0.055) / 1.055, vec3(2.4)), step(0.04045, t.rgb)), t.a);
+    }
     if (alpha_mode == 1 && base.a < alpha_cutoff) discard;
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
