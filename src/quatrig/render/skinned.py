@@ -14,9 +14,9 @@ from ..errors import RenderError
 from .skinning import (
     PALETTE_WIDTH,
     SKINNED_DRAW_VS,
-    SKINNED_FS,
     TEXELS_PER_JOINT,
     influence_sets,
+    skinned_fragment_shader,
     skinned_vertex_shader,
 )
 
@@ -102,12 +102,12 @@ class GpuMesh:
             fmt = {} if software else {"internal_format": _SRGB8_ALPHA8}
             t = ctx.texture((w, h), 4, img.tobytes(), **fmt)
             t.build_mipmaps()
-            t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
             t.repeat_x = t.repeat_y = True
-            try:
+            if software:  # llvmpipe: anisotropic filtering doubled the frame time, trilinear cost 10 % more
+                t.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
+            else:
+                t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
                 t.anisotropy = 8.0
-            except Exception:  # pragma: no cover - drivers without the extension
-                pass
             self.texture = t
         self._vaos: dict = {}
         self._slots: list[dict] = []
@@ -173,12 +173,14 @@ class SkinnedMeshDrawer:
         #: a software renderer (llvmpipe): sRGB textures are decoded in the shader, after filtering
         self.software = any(k in renderer for k in ("llvmpipe", "softpipe", "swrast", "software"))
 
-    @property
-    def draw_program(self):
-        """The program drawing skinned vertices (instanced: a model matrix and a colour per character)."""
-        if "draw" not in self._programs:
-            self._programs["draw"] = self.ctx.program(vertex_shader=SKINNED_DRAW_VS, fragment_shader=SKINNED_FS)
-        return self._programs["draw"]
+    def draw_program(self, mask: bool = False):
+        """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
+        ``mask``: the variant with the alpha-cutoff discard."""
+        key = ("draw", bool(mask))
+        if key not in self._programs:
+            self._programs[key] = self.ctx.program(vertex_shader=SKINNED_DRAW_VS,
+                                                   fragment_shader=skinned_fragment_shader(mask))  # fmt: skip
+        return self._programs[key]
 
     def capture_program(self, n_sets: int):
         """The drawing vertex shader itself, compiled to capture ``v_world`` and ``v_normal``."""
@@ -251,18 +253,23 @@ class SkinnedMeshDrawer:
             g = self.gpu(mesh)
             k = used.get(id(g), 0)
             used[id(g)] = k + 1
-            slot = g.slot(ctx, k, self.draw_program)
+            slot = g.slot(ctx, k, self.draw_program(g.alpha_mode == 1))
             prog = self.capture_program(g.n_sets)
             self._set_common(prog, base, dqs, np.eye(4))
             g.tf_vao(ctx, prog, dqs).transform(slot["out"], mode=moderngl.POINTS, vertices=g.n_vertices)
             skinned.append((g, slot, inst))
         # pass 2: draw the skinned vertices, instanced
-        prog = self.draw_program
-        prog["view_proj"].write(np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes())
-        prog["eye"].value = tuple(float(x) for x in eye)
-        prog["light_dir"].value = tuple(float(x) for x in light_dir)
-        prog["opacity"].value = float(opacity)
-        prog["base_texture"].value = 2
+        vp = np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes()
+        for mask in {g.alpha_mode == 1 for g, _, _ in skinned}:
+            prog = self.draw_program(mask)
+            prog["view_proj"].write(vp)
+            prog["eye"].value = tuple(float(x) for x in eye)
+            prog["light_dir"].value = tuple(float(x) for x in light_dir)
+            prog["opacity"].value = float(opacity)
+            if prog.get("base_texture", None) is not None:
+                prog["base_texture"].value = 2
+        eye_pos = np.asarray(eye, dtype=np.float64)
+        skinned.sort(key=lambda job: min(float(np.sum((np.asarray(m)[:3, 3] - eye_pos) ** 2)) for m, _ in job[2]))
         ctx.enable(moderngl.DEPTH_TEST)
         fbo = ctx.fbo
         see_through = opacity < 1.0
@@ -271,6 +278,9 @@ class SkinnedMeshDrawer:
                 blended = g.alpha_mode == 2 or see_through
                 if blended != blend_pass:
                     continue
+                prog = self.draw_program(g.alpha_mode == 1)
+                # near to far: hidden fragments fail the early depth test instead of being shaded
+                inst = sorted(inst, key=lambda mc: float(np.sum((np.asarray(mc[0])[:3, 3] - eye_pos) ** 2)))
                 data = np.empty((len(inst), 20), dtype=np.float32)
                 for r, (model, colour) in enumerate(inst):
                     data[r, :16] = np.asarray(model, dtype=np.float64).T.reshape(16)
@@ -279,10 +289,12 @@ class SkinnedMeshDrawer:
                 if len(raw) > slot["inst"].size:
                     slot["inst"].orphan(max(len(raw), 2 * slot["inst"].size))
                 slot["inst"].write(raw)
+                if g.alpha_mode == 1:
+                    prog["alpha_cutoff"].value = g.alpha_cutoff
                 prog["alpha_mode"].value = g.alpha_mode
-                prog["alpha_cutoff"].value = g.alpha_cutoff
                 (g.texture if g.texture is not None else self._white).use(2)
-                prog["has_texture"].value = (2 if g.decode_in_shader else 1) if g.texture is not None else 0
+                if prog.get("has_texture", None) is not None:
+                    prog["has_texture"].value = (2 if g.decode_in_shader else 1) if g.texture is not None else 0
                 if g.double_sided or see_through:
                     ctx.disable(moderngl.CULL_FACE)
                 else:

@@ -35,7 +35,7 @@ from ..errors import RenderError
 __all__ = [
     "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "influence_sets", "mesh_skin_matrices",
     "mesh_skin_dualquats", "matrices_to_dualquats", "palette_texels", "lbs_points", "meshes_of", "bound_to", "body_of",
-    "skinned_vertex_shader", "SKINNED_DRAW_VS", "SKINNED_FS",
+    "skinned_vertex_shader", "SKINNED_DRAW_VS", "SKINNED_FS", "skinned_fragment_shader",
 ]  # fmt: skip
 
 #: Texels of the palette texture per joint: 3 rows of the skin matrix, the dual quaternion's real and dual part.
@@ -323,6 +323,12 @@ void main() {{
 """
 
 
+def skinned_fragment_shader(mask: bool) -> str:
+    """:data:`SKINNED_FS`, with the alpha-cutoff ``discard`` only when ``mask`` (glTF alphaMode MASK)."""
+    head = "#version 330 core\n"
+    return SKINNED_FS.replace(head, head + "#define ALPHA_MASK\n", 1) if mask else SKINNED_FS
+
+
 # Drawing skinned vertices (already skinned by transform feedback), instanced: per character a model matrix
 # (placement: offset and uniform scale) and a colour (the base colour factor, linear).
 SKINNED_DRAW_VS = """#version 330 core
@@ -357,7 +363,7 @@ uniform vec3 eye;
 uniform vec3 light_dir;
 uniform int has_texture;     // 0 none, 1 sRGB texture, 2 sRGB values in a plain texture
 uniform sampler2D base_texture;
-uniform int alpha_mode;       // 0 OPAQUE, 1 MASK, 2 BLEND
+uniform int alpha_mode;       // 0 OPAQUE, 1 MASK (compiled with ALPHA_MASK), 2 BLEND
 uniform float alpha_cutoff;
 uniform float opacity;        // < 1 draws the mesh see-through (x-ray)
 out vec4 color;
@@ -374,7 +380,9 @@ void main() {
         vec4 t = texture(base_texture, v_uv);
         base *= vec4(mix(t.rgb / 12.92, pow((t.rgb + 0.055) / 1.055, vec3(2.4)), step(0.04045, t.rgb)), t.a);
     }
-    if (alpha_mode == 1 && base.a < alpha_cutoff) discard;
+#ifdef ALPHA_MASK
+    if (base.a < alpha_cutoff) discard;   // only in the MASK variant: a discard anywhere disables early depth tests
+#endif
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
     vec3 v = normalize(eye - v_world);
