@@ -69,6 +69,7 @@ def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720
     scene.precompute(times)
     r.render(scene, 0.0, cam)  # warm up: shaders, buffers, the cached background
     out = {}
+    cpu0 = time.process_time()
     for read in (False, True):
         dts = []
         for t in times:
@@ -80,6 +81,9 @@ def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720
                 r.ctx.finish()
             dts.append(time.perf_counter() - t0)
         out["read" if read else "draw"] = np.array(dts)
+    # CPU time of this process per frame (Python + llvmpipe's threads): what the frames cost, however loaded
+    # the machine is (wall-clock fps on 2 busy cores swing 3x between runs; this moves by ~10 %)
+    out["cpu"] = (time.process_time() - cpu0) / (2 * len(times))
     r.release()
     return out
 
@@ -111,7 +115,7 @@ def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"GPU-skinned meshes, 1280x720, default samples ({default}); load average {load:.1f}")
     print(f"{'mesh':>10} {'chars':>5} {'skin':>5} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} {'(best)':>7} "
-          f"{'target':>7} {'ratio':>6} {'ms/frame':>9}")  # fmt: skip
+          f"{'target':>7} {'ratio':>6} {'ms/frame':>9} {'CPU ms':>7}")  # fmt: skip
     for what, n_chars, target in (("CesiumMan", 1, 60.0), ("CesiumMan", 20, 30.0), ("body", 1, 60.0),
                                   ("body", 20, 30.0)):  # fmt: skip
         for skin in ("dqs", "lbs"):
@@ -122,9 +126,9 @@ def main() -> None:
             d, r = m["draw"], m["read"]
             fd, fr = 1 / np.median(d), 1 / np.median(r)
             print(f"{what:>10} {n_chars:>5} {skin:>5} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} {1 / r.min():>7.1f} "
-                  f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f}")  # fmt: skip
+                  f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f} {m['cpu'] * 1e3:>7.1f}")  # fmt: skip
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"load average at the end: {load:.1f}")
+    print(f"load average at the end: {load:.1f}; CPU ms = this process's CPU time per frame (all its threads)")
 
 
 if __name__ == "__main__":
