@@ -117,6 +117,9 @@ def save_plot(name: str, data, path: Path, force: bool) -> Path:
     plot.use_agg()
     fig = SCENE_DEMOS[name].plot(data)
     fig.savefig(path, dpi=100)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
     return path
 
 

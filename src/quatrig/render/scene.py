@@ -686,13 +686,18 @@ class Scene:
             # the shadows above come from every bone; hidden bones are dropped from the drawn instances only
             bm, bc, jm, jc = bm[bmode > 0], bc[bmode > 0], jm[jmode > 0], jc[jmode > 0]
             bone_front, joint_front = bmode[bmode > 0] == 2, jmode[jmode > 0] == 2
-            if bone_front.any() or joint_front.any():  # light, thin bones over the mesh (it stays visible)
+            if bone_front.any() or joint_front.any():  # thin bones over the mesh (it stays visible)
                 bm, jm, bc, jc = bm.copy(), jm.copy(), bc.copy(), jc.copy()
                 bm[bone_front, :3, 0] *= 0.4
                 bm[bone_front, :3, 2] *= 0.4
                 jm[joint_front, :3, :3] *= 0.5
-                bc[bone_front, :3] = 0.55 + 0.45 * bc[bone_front, :3]
-                jc[joint_front, :3] = 0.7 + 0.3 * jc[joint_front, :3]
+                # over a mesh drawn in the figure's colour (the body) the bones are lighter; over a textured
+                # or coloured mesh they keep the figure's colour
+                plain = np.array([bool(ch.meshes) and all(_plain(m) for m in ch.meshes) for ch in self.characters])
+                lb = bone_front & plain[lay.bone_char[keep][bmode > 0]]
+                lj = joint_front & plain[lay.joint_char[jmode > 0]]
+                bc[lb, :3] = 0.55 + 0.45 * bc[lb, :3]
+                jc[lj, :3] = 0.7 + 0.3 * jc[lj, :3]
         else:
             bm, bc, jm, jc, sh = (np.zeros((0, 4, 4)), np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 4)),
                                   np.zeros((0, 7)))  # fmt: skip
