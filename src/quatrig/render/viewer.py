@@ -228,8 +228,11 @@ class Viewer:
         line1 = (f"frame {min(p.frame, p.n_frames - 1):>5d}/{p.n_frames - 1}   {p.time - p.start:6.2f} s / "
                  f"{p.duration:.2f} s   clip {p.fps:.4g} fps   draw {self._render_fps:5.1f} fps   "
                  f"{p.speed:g}x   {state}{'   loop' if p.loop else ''}")  # fmt: skip
-        if self.scene.has_meshes and self.scene.show_meshes:
-            line1 += f"   skin {self.scene.skin.upper()}{'   bones' if self.scene.show_bones else ''}"
+        sc = self.scene
+        if sc.has_meshes and sc.show_meshes:  # K switches the figures that follow the scene's method
+            if any(ch.meshes and ch.skin is None for ch in sc.characters):
+                line1 += f"   skin {sc.skin.upper()}"
+            line1 += "   bones" if sc.show_bones else ""
         white, grey = (0.95, 0.96, 0.98, 1.0), (0.70, 0.74, 0.80, 1.0)
         items = [((14 * s, 12 * s, 0), line1, white, int(15 * s), "left", (0, 0)),
                  ((14 * s, 33 * s, 0), HELP, grey, int(12 * s), "left", (0, 0))]  # fmt: skip
