@@ -116,6 +116,12 @@ class Character:
         self.hidden = reference_joints(self.parents, first, self.size)
         if self.hidden.any():
             self.size = float(max(np.ptp(first[~self.hidden], axis=0).max(), 1e-3))
+        if self.meshes:  # a skinned figure is as big as its mesh (whose joints may all sit in one spot)
+            r, p = self.raw_at(np.array([self.clip.start]))
+            pts = self.mesh_points(r, p)[0]
+            pts = pts[np.all(np.isfinite(pts), axis=1)]
+            if len(pts):
+                self.size = float(max(self.size, np.ptp(pts, axis=0).max()))
 
     def wrap(self, times) -> np.ndarray:
         """Clip times of scene ``times``: wrapped past the end when looping (the end itself shows the last frame)."""

@@ -57,6 +57,9 @@ class GpuMesh:
             idx = np.arange(len(pos) - len(pos) % 3)
         nrm = getattr(mesh, "normals", None)
         nrm = mesh_normals(pos, idx) if nrm is None else np.asarray(nrm, dtype=np.float64)
+        missing = ~(np.linalg.norm(nrm, axis=1) > 0.5)  # zero (absent) or NaN normals: smooth ones instead
+        if missing.any():
+            nrm = np.where(missing[:, None], mesh_normals(pos, idx), nrm)
         uvs = getattr(mesh, "uvs", None)
         joints, weights = influence_sets(mesh.joints, mesh.weights)
         self.n_sets = joints.shape[1] // 4
