@@ -100,7 +100,7 @@ def main() -> None:
     print(f"offscreen rendering, 1280x720, {renderer}; load average {load:.1f} on {os.cpu_count()} cores")
     print(f"default --samples here: {default}; fps = 1 / median frame time (best = 1 / fastest frame)")
     head = f"{'characters':>10} {'MSAA':>5} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} {'(best)':>7} {'target':>7}"
-    print(head + f" {'ratio':>6} {'ms/frame':>9}")
+    print(head + f" {'ratio':>6} {'ms/frame':>9} {'CPU ms':>7}")
     for n_chars, target in ((1, 60.0), (20, 30.0)):
         for samples in sorted({default, 4}):
             m = measure(n_chars, samples)
@@ -108,7 +108,7 @@ def main() -> None:
             fd, fr = 1 / np.median(d), 1 / np.median(r)
             label = f"{samples}{'*' if samples == default else ''}"
             print(f"{n_chars:>10} {label:>5} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} {1 / r.min():>7.1f} "
-                  f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f}")  # fmt: skip
+                  f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f} {m['cpu'] * 1e3:>7.1f}")  # fmt: skip
 
     print("* = the default")
     print()
