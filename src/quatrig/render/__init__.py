@@ -4,6 +4,9 @@ Names are imported lazily so ``import quatrig.render`` does not load OpenGL unti
 
     from quatrig.render import render_file, render_image, Scene, Character
     render_file(clip, "walk.mp4", size=(1280, 720))
+
+A clip's skinned meshes (``clip.meshes``) are drawn GPU-skinned (DQS or LBS, :mod:`quatrig.render.skinning`);
+``Character(clip, body=True)`` puts the generated body on a skeleton without one.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import importlib
 __all__ = [
     "Camera", "Scene", "Character", "Path", "Label", "PALETTE", "Renderer", "OffscreenRenderer",
     "FrameWriter", "render_image", "render_file", "camera_from_spec", "create_offscreen_context",
-    "has_display", "Player", "Viewer", "play", "gimbal_scene",
+    "has_display", "Player", "Viewer", "play", "gimbal_scene", "twist_scene", "twist_demo", "SkinnedMeshDrawer",
 ]  # fmt: skip
 
 _WHERE = {
@@ -21,7 +24,8 @@ _WHERE = {
     "PALETTE": "scene", "Renderer": "renderer", "OffscreenRenderer": "offscreen", "FrameWriter": "video",
     "render_image": "output", "render_file": "output", "camera_from_spec": "output",
     "create_offscreen_context": "context", "has_display": "context", "Player": "player", "Viewer": "viewer",
-    "play": "viewer", "gimbal_scene": "gimbal",
+    "play": "viewer", "gimbal_scene": "gimbal", "twist_scene": "twist", "twist_demo": "twist",
+    "SkinnedMeshDrawer": "skinned",
 }  # fmt: skip
 
 
