@@ -188,3 +188,23 @@ def test_corpus_meshes_gpu_equals_cpu(drawer, name):
             wp = clip.fk([t])
             for mesh in meshes:
                 _check(drawer, mesh, WorldPose(wp.rotations[0], wp.positions[0]))
+
+
+def test_influence_sets_keep_every_weighted_joint():
+    """Sorted, renormalised, zero columns dropped, padded to 4: the same weighted joint sums as the input."""
+    rng = np.random.default_rng(3)
+    joints = rng.integers(0, 30, (200, 11))
+    weights = rng.uniform(0, 1, (200, 11)) * (rng.uniform(size=(200, 11)) < 0.6)
+    weights[:, 7] = 0.0  # a column unused everywhere
+    weights[5] = 0.0  # a vertex with no weight: its first joint, weight 1
+    j, w = skinning.influence_sets(joints, weights)
+    assert j.dtype == np.int32 and w.dtype == np.float32 and j.shape[1] % 4 == 0 and j.shape[1] <= 12
+    assert np.all(np.diff(w, axis=1) <= 0)  # largest first
+    values = rng.normal(size=30)
+    expect = np.sum(weights * values[joints], axis=1) / np.maximum(weights.sum(1), 1e-300)
+    zero = weights.sum(1) == 0  # row 5, and any other the random draw left empty
+    expect[zero] = values[joints[zero, 0]]
+    assert np.allclose(np.sum(w * values[j], axis=1), expect, atol=1e-6)
+    # the pivot (influence 0) is the first largest weight, as mesh.pivots
+    first_max = np.argmax(np.where(weights.sum(1, keepdims=True) > 0, weights, np.eye(11)[0]), axis=1)
+    assert np.array_equal(j[:, 0], joints[np.arange(200), first_max])
