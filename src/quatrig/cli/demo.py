@@ -73,7 +73,7 @@ def register(sub) -> None:
         "demo",
         help="show a built-in demo (window, or quatrig-demo.mp4 with no display)",
         description="Play a built-in demo in a window. Names: the choreographies of quatrig.anim.demos "
-        "(e.g. wave: the generated body with its bones), "
+        "(e.g. wave: the generated body with its bones); "
         + "; ".join(f"'{k}' ({v.description})" for k, v in SCENE_DEMOS.items())
         + ". A demo with a plot writes it beside a rendered video (NAME-curves.png) or to --plot. "
         "With no display and no --out the demo is rendered to quatrig-demo.mp4 (quatrig-demo-NAME.mp4) in the "
@@ -82,7 +82,8 @@ def register(sub) -> None:
     )
     p.add_argument("name", nargs="?", default="wave", metavar="NAME", help="demo name (default wave; see above)")
     p.add_argument("-o", "--out", metavar="OUT", help="render to .mp4/.gif/.png instead of opening a window")
-    p.add_argument("--plot", metavar="PNG", help="gimbal, twist: where to save the plot (default: beside the video)")
+    plotted = ", ".join(k for k, v in SCENE_DEMOS.items() if v.plot is not None)
+    p.add_argument("--plot", metavar="PNG", help=f"{plotted}: where to save the plot (default: beside the video)")
     p.add_argument("--list", action="store_true", help="list the demo names and exit")
     add_window_options(p)
     add_view_options(p)
