@@ -204,7 +204,8 @@ class GpuMesh:
 
 
 class SkinnedMeshDrawer:
-    """Draws skinned meshes in one context: programs per influence-set count, mesh cache, palette texture."""
+    """Draws skinned meshes in one context: the skinning programs (one per influence-set count, run by transform
+    feedback), the drawing programs, the uploaded meshes and the palette texture."""
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
@@ -228,7 +229,8 @@ class SkinnedMeshDrawer:
         return self._programs[key]
 
     def capture_program(self, n_sets: int):
-        """The drawing vertex shader itself, compiled to capture ``v_world`` and ``v_normal``."""
+        """The skinning vertex shader for ``n_sets`` influence sets, capturing ``v_world`` and ``v_normal`` by
+        transform feedback — what every frame draws, and what :meth:`capture` reads back."""
         if n_sets not in self._capture:
             self._capture[n_sets] = self.ctx.program(vertex_shader=skinned_vertex_shader(n_sets),
                                                      varyings=["v_world", "v_normal"])  # fmt: skip
@@ -269,7 +271,7 @@ class SkinnedMeshDrawer:
         prog["skin_dqs"].value = 1 if dqs else 0
         prog["model"].write(np.ascontiguousarray(np.asarray(model, np.float32).T).tobytes())
 
-    def draw(self, items, view_proj: np.ndarray, eye, light_dir, flip: bool = False, opacity: float = 1.0) -> None:
+    def draw(self, items, view_proj: np.ndarray, eye, light_dir, opacity: float = 1.0) -> None:
         """Draw ``items``: (mesh, palette (J, 5, 4), model (4, 4), colour (4,) linear or None, dqs bool).
 
         Two passes.  Skinning: each distinct (mesh, palette, method) is skinned once by transform feedback —
@@ -358,7 +360,7 @@ class SkinnedMeshDrawer:
     def capture(self, mesh, palette: np.ndarray, dqs: bool, model=None) -> tuple[np.ndarray, np.ndarray]:
         """GPU-skinned world positions (V, 3) and unit normals (V, 3), read back by transform feedback.
 
-        Runs the drawing vertex shader once per vertex (points, no rasterisation) with ``palette``.
+        Runs the skinning pass of :meth:`draw` (the same program and vertex array) with ``palette``.
         """
         import moderngl
 
