@@ -29,8 +29,9 @@ def _scene(n_chars: int):
     return scene, clip
 
 
-def _skinned_scene(n_chars: int, what: str, skin: str):
-    """``n_chars`` CesiumMan (the corpus file) or generated bodies on the wave demo, side by side."""
+def _skinned_scene(n_chars: int, what: str, skin: str, distinct: bool = False):
+    """``n_chars`` CesiumMan (the corpus file) or generated bodies on the wave demo, side by side; all in the
+    same pose (skinned once, drawn instanced), or each in its own (``distinct``: one skinning pass each)."""
     import quatrig
     from quatrig.anim.demos import DEMOS
     from quatrig.render.scene import Character, Scene
@@ -48,15 +49,24 @@ def _skinned_scene(n_chars: int, what: str, skin: str):
     proto = Character(clip, body=what == "body")
     scene = Scene(skin=skin)
     step = 1.2 * proto.size
+    clips = [clip] * n_chars
+    if distinct:  # every figure in its own pose: the same motion, each shifted in time by a few frames
+        from quatrig.anim import FrameClip
+
+        frames = clip.to_frames(30.0)
+        clips = [FrameClip(frames.skeleton, np.roll(frames.rotations, 3 * k, axis=0),
+                           np.roll(frames.translations, 3 * k, axis=0), fps=30.0) for k in range(n_chars)]  # fmt: skip
+        clip = clips[0]
     for k in range(n_chars):
-        scene.add(Character(clip, meshes=proto.meshes, offset=((k % 5) * step, 0.0, (k // 5) * step)))
+        scene.add(Character(clips[k], meshes=proto.meshes, offset=((k % 5) * step, 0.0, (k // 5) * step)))
     return scene, clip
 
 
 def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720), skinned=None) -> dict:
     """Per-frame times (seconds) of drawing, and of drawing plus reading back, at ``samples``.
 
-    ``skinned``: (what, skin) — 'CesiumMan' or 'body' meshes skinned by 'dqs' or 'lbs'; None: bones only.
+    ``skinned``: (what, skin, distinct) — 'CesiumMan' or 'body' meshes skinned by 'dqs' or 'lbs', each figure in
+    its own pose or not; None: bones only.
     """
     from quatrig.render.offscreen import OffscreenRenderer
 
@@ -116,19 +126,24 @@ def main() -> None:
     print(f"GPU-skinned meshes, 1280x720, default samples ({default}); load average {load:.1f}")
     print(f"{'mesh':>10} {'chars':>5} {'skin':>5} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} {'(best)':>7} "
           f"{'target':>7} {'ratio':>6} {'ms/frame':>9} {'CPU ms':>7}")  # fmt: skip
-    for what, n_chars, target in (("CesiumMan", 1, 60.0), ("CesiumMan", 20, 30.0), ("body", 1, 60.0),
-                                  ("body", 20, 30.0)):  # fmt: skip
+    rows = (("CesiumMan", 1, 60.0, False), ("CesiumMan", 20, 30.0, False), ("CesiumMan", 20, 30.0, True),
+            ("body", 1, 60.0, False), ("body", 20, 30.0, False), ("body", 20, 30.0, True))  # fmt: skip
+    for what, n_chars, target, distinct in rows:
         for skin in ("dqs", "lbs"):
-            m = measure(n_chars, default, frames=60, skinned=(what, skin))
+            m = measure(n_chars, default, frames=60, skinned=(what, skin, distinct))
             if not m:
                 print(f"{what:>10} (not in the corpus: skipped)")
                 break
             d, r = m["draw"], m["read"]
             fd, fr = 1 / np.median(d), 1 / np.median(r)
-            print(f"{what:>10} {n_chars:>5} {skin:>5} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} {1 / r.min():>7.1f} "
+            label = f"{n_chars}{'*' if distinct else ''}"
+            print(f"{what:>10} {label:>5} {skin:>5} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} {1 / r.min():>7.1f} "
                   f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f} {m['cpu'] * 1e3:>7.1f}")  # fmt: skip
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"load average at the end: {load:.1f}; CPU ms = this process's CPU time per frame (all its threads)")
+    print(
+        f"load average at the end: {load:.1f}; CPU ms = this process's CPU time per frame (all its threads); "
+        "20* = each figure in its own pose (20 skinning passes a frame), else one pose drawn 20 times"
+    )
 
 
 if __name__ == "__main__":

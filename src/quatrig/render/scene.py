@@ -735,8 +735,7 @@ class Scene:
         skinned = np.zeros(len(self.characters), bool)
         if not self.show_meshes:
             return [], np.zeros((0, 3)), skinned
-        items, pts = [], []
-        seen: dict = {}
+        specs, seen, todo = [], {}, {}
         for c, ch in enumerate(self.characters):
             if not ch.meshes:
                 continue
@@ -744,18 +743,31 @@ class Scene:
             t = float(ch.wrap(time)[0])
             model = ch.model_matrix()
             dqs = (ch.skin or self.skin) == "dqs"
-            wp = None
+            r = p = None
             for mesh, smp in zip(ch.meshes, ch._samples, strict=True):
                 key = (id(mesh), id(ch.clip), t)  # characters sharing a clip and a mesh share the palette
                 if key not in seen:
-                    if wp is None:
+                    seen[key] = None
+                    if r is None:
                         r, p = ch.raw_at([t])
-                        wp = WorldPose(r[0], p[0])
-                    m = mesh_skin_matrices(mesh, wp)
-                    seen[key] = (palette_texels(m, mesh_skin_dualquats(mesh, wp, m)), lbs_points(m, *smp))
-                palette, points = seen[key]
-                items.append((mesh, palette, model, ch._mesh_colour(mesh), dqs))
-                pts.append(points * ch.scale + ch.offset)
+                    job = todo.setdefault(id(mesh), {"mesh": mesh, "samples": smp, "keys": [], "r": [], "p": []})
+                    job["keys"].append(key)
+                    job["r"].append(r[0])
+                    job["p"].append(p[0])
+                specs.append((mesh, key, model, ch._mesh_colour(mesh), dqs, ch.scale, ch.offset))
+        # one batched evaluation per mesh: the palettes and framing points of all its poses at once
+        for job in todo.values():
+            wp = WorldPose(np.stack(job["r"]), np.stack(job["p"]))
+            m = mesh_skin_matrices(job["mesh"], wp)
+            palettes = palette_texels(m, mesh_skin_dualquats(job["mesh"], wp, m))
+            points = lbs_points(m, *job["samples"])
+            for k, key in enumerate(job["keys"]):
+                seen[key] = (palettes[k], points[k])
+        items, pts = [], []
+        for mesh, key, model, colour, dqs, scale, offset in specs:
+            palette, points = seen[key]
+            items.append((mesh, palette, model, colour, dqs))
+            pts.append(points * scale + offset)
         return items, (np.concatenate(pts) if pts else np.zeros((0, 3))), skinned
 
     def camera_for(self, aspect: float = 16 / 9, times=None, yaw: float | None = None, pitch: float | None = None):

@@ -147,7 +147,8 @@ def mesh_skin_dualquats(mesh, world_pose, matrices=None) -> np.ndarray:
 
 
 def palette_texels(matrices, dualquats) -> np.ndarray:
-    """(J, 5, 4) float32 palette rows of one mesh: rows 0–2 of each skin matrix, then the dual quaternion.
+    """(..., J, 5, 4) float32 palette rows: rows 0–2 of each skin matrix (..., J, 4, 4), then the dual
+    quaternion (..., J, 8) — real part, dual part.
 
     Examples
     --------
@@ -156,10 +157,10 @@ def palette_texels(matrices, dualquats) -> np.ndarray:
     """
     m = np.asarray(matrices, dtype=np.float64)
     d = np.asarray(dualquats, dtype=np.float64)
-    out = np.empty((m.shape[0], TEXELS_PER_JOINT, 4), dtype=np.float32)
-    out[:, :3] = m[:, :3, :]
-    out[:, 3] = d[:, :4]
-    out[:, 4] = d[:, 4:]
+    out = np.empty(m.shape[:-2] + (TEXELS_PER_JOINT, 4), dtype=np.float32)
+    out[..., :3, :] = m[..., :3, :]
+    out[..., 3, :] = d[..., :4]
+    out[..., 4, :] = d[..., 4:]
     return out
 
 
