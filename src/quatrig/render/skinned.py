@@ -1,0 +1,402 @@
+"""GPU skinning, the OpenGL half: skinned meshes uploaded once, a joint palette texture per frame, and a
+transform-feedback read-back of the very vertex shader that draws (for tests and tools).
+
+A :class:`SkinnedMeshDrawer` belongs to one :class:`~quatrig.render.renderer.Renderer` (one context).  Mesh
+buffers and textures are made the first time a mesh is drawn and kept (keyed by the mesh object) — per frame
+only the palettes of all drawn meshes go up, in one texture upload.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import RenderError
+from .skinning import (
+    PALETTE_WIDTH,
+    SKINNED_DRAW_VS,
+    TEXELS_PER_JOINT,
+    influence_sets,
+    skinned_fragment_shader,
+    skinned_vertex_shader,
+)
+
+__all__ = ["SkinnedMeshDrawer", "GpuMesh", "mesh_normals", "cache_friendly"]
+
+_SRGB8_ALPHA8 = 0x8C43  # GL_SRGB8_ALPHA8: the sampler decodes sRGB to linear
+_ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
+
+
+def mesh_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """(V, 3) smooth unit normals: area-weighted face normals summed at each vertex (for meshes without any)."""
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(indices, dtype=np.int64).reshape(-1, 3)
+    face = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
+    acc = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(acc, t[:, k], face)
+    n = np.linalg.norm(acc, axis=1, keepdims=True)
+    return acc / np.where(n > 0, n, 1.0)
+
+
+#: Mesa's llvmpipe shades the vertices of an indexed draw per run of this many indices (each distinct index
+#: once per run): triangles whose vertices are near in the index buffer share shaded vertices.
+_INDEX_RUN = 1024
+
+
+def _shaded_vertices(idx: np.ndarray) -> int:
+    """Vertex shader runs an indexed draw of ``idx`` costs on llvmpipe (distinct indices per run)."""
+    return sum(len(np.unique(idx[k : k + _INDEX_RUN])) for k in range(0, len(idx), _INDEX_RUN))
+
+
+def _morton(points: np.ndarray) -> np.ndarray:
+    """(N,) 30-bit Morton (Z-order) codes of (N, 3) points in their bounding box."""
+    span = max(float(np.ptp(points, axis=0).max()), 1e-30)
+    q = ((points - points.min(axis=0)) / span * 1023).astype(np.int64)
+    code = np.zeros(len(points), np.int64)
+    for b in range(10):
+        for a in range(3):
+            code |= ((q[:, a] >> b) & 1) << (3 * b + a)
+    return code
+
+
+def cache_friendly(indices: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(T, 3) triangles reordered so that fewer vertices are shaded twice: the best of the stored order, by
+    lowest vertex index, and by the Z-order of the triangle centres (CesiumMan: 9,401 → 3,801 vertex shader
+    runs a draw for 3,273 vertices).  The same triangles, so the same picture (blended meshes keep their order).
+
+    Examples
+    --------
+    >>> t = np.array([[0, 1, 2], [3, 4, 5], [0, 2, 3]])
+    >>> sorted(map(tuple, cache_friendly(t, np.random.default_rng(0).random((6, 3))))) == sorted(map(tuple, t))
+    True
+    """
+    t = np.asarray(indices, dtype=np.int64).reshape(-1, 3)
+    if len(t) * 3 <= _INDEX_RUN:
+        return t
+    candidates = [t, t[np.argsort(t.min(axis=1), kind="stable")],
+                  t[np.argsort(_morton(np.asarray(positions, np.float64)[t].mean(axis=1)), kind="stable")]]  # fmt: skip
+    return min(candidates, key=lambda c: _shaded_vertices(c.reshape(-1)))
+
+
+def _material(mesh):
+    from ..mesh import Material
+
+    m = getattr(mesh, "material", None)
+    return Material() if m is None else m
+
+
+class GpuMesh:
+    """One skinned mesh's vertex buffers, index buffer and base colour texture in one context."""
+
+    def __init__(self, ctx, mesh, software: bool = False) -> None:
+        import moderngl
+
+        pos = np.asarray(mesh.positions, dtype=np.float64)
+        idx = np.asarray(mesh.indices, dtype=np.int64).reshape(-1)
+        if len(idx) == 0:
+            idx = np.arange(len(pos) - len(pos) % 3)
+        nrm = getattr(mesh, "normals", None)
+        nrm = mesh_normals(pos, idx) if nrm is None else np.asarray(nrm, dtype=np.float64)
+        missing = ~(np.linalg.norm(nrm, axis=1) > 0.5)  # zero (absent) or NaN normals: smooth ones instead
+        if missing.any():
+            nrm = np.where(missing[:, None], mesh_normals(pos, idx), nrm)
+        uvs = getattr(mesh, "uvs", None)
+        joints, weights = influence_sets(mesh.joints, mesh.weights)
+        self.n_sets = joints.shape[1] // 4
+        self.n_vertices = len(pos)
+        self.n_indices = len(idx)
+        self.n_joints = int(np.asarray(mesh.inverse_bind).shape[0]) if hasattr(mesh, "inverse_bind") else None
+        mat = _material(mesh)
+        self.material = mat
+        self.base_color = tuple(float(c) for c in np.asarray(mat.base_color, dtype=np.float64).reshape(4))
+        self.alpha_mode = _ALPHA_MODES.get(str(mat.alpha_mode).upper(), 0)
+        self.alpha_cutoff = float(mat.alpha_cutoff if mat.alpha_cutoff is not None else 0.5)
+        self.double_sided = bool(mat.double_sided)
+        self.has_uvs = uvs is not None
+        uv = np.zeros((len(pos), 2)) if uvs is None else np.asarray(uvs, dtype=np.float64)
+        f32 = np.float32
+        self.buffers = {
+            "pos": ctx.buffer(np.ascontiguousarray(pos, f32).tobytes()),
+            "normal": ctx.buffer(np.ascontiguousarray(nrm, f32).tobytes()),
+            "uv": ctx.buffer(np.ascontiguousarray(uv, f32).tobytes()),
+            "joints": ctx.buffer(joints.tobytes()),
+            "weights": ctx.buffer(weights.tobytes()),
+        }
+        # two-phase DQS: the bind vertices after the non-rigid residual of the inverse binds (the CPU's own)
+        dqs_input = getattr(mesh, "_dqs_input", None)
+        if dqs_input is not None:
+            dp, dn = dqs_input()
+            if dp is not mesh.positions:
+                self.buffers["dqs_pos"] = ctx.buffer(np.ascontiguousarray(dp, f32).tobytes())
+                self.buffers["dqs_normal"] = ctx.buffer(np.ascontiguousarray(dn, f32).tobytes())
+        if str(getattr(mat, "alpha_mode", "OPAQUE")).upper() != "BLEND":  # blended triangles keep their order
+            idx = cache_friendly(idx, pos).reshape(-1)
+        self.index = ctx.buffer(np.ascontiguousarray(idx, np.uint32).tobytes())
+        self.texture = None
+        self.decode_in_shader = False
+        tex = getattr(mat, "texture", None)
+        if tex is not None and self.has_uvs:
+            img = np.ascontiguousarray(np.asarray(tex, dtype=np.uint8))
+            if img.ndim != 3 or img.shape[2] != 4:
+                raise RenderError(f"expected a base colour texture of shape (H, W, 4) uint8, got {img.shape}")
+            h, w = img.shape[:2]
+            # glTF's first image row is v = 0, and so is OpenGL's first uploaded row: no flip
+            # an sRGB texture decodes every texel before filtering: exact, free on a GPU, but it costs ~1.7x the
+            # whole frame on llvmpipe — there the texture is plain RGBA8 and the shader decodes after filtering
+            self.decode_in_shader = software
+            fmt = {} if software else {"internal_format": _SRGB8_ALPHA8}
+            t = ctx.texture((w, h), 4, img.tobytes(), **fmt)
+            t.build_mipmaps()
+            t.repeat_x = t.repeat_y = True
+            if software:  # llvmpipe: anisotropic filtering doubled the frame time, trilinear cost 10 % more
+                t.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
+            else:
+                t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+                t.anisotropy = 8.0
+            self.texture = t
+        self._vaos: dict = {}
+        self._slots: list[dict] = []
+
+    def attributes(self, program, dqs: bool) -> list:
+        """The (buffer, format, names...) list binding this mesh's vertices to ``program``."""
+        s = self.n_sets
+        b = self.buffers
+        two_phase = dqs and "dqs_pos" in b
+        content = [(b["dqs_pos" if two_phase else "pos"], "3f", "in_pos"),
+                   (b["dqs_normal" if two_phase else "normal"], "3f", "in_normal")]  # fmt: skip
+        if "in_uv" in set(program):
+            content.append((b["uv"], "2f", "in_uv"))
+        content.append((b["joints"], " ".join(["4i"] * s), *[f"in_joints{k}" for k in range(s)]))
+        content.append((b["weights"], " ".join(["4f"] * s), *[f"in_weights{k}" for k in range(s)]))
+        return content
+
+    def tf_vao(self, ctx, program, dqs: bool):
+        """The vertex array feeding the skinning shader ``program`` (transform feedback, no index buffer)."""
+        key = (id(program), dqs and "dqs_pos" in self.buffers)
+        if key not in self._vaos:
+            self._vaos[key] = ctx.vertex_array(program, self.attributes(program, dqs))
+        return self._vaos[key]
+
+    def slot(self, ctx, k: int, draw_program) -> dict:
+        """Output buffer ``k`` of this mesh's skinned vertices (one per distinct pose in a frame), with its
+        instance buffer and the vertex array drawing it."""
+        while len(self._slots) <= k:
+            out = ctx.buffer(reserve=self.n_vertices * 24)
+            inst = ctx.buffer(reserve=80 * 4, dynamic=True)
+            content = [(out, "3f 3f", "in_pos", "in_normal"), (inst, "16f 4f/i", "in_model", "in_color")]
+            if "in_uv" in set(draw_program):
+                content.append((self.buffers["uv"], "2f", "in_uv"))
+            vao = ctx.vertex_array(draw_program, content, index_buffer=self.index, index_element_size=4)
+            self._slots.append({"out": out, "inst": inst, "vao": vao})
+        return self._slots[k]
+
+    def release(self) -> None:
+        for v in self._vaos.values():
+            v.release()
+        for slot in self._slots:
+            for obj in slot.values():
+                obj.release()
+        for b in self.buffers.values():
+            b.release()
+        self.index.release()
+        if self.texture is not None:
+            self.texture.release()
+
+
+class SkinnedMeshDrawer:
+    """Draws skinned meshes in one context: the skinning programs (one per influence-set count, run by transform
+    feedback), the drawing programs, the uploaded meshes and the palette texture."""
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        self._programs: dict = {}
+        self._capture: dict[int, object] = {}
+        self._meshes: dict[int, tuple[object, GpuMesh]] = {}  # by id; the mesh is kept alive with its buffers
+        self.palette = None
+        self._palette_rows = 0
+        self._white = ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
+        renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
+        #: a software renderer (llvmpipe): sRGB textures are decoded in the shader, after filtering
+        self.software = any(k in renderer for k in ("llvmpipe", "softpipe", "swrast", "software"))
+
+    def draw_program(self, mask: bool = False):
+        """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
+        ``mask``: the variant with the alpha-cutoff discard."""
+        key = ("draw", bool(mask))
+        if key not in self._programs:
+            self._programs[key] = self.ctx.program(vertex_shader=SKINNED_DRAW_VS,
+                                                   fragment_shader=skinned_fragment_shader(mask))  # fmt: skip
+        return self._programs[key]
+
+    def capture_program(self, n_sets: int):
+        """The skinning vertex shader for ``n_sets`` influence sets, capturing ``v_world`` and ``v_normal`` by
+        transform feedback — what every frame draws, and what :meth:`capture` reads back."""
+        if n_sets not in self._capture:
+            self._capture[n_sets] = self.ctx.program(vertex_shader=skinned_vertex_shader(n_sets),
+                                                     varyings=["v_world", "v_normal"])  # fmt: skip
+        return self._capture[n_sets]
+
+    def gpu(self, mesh) -> GpuMesh:
+        """The uploaded buffers of ``mesh`` (made on first use)."""
+        entry = self._meshes.get(id(mesh))
+        if entry is None:
+            entry = self._meshes[id(mesh)] = (mesh, GpuMesh(self.ctx, mesh, self.software))
+        return entry[1]
+
+    def upload_palettes(self, palettes) -> list[int]:
+        """Write (J, 5, 4) palettes into the palette texture; returns each one's first texel."""
+        bases, total = [], 0
+        for p in palettes:
+            bases.append(total)
+            total += p.shape[0] * TEXELS_PER_JOINT
+        rows = max((total + PALETTE_WIDTH - 1) // PALETTE_WIDTH, 1)
+        if self.palette is None or rows > self._palette_rows:
+            if self.palette is not None:
+                self.palette.release()
+            self._palette_rows = max(rows, 2 * self._palette_rows)
+            self.palette = self.ctx.texture((PALETTE_WIDTH, self._palette_rows), 4, dtype="f4")
+            import moderngl
+
+            self.palette.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        data = np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32)
+        if palettes:
+            data[:total] = np.concatenate([p.reshape(-1, 4) for p in palettes])
+        self.palette.write(data.tobytes(), viewport=(0, 0, PALETTE_WIDTH, rows))
+        return bases
+
+    def _set_common(self, prog, base: int, dqs: bool, model) -> None:
+        self.palette.use(1)
+        prog["palette"].value = 1
+        prog["palette_base"].value = int(base)
+        prog["skin_dqs"].value = 1 if dqs else 0
+        prog["model"].write(np.ascontiguousarray(np.asarray(model, np.float32).T).tobytes())
+
+    def draw(self, items, view_proj: np.ndarray, eye, light_dir, opacity: float = 1.0) -> None:
+        """Draw ``items``: (mesh, palette (J, 5, 4), model (4, 4), colour (4,) linear or None, dqs bool).
+
+        Two passes.  Skinning: each distinct (mesh, palette, method) is skinned once by transform feedback —
+        the vertex shader runs exactly once per vertex (an indexed draw on llvmpipe shades shared vertices
+        several times), and characters in the same pose share the result.  Drawing: the skinned vertices
+        are drawn instanced, one model matrix and colour per character.  Opaque and masked meshes first,
+        then blended ones (no depth writes).  Single-sided materials cull back faces; the colour replaces the
+        material's base colour factor when given (the generated body).
+        """
+        import moderngl
+
+        ctx = self.ctx
+        if not items:
+            return
+        jobs: dict = {}
+        for mesh, palette, model, colour, dqs in items:
+            key = (id(mesh), id(palette), bool(dqs))
+            if key not in jobs:
+                jobs[key] = (mesh, palette, bool(dqs), [])
+            jobs[key][3].append((model, colour))
+        bases = self.upload_palettes([j[1] for j in jobs.values()])
+        # pass 1: skin each job into its own output buffer
+        used: dict[int, int] = {}
+        skinned = []
+        for (mesh, _, dqs, inst), base in zip(jobs.values(), bases, strict=True):
+            g = self.gpu(mesh)
+            k = used.get(id(g), 0)
+            used[id(g)] = k + 1
+            slot = g.slot(ctx, k, self.draw_program(g.alpha_mode == 1))
+            prog = self.capture_program(g.n_sets)
+            self._set_common(prog, base, dqs, np.eye(4))
+            g.tf_vao(ctx, prog, dqs).transform(slot["out"], mode=moderngl.POINTS, vertices=g.n_vertices)
+            skinned.append((g, slot, inst))
+        # pass 2: draw the skinned vertices, instanced
+        vp = np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes()
+        for mask in {g.alpha_mode == 1 for g, _, _ in skinned}:
+            prog = self.draw_program(mask)
+            prog["view_proj"].write(vp)
+            prog["eye"].value = tuple(float(x) for x in eye)
+            prog["light_dir"].value = tuple(float(x) for x in light_dir)
+            prog["opacity"].value = float(opacity)
+            if prog.get("base_texture", None) is not None:
+                prog["base_texture"].value = 2
+        eye_pos = np.asarray(eye, dtype=np.float64)
+        skinned.sort(key=lambda job: min(float(np.sum((np.asarray(m)[:3, 3] - eye_pos) ** 2)) for m, _ in job[2]))
+        ctx.enable(moderngl.DEPTH_TEST)
+        fbo = ctx.fbo
+        see_through = opacity < 1.0
+        for blend_pass in (False, True):
+            for g, slot, inst in skinned:
+                blended = g.alpha_mode == 2 or see_through
+                if blended != blend_pass:
+                    continue
+                prog = self.draw_program(g.alpha_mode == 1)
+                # near to far: hidden fragments fail the early depth test instead of being shaded
+                inst = sorted(inst, key=lambda mc: float(np.sum((np.asarray(mc[0])[:3, 3] - eye_pos) ** 2)))
+                data = np.empty((len(inst), 20), dtype=np.float32)
+                for r, (model, colour) in enumerate(inst):
+                    data[r, :16] = np.asarray(model, dtype=np.float64).T.reshape(16)
+                    data[r, 16:] = colour if colour is not None else g.base_color
+                raw = data.tobytes()
+                if len(raw) > slot["inst"].size:
+                    slot["inst"].orphan(max(len(raw), 2 * slot["inst"].size))
+                slot["inst"].write(raw)
+                if g.alpha_mode == 1:
+                    prog["alpha_cutoff"].value = g.alpha_cutoff
+                prog["alpha_mode"].value = g.alpha_mode
+                (g.texture if g.texture is not None else self._white).use(2)
+                if prog.get("has_texture", None) is not None:
+                    prog["has_texture"].value = (2 if g.decode_in_shader else 1) if g.texture is not None else 0
+                if g.double_sided or see_through:
+                    ctx.disable(moderngl.CULL_FACE)
+                else:
+                    ctx.enable(moderngl.CULL_FACE)
+                    ctx.cull_face = "back"
+                if blended:
+                    ctx.enable(moderngl.BLEND)
+                    ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+                    fbo.depth_mask = False
+                slot["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(inst))
+                if blended:
+                    fbo.depth_mask = True
+                    ctx.disable(moderngl.BLEND)
+        ctx.disable(moderngl.CULL_FACE)
+
+    def capture(self, mesh, palette: np.ndarray, dqs: bool, model=None) -> tuple[np.ndarray, np.ndarray]:
+        """GPU-skinned world positions (V, 3) and unit normals (V, 3), read back by transform feedback.
+
+        Runs the skinning pass of :meth:`draw` (the same program and vertex array) with ``palette``.
+        """
+        import moderngl
+
+        g = self.gpu(mesh)
+        prog = self.capture_program(g.n_sets)
+        bases = self.upload_palettes([np.asarray(palette, np.float32)])
+        self._set_common(prog, bases[0], dqs, np.eye(4) if model is None else model)
+        if "view_proj" in prog:
+            prog["view_proj"].write(np.eye(4, dtype=np.float32).tobytes())
+        out = self.ctx.buffer(reserve=g.n_vertices * 6 * 4)
+        vao = g.tf_vao(self.ctx, prog, dqs)
+        # a standalone context has no default framebuffer, and drawing (even rasteriser-discarded) needs one
+        previous = self.ctx.fbo
+        fbo = self.ctx.simple_framebuffer((1, 1))
+        try:
+            fbo.use()
+            vao.transform(out, mode=moderngl.POINTS, vertices=g.n_vertices)
+            data = np.frombuffer(out.read(), dtype=np.float32).reshape(g.n_vertices, 6).astype(np.float64)
+        finally:
+            out.release()
+            fbo.release()
+            if previous is not None and type(previous.mglo).__name__ != "InvalidObject":
+                previous.use()
+        n = data[:, 3:]
+        n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+        return data[:, :3], n
+
+    def release(self) -> None:
+        for _, g in self._meshes.values():
+            g.release()
+        self._meshes.clear()
+        for p in (*self._programs.values(), *self._capture.values()):
+            p.release()
+        self._programs.clear()
+        self._capture.clear()
+        if self.palette is not None:
+            self.palette.release()
+            self.palette = None
+        self._white.release()
