@@ -119,11 +119,7 @@ def _cylinder_mesh(sk: Skeleton, k: int = 8, zero_rows: int = 5, seed: int = 1):
     joints = (near[:, None] + np.arange(k)[None, :] - k // 2) % len(sk)
     weights = rng.uniform(0.0, 3.0, (len(pos), k)) * np.exp(-0.5 * (np.arange(k) - k // 2) ** 2)[None, :]
     weights[rng.choice(len(pos), zero_rows, replace=False)] = 0.0
-    try:
-        mesh = quatrig.mesh.SkinnedMesh(pos, nrm, tri, joints, weights)
-    except quatrig.QuatrigError:  # a SkinnedMesh of 4 normalised influences only: the renderer's own record
-        mesh = skinning._FileMesh(pos, nrm, tri, joints, weights, np.tile(np.eye(4), (len(sk), 1, 1)))
-    return skinning.bound_to(mesh, sk)
+    return quatrig.mesh.SkinnedMesh(pos, nrm, tri, joints, weights)
 
 
 def _random_pose(sk: Skeleton, n: int, seed: int = 0) -> WorldPose:
@@ -182,7 +178,7 @@ def test_corpus_meshes_gpu_equals_cpu(drawer, name):
         pytest.skip(f"{name} is not in the corpus")
     clips = quatrig.load(CORPUS[name], animation="all")
     for clip in clips[:3]:
-        meshes = [skinning.bound_to(m, clip.skeleton) for m in skinning.meshes_of(clip)]
+        meshes = list(clip.meshes)
         assert meshes, f"{name} has no skinned mesh"
         for t in np.linspace(clip.start, clip.end, 3):
             wp = clip.fk([t])

@@ -88,7 +88,7 @@ class Character:
     skin: str | None = None
 
     def __post_init__(self) -> None:
-        from .skinning import body_of, bound_to, meshes_of
+        from .skinning import body_of
 
         if not isinstance(self.clip, Clip):
             raise RenderError(f"a Character needs a quatrig Clip, got {type(self.clip).__name__}")
@@ -97,11 +97,11 @@ class Character:
         if self.body:
             self.meshes = (body_of(sk),)
         elif isinstance(self.meshes, str) and self.meshes == "auto":
-            self.meshes = tuple(bound_to(m, sk) for m in meshes_of(self.clip))
+            self.meshes = tuple(self.clip.meshes)
         elif self.meshes is None:
             self.meshes = ()
         else:
-            self.meshes = tuple(bound_to(m, sk) for m in self.meshes)
+            self.meshes = tuple(self.meshes)
         self._samples = [_mesh_samples(m) for m in self.meshes]
         if self.skin is not None and self.skin not in ("dqs", "lbs"):
             raise RenderError(f"skin must be 'dqs' or 'lbs', got {self.skin!r}")

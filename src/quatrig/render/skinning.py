@@ -26,15 +26,13 @@ numpy only here; the GL objects live in :mod:`quatrig.render.skinned`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..errors import RenderError
 
 __all__ = [
     "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "influence_sets", "mesh_skin_matrices",
-    "mesh_skin_dualquats", "matrices_to_dualquats", "palette_texels", "lbs_points", "meshes_of", "bound_to", "body_of",
+    "mesh_skin_dualquats", "matrices_to_dualquats", "palette_texels", "lbs_points", "body_of",
     "skinned_vertex_shader", "SKINNED_DRAW_VS", "SKINNED_FS", "skinned_fragment_shader",
 ]  # fmt: skip
 
@@ -174,69 +172,11 @@ def lbs_points(matrices: np.ndarray, positions: np.ndarray, joints: np.ndarray, 
     return np.einsum("...pij,pj->...pi", blended[..., :3], positions) + blended[..., 3]
 
 
-@dataclass(frozen=True)
-class _FileMesh:
-    """A skinned primitive from a glTF file's metadata (until ``clip.meshes`` carries SkinnedMesh objects)."""
-
-    positions: np.ndarray
-    normals: np.ndarray | None
-    indices: np.ndarray
-    joints: np.ndarray
-    weights: np.ndarray
-    inverse_bind: np.ndarray
-    uvs: np.ndarray | None = None
-    material: object = None
-    name: str = ""
-    node: int = -1
-    primitive: int = 0
-
-
-def meshes_of(clip) -> tuple:
-    """The skinned meshes of ``clip``'s file: ``clip.meshes``, else those in its glTF metadata (else ())."""
-    own = getattr(clip, "meshes", None)
-    if own:
-        return tuple(own)
-    g = (getattr(clip, "metadata", None) or {}).get("gltf") or {}
-    skins = g.get("skins") or []
-    n = len(clip.skeleton)
-    out = []
-    for entry in g.get("meshes") or []:
-        skin = entry.get("skin")
-        if skin is None or skin >= len(skins) or "inverse_bind_matrices" not in skins[skin]:
-            continue
-        ib = np.tile(np.eye(4), (n, 1, 1))
-        ib[np.asarray(skins[skin]["joints"])] = skins[skin]["inverse_bind_matrices"]
-        for p, prim in enumerate(entry.get("primitives") or []):
-            if "joints" not in prim or "positions" not in prim or prim.get("mode", 4) != 4:
-                continue
-            v = len(prim["positions"])
-            idx = prim.get("indices")
-            idx = np.arange(v) if idx is None or len(idx) == 0 else np.asarray(idx)
-            out.append(_FileMesh(np.asarray(prim["positions"], np.float64), prim.get("normals"),
-                                 idx.reshape(-1, 3).astype(np.int64), prim["joints"], prim["weights"], ib,
-                                 name=entry.get("name", ""), node=entry.get("node", -1), primitive=p))  # fmt: skip
-    return tuple(out)
-
-
-def bound_to(mesh, skeleton):
-    """``mesh`` with ``inverse_bind`` (J, 4, 4): its own, or the inverse rest world matrices of ``skeleton``.
-
-    (A mesh made around the rest pose — the generated body — is bound there.)
-    """
-    if hasattr(mesh, "inverse_bind"):
-        return mesh
-    rest = skeleton.fk()
-    ib = np.linalg.inv(_world_matrices(np.asarray(rest.rotations), np.asarray(rest.positions)))
-    return _FileMesh(np.asarray(mesh.positions), getattr(mesh, "normals", None), np.asarray(mesh.indices),
-                     np.asarray(mesh.joints), np.asarray(mesh.weights), ib, getattr(mesh, "uvs", None),
-                     getattr(mesh, "material", None), name=getattr(mesh, "name", "") or "body")  # fmt: skip
-
-
 def body_of(skeleton):
-    """The generated capsule body of ``skeleton`` (:func:`quatrig.mesh.body_mesh`), bound in the rest pose."""
+    """The generated capsule body of ``skeleton`` (:func:`quatrig.mesh.body_mesh`, bound in the rest pose)."""
     from ..mesh import body_mesh
 
-    return bound_to(body_mesh(skeleton), skeleton)
+    return body_mesh(skeleton)
 
 
 def skinned_vertex_shader(n_sets: int) -> str:
