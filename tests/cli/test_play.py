@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from quatrig.cli.main import main
-from support import corpus_files
+from support import corpus_files, display_env, red_mask, wait_for_window
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "render" / "arms.bvh"
 RED = "#ff1010"
@@ -27,33 +27,8 @@ def _bvh_file() -> Path:
     return FIXTURE
 
 
-@pytest.fixture(scope="module")
-def xvfb():
-    if shutil.which("Xvfb") is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb)")
-    r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    os.close(w)
-    with os.fdopen(r) as f:
-        number = f.readline().strip()
-    if not number:
-        proc.kill()
-        pytest.skip("Xvfb did not start")
-    yield f":{number}"
-    proc.terminate()
-    proc.wait(10)
-
-
 def _red_pixels(path: Path) -> int:
-    img = iio.imread(path)[..., :3].astype(int)
-    return int(np.sum((img[..., 0] >= 1.6 * img[..., 1:].max(-1)) & (img[..., 0] >= 60)))
-
-
-def _env(display: str) -> dict:
-    env = dict(os.environ, DISPLAY=display)
-    env.pop("WAYLAND_DISPLAY", None)
-    return env
+    return int(red_mask(iio.imread(path)).sum())
 
 
 @pytest.mark.window
@@ -61,24 +36,10 @@ def test_window_screenshot_shows_the_figure(xvfb, tmp_path):
     shot = tmp_path / "shot.png"
     cmd = [sys.executable, "-m", "quatrig", "play", str(_bvh_file()), "--window-size", "400x300", "--color", RED,
            "--screenshot-after", "1.0", "--screenshot", str(shot), "--quit-after", "1.5"]  # fmt: skip
-    res = subprocess.run(cmd, env=_env(xvfb), cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    res = subprocess.run(cmd, env=display_env(xvfb), cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert iio.imread(shot).shape[:2] == (300, 400)
     assert _red_pixels(shot) > 300  # the figure is in the window, drawn in its colour
-
-
-def _wait_for_window(env: dict, proc: subprocess.Popen, timeout: float = 90.0) -> None:
-    """Wait until the quatrig window exists (start-up — Python, numba, GL — is slow on a loaded machine)."""
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        if proc.poll() is not None:
-            raise AssertionError(f"quatrig play exited early ({proc.returncode}): {proc.stderr.read()[-2000:]}")
-        found = subprocess.run(["xdotool", "search", "--name", "quatrig"], env=env, capture_output=True, timeout=10)
-        if found.returncode == 0 and found.stdout.strip():
-            time.sleep(0.5)  # let it draw its first frames
-            return
-        time.sleep(0.3)
-    raise AssertionError(f"no quatrig window appeared within {timeout:.0f} s")
 
 
 @pytest.mark.window
@@ -87,22 +48,22 @@ def test_s_key_through_xdotool_saves_a_screenshot(xvfb, tmp_path):
         pytest.skip("xdotool is not installed (apt-get install xdotool)")
     cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
            "--quit-after", "90"]  # fmt: skip
-    proc = subprocess.Popen(cmd, env=_env(xvfb), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    proc = subprocess.Popen(cmd, env=display_env(xvfb), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)  # fmt: skip
     try:
-        _wait_for_window(_env(xvfb), proc)
+        wait_for_window(display_env(xvfb), proc)
         deadline = time.time() + 15
         shots: list[Path] = []
         while time.time() < deadline and not shots:
-            subprocess.run(["xdotool", "search", "--name", "quatrig", "windowfocus", "key", "s"], env=_env(xvfb),
+            subprocess.run(["xdotool", "search", "--name", "quatrig", "windowfocus", "key", "s"], env=display_env(xvfb),
                            capture_output=True, timeout=10)  # fmt: skip
             time.sleep(0.5)
             shots = sorted(tmp_path.glob("quatrig-*.png"))
         assert shots, "pressing S did not save a screenshot"
         time.sleep(0.3)
         assert _red_pixels(shots[0]) > 100
-        subprocess.run(["xdotool", "search", "--name", "quatrig", "windowfocus", "key", "Escape"], env=_env(xvfb),
-                       capture_output=True, timeout=10)  # fmt: skip
+        esc = ["xdotool", "search", "--name", "quatrig", "windowfocus", "key", "Escape"]
+        subprocess.run(esc, env=display_env(xvfb), capture_output=True, timeout=10)
         proc.wait(15)  # Esc closes the window well before --quit-after
         assert proc.returncode == 0
     finally:
@@ -157,7 +118,7 @@ def _scene_part(path: Path) -> np.ndarray:
 def test_space_pauses_and_right_arrow_steps(xvfb, tmp_path):
     if shutil.which("xdotool") is None:
         pytest.skip("xdotool is not installed (apt-get install xdotool)")
-    env = _env(xvfb)
+    env = display_env(xvfb)
     cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
            "--quit-after", "90"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -179,7 +140,7 @@ def test_space_pauses_and_right_arrow_steps(xvfb, tmp_path):
         raise AssertionError("pressing S did not save a screenshot")
 
     try:
-        _wait_for_window(env, proc)
+        wait_for_window(env, proc)
         playing_a = shot()
         time.sleep(0.3)
         playing_b = shot()
@@ -231,7 +192,7 @@ def test_no_gl_context_is_one_clear_line(tmp_path):
 def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
     if shutil.which("xdotool") is None:
         pytest.skip("xdotool is not installed (apt-get install xdotool)")
-    env = _env(xvfb)
+    env = display_env(xvfb)
     cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--window-size", "320x240", "--color", RED,
            "--quit-after", "90", "--paused"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -253,7 +214,7 @@ def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
         raise AssertionError("pressing S did not save a screenshot")
 
     try:
-        _wait_for_window(env, proc)
+        wait_for_window(env, proc)
         framed = _red_pixels(shot())
         xdo("mousemove", "--window", "%1", "160", "110", "click", "--repeat", "8", "--delay", "30", "5")  # wheel
         time.sleep(0.5)
@@ -275,7 +236,7 @@ def test_f_frames_the_pose_after_zooming_out(xvfb, tmp_path):
 def test_k_and_b_keys_switch_skinning_and_bones(xvfb, tmp_path):
     if shutil.which("xdotool") is None:
         pytest.skip("xdotool is not installed (apt-get install xdotool)")
-    env = _env(xvfb)
+    env = display_env(xvfb)
     cmd = [sys.executable, "-m", "quatrig", "play", str(FIXTURE), "--body", "--window-size", "320x240", "--paused",
            "--quit-after", "90"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -297,7 +258,7 @@ def test_k_and_b_keys_switch_skinning_and_bones(xvfb, tmp_path):
         raise AssertionError("pressing S did not save a screenshot")
 
     try:
-        _wait_for_window(env, proc)
+        wait_for_window(env, proc)
         for _ in range(8):  # to a pose with bent arms
             key("Right")
         time.sleep(0.3)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -13,6 +12,7 @@ import numpy as np
 import pytest
 
 from quatrig.figures import humanoid
+from support import display_env, red_mask, wait_for_window
 
 STILL = """fps = 30
 duration = 60
@@ -52,38 +52,16 @@ def test_target_drag_logic_without_a_window():
     assert np.allclose(pos[0], sk.world_positions())  # off again: the clip's own pose
 
 
-@pytest.fixture(scope="module")
-def xvfb():
-    if shutil.which("Xvfb") is None or shutil.which("xdotool") is None:
-        pytest.skip("Xvfb and xdotool are needed (apt-get install xvfb xdotool)")
-    r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    os.close(w)
-    with os.fdopen(r) as f:
-        number = f.readline().strip()
-    if not number:
-        proc.kill()
-        pytest.skip("Xvfb did not start")
-    yield f":{number}"
-    proc.terminate()
-    proc.wait(10)
-
-
-def _red(img: np.ndarray) -> np.ndarray:
-    img = img[..., :3].astype(int)
-    return (img[..., 0] >= 1.6 * img[..., 1:].max(-1)) & (img[..., 0] >= 60)
-
-
 @pytest.mark.window
 def test_i_key_and_mouse_drag_move_the_arm(xvfb, tmp_path):
+    if shutil.which("xdotool") is None:
+        pytest.skip("xdotool is not installed (apt-get install xdotool)")
     from quatrig import load
     from quatrig.render.output import as_scene
 
     still = tmp_path / "still.toml"
     still.write_text(STILL)
-    env = dict(os.environ, DISPLAY=xvfb)
-    env.pop("WAYLAND_DISPLAY", None)
+    env = display_env(xvfb)
     cmd = [sys.executable, "-m", "quatrig", "play", str(still), "--window-size", f"{W}x{H}", "--color", RED,
            "--quit-after", "120"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -110,15 +88,7 @@ def test_i_key_and_mouse_drag_move_the_arm(xvfb, tmp_path):
     hand = cam.project(sk.world_positions()[sk.index("LeftHand")], W, H)
     goal = hand + [-35.0, -70.0]  # up and toward the body, on screen
     try:
-        deadline = time.time() + 90
-        while time.time() < deadline:
-            if proc.poll() is not None:
-                raise AssertionError(f"quatrig play exited early: {proc.stderr.read()[-2000:]}")
-            found = subprocess.run(["xdotool", "search", "--name", "quatrig"], env=env, capture_output=True)
-            if found.returncode == 0 and found.stdout.strip():
-                break
-            time.sleep(0.3)
-        time.sleep(1.0)
+        wait_for_window(env, proc, settle=1.0)
         wid = subprocess.run(["xdotool", "search", "--name", "quatrig"], env=env, capture_output=True,
                              text=True).stdout.split()[0]  # fmt: skip
         before = shot()
@@ -132,7 +102,7 @@ def test_i_key_and_mouse_drag_move_the_arm(xvfb, tmp_path):
             subprocess.run(["xdotool", *args], env=env, capture_output=True, timeout=10)
             time.sleep(0.4)
         after = shot()
-        red0, red1 = _red(before), _red(after)
+        red0, red1 = red_mask(before), red_mask(after)
         near = np.zeros_like(red0)
         near[max(gy - 12, 0) : gy + 12, max(gx - 12, 0) : gx + 12] = True
         assert red1[near].sum() > red0[near].sum() + 10, "the arm did not follow the dragged target"
