@@ -148,13 +148,12 @@ def _pool_result(fut, timeout: float):
     return fut.result(timeout=timeout)
 
 
-def _dask_result(fut, timeout: float):
-    # wait first, then fetch without a timeout: a timeout that fires while Future.result() is already
-    # fetching the value loses it (distributed 2026.11 then raises UnboundLocalError)
-    import distributed
-
-    distributed.wait(fut, timeout=timeout)
-    return fut.result()
+def _lost(task: Task, exc: BaseException) -> dict:
+    """The error result of a task whose worker gave no result (e.g. Dask's KilledWorker, raised after this
+    file killed workers again and again)."""
+    return {"path": task.path, "status": "error", "size": 0, "hash": None, "clips": [], "seconds": 0.0,
+            "multi": False, "error": f"{task.path}: no result from the cluster ({type(exc).__name__}: {exc})",
+            "error_type": type(exc).__name__}  # fmt: skip
 
 
 def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], broken: tuple,
@@ -186,10 +185,8 @@ def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], b
                     continue
                 except broken as exc:
                     raise _WorkerDied(str(exc) or type(exc).__name__) from None
-                except Exception as exc:  # e.g. Dask's KilledWorker: this file killed workers again and again
-                    res = {"path": task.path, "status": "error", "size": 0, "hash": None, "clips": [], "seconds": 0.0,
-                           "multi": False, "error": f"{task.path}: no result from the cluster "
-                           f"({type(exc).__name__}: {exc})", "error_type": type(exc).__name__}  # fmt: skip
+                except Exception as exc:
+                    res = _lost(task, exc)
                     break
             queue.popleft()
             nxt = next(it, None)
@@ -199,6 +196,41 @@ def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], b
     finally:
         for _, fut in queue:
             fut.cancel()
+
+
+def _dask_ordered(client, tasks: list[Task], window: int, stop: Callable[[], bool]) -> Iterator[dict]:
+    """Results of Dask tasks in task order, at most ``window`` running and ``window`` more held for order.
+
+    ``as_completed(with_results=True)`` gathers finished results in the client's I/O thread, several at a
+    time; a per-future ``result()`` costs two thread hand-offs each (and a timeout during its fetch loses
+    the value in distributed 2026.11).
+    """
+    from distributed import as_completed
+
+    ac = as_completed(with_results=True, raise_errors=False)
+    index: dict = {}
+    held: dict[int, dict] = {}
+    submitted = emitted = 0
+    try:
+        while emitted < len(tasks):
+            while submitted < len(tasks) and len(index) < window and len(held) < window:
+                fut = client.submit(process, tasks[submitted], pure=False)
+                index[fut.key] = submitted
+                ac.add(fut)
+                submitted += 1
+            if stop():
+                return
+            if ac.has_ready():
+                for fut, res in ac.next_batch(block=False):
+                    k = index.pop(fut.key)
+                    held[k] = _lost(tasks[k], res) if isinstance(res, BaseException) else res
+            else:
+                time.sleep(0.005)
+            while emitted in held:
+                yield held.pop(emitted)
+                emitted += 1
+    finally:
+        ac.clear()  # drops the last references: the scheduler forgets (cancels) what is still running
 
 
 def _dask(scheduler, workers: int | None):
@@ -386,8 +418,7 @@ def build(
             elif scheduler is not None:
                 client, closers, nthreads = _dask(scheduler, workers)
                 label = f"dask ({nthreads} workers)"
-                results = _ordered(lambda t: client.submit(process, t, pure=False), tasks,
-                                                   max(8, 4 * nthreads), stop, (), _dask_result)  # fmt: skip
+                results = _dask_ordered(client, tasks, max(8, 4 * nthreads), stop)
             elif n_workers == 1 or len(tasks) < 2:
                 label = "1 process"
                 results = _serial(tasks, stop)
