@@ -65,8 +65,9 @@ class BuildReport:
         return self.bytes / 1e6 / self.seconds if self.seconds > 0 else 0.0
 
     def __str__(self) -> str:
-        lines = [f"{self.path}: {self.ok} clips ok, {self.errors} failed, {self.pending} pending; "
-                 f"this run read {self.processed} files ({self.bytes / 1e6:.1f} MB) in {self.seconds:.1f} s "
+        lines = [f"{self.path}: {self.ok} clip{'s' if self.ok != 1 else ''} ok, {self.errors} failed, "
+                 f"{self.pending} pending; this run read {self.processed} file{'s' if self.processed != 1 else ''} "
+                 f"({self.bytes / 1e6:.1f} MB) in {self.seconds:.1f} s "
                  f"({self.mb_per_s:.1f} MB/s, {self.scheduler}), skipped {self.skipped} unchanged"]  # fmt: skip
         lines += [f"  failed: {e}" for e in self.failed[:20]]
         if len(self.failed) > 20:

@@ -85,7 +85,8 @@ def store_text(info: dict, limit: int = 20) -> str:
 
     n_fail, n_pend = len(info["failed"]), len(info["pending"])
     state = "complete" if info["complete"] else f"INCOMPLETE: {n_pend} pending (run the build again to finish)"
-    row("files", f"{info['files']} ({info['source_bytes'] / 1e6:.1f} MB): {info['clips_ok']} clips ok, "
+    row("files", f"{info['files']} ({info['source_bytes'] / 1e6:.1f} MB): {info['clips_ok']} "
+        f"clip{'s' if info['clips_ok'] != 1 else ''} ok, "
         f"{n_fail} failed; {state}")  # fmt: skip
     fps = ", ".join(_num(f) for f in info["fps"][:8]) + (" …" if len(info["fps"]) > 8 else "")
     row("frames", f"{info['frames']} ({info['seconds_of_motion']:.1f} s of motion) at {fps or '-'} fps"
@@ -102,7 +103,8 @@ def store_text(info: dict, limit: int = 20) -> str:
         if k == limit:
             lines.append(f"    … and {len(groups) - limit} more")
             break
-        what = f"{g['joints']} joints (root {g['root']}), {g['clips']} clips, {g['frames']} frames"
+        clips = f"{g['clips']} clip{'s' if g['clips'] != 1 else ''}"
+        what = f"{g['joints']} joints (root {g['root']}), {clips}, {g['frames']} frames"
         lines.append(f"    {g['name']}: {what}")
         if not full:
             continue
