@@ -23,12 +23,15 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 
 import numpy as np
 
 __all__ = [
     "NUMBA_THRESHOLD",
     "numba_enabled",
+    "numba_worth",
+    "FIRST_USE",
     "kernel",
     "run",
     "CHUNK",
@@ -50,7 +53,28 @@ __all__ = [
 #: Below it the numpy path is faster than starting the kernel's threads, and needs no compilation.
 NUMBA_THRESHOLD = 8192
 
+#: Work (elements, joint-frames or bytes) from which a call imports numba when nothing in the process has
+#: yet: importing numba and loading a cached kernel costs ~0.3-0.5 s, compiling one on a cold cache
+#: ~1-2 s, while the numpy paths run 2-40 M elements/s.  Below it, a process that has not imported numba
+#: stays on numpy (a CLI call on a 10 MB file pays no compilation); once numba is imported (by a large
+#: call, or by the user), every call from :data:`NUMBA_THRESHOLD` on uses the kernels.
+FIRST_USE = {"fk": 2_000_000}
+
 _state: dict = {}
+
+
+def numba_worth(n: int, threshold: int, first_use: int) -> bool:
+    """Whether work of size ``n`` should run a numba kernel.
+
+    True when ``n >= threshold``, numba is enabled, and either numba is already imported in this
+    process or ``n >= first_use`` (enough work to pay for importing numba and loading or compiling
+    the kernel).  Never imports numba for a call that answers False.
+    """
+    if n < threshold:
+        return False
+    if n < first_use and "numba" not in sys.modules:
+        return False
+    return numba_enabled()
 
 
 def numba_enabled() -> bool:
@@ -501,7 +525,7 @@ def fk(parents, levels, rot, trans, out_rot=None, out_pos=None):
     direct = rows_r is not None and rows_p is not None
     if not direct:
         rows_r, rows_p = np.empty((n, nj, 4)), np.empty((n, nj, 3))
-    if _use_numba(n * nj):
+    if numba_worth(n * nj, NUMBA_THRESHOLD, FIRST_USE["fk"]):
         run("fk", parents, r, t, rows_r, rows_p)
     else:
         fk_np(parents, levels, r, t, rows_r, rows_p)

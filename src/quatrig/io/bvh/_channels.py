@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..._kernels import numba_enabled
+from ..._kernels import numba_worth
 
 __all__ = ["Layout", "layout_of", "values_to_pose", "pose_angles", "euler_alternate", "euler_filter"]
 
@@ -22,6 +22,8 @@ _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _state: dict = {}
 #: Joint-frames at least this many use the numba kernel.
 NUMBA_MIN_JOINT_FRAMES = 4096
+#: In a process that has not imported numba yet, fewer joint-frames than this use numpy (see _numbers).
+FIRST_NUMBA_MIN_JOINT_FRAMES = 2_000_000
 
 
 class Layout(NamedTuple):
@@ -104,6 +106,46 @@ def _kernel():
         return _state["k"]
     import numba
 
+    @numba.njit(inline="always", nogil=True, boundscheck=False)
+    def frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, q):  # pragma: no cover - compiled
+        # raw local rotations (J, 4) of frame f: q_j = Π (c + s e_axis) in listed order
+        for r in range(cols.shape[0]):
+            x = values[f, cols[r]] * _HALF
+            if not abs(x) <= _POLY_MAX:
+                sn[r] = np.sin(x)
+                cs[r] = np.cos(x)
+                continue
+            qq = np.rint(x * _INVPIO2)
+            y = (x - qq * _PIO2_1) - qq * _PIO2_1T
+            z = y * y
+            sy = y + z * y * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+            hz = 0.5 * z
+            w = 1.0 - hz
+            cy = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
+            n = np.int64(qq) & 3
+            a = cy if n & 1 else sy
+            b = sy if n & 1 else cy
+            sn[r] = -a if n & 2 else a
+            cs[r] = -b if (n + 1) & 2 else b
+        k = 0
+        for j in range(n_rot.shape[0]):
+            w, x, y, z = 1.0, 0.0, 0.0, 0.0
+            for m in range(n_rot[j]):
+                c = cs[k]
+                s = sn[k]
+                k += 1
+                ax = rot_axis[j, m]
+                if ax == 0:
+                    w, x, y, z = w * c - x * s, x * c + w * s, y * c + z * s, z * c - y * s
+                elif ax == 1:
+                    w, x, y, z = w * c - y * s, x * c - z * s, y * c + w * s, z * c + x * s
+                else:
+                    w, x, y, z = w * c - z * s, x * c + y * s, y * c - x * s, z * c + w * s
+            q[j, 0] = w
+            q[j, 1] = x
+            q[j, 2] = y
+            q[j, 3] = z
+
     @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
     def pose_nb(values, n_rot, rot_axis, rot_col, pos_col, has_pos, offsets, out_rot, out_trans):  # pragma: no cover
         nf = values.shape[0]
@@ -118,48 +160,35 @@ def _kernel():
                 cols[k] = rot_col[j, m]
                 k += 1
         nblocks = (nf + _BLOCK - 1) // _BLOCK
+        # Sign continuity, as quat.unroll: frame f of joint j is negated iff an odd number of the
+        # raw dot products q(g)·q(g-1), 0 < g <= f, are negative.  Blocks of frames run in parallel:
+        # each counts its own (parity), first_neg[b] is the dot across its first boundary, and a
+        # serial pass over the blocks gives each block's sign.
+        first_neg = np.zeros((nblocks, nj), dtype=np.bool_)
+        end_parity = np.zeros((nblocks, nj), dtype=np.bool_)
         for blk in numba.prange(nblocks):
             f0 = blk * _BLOCK
             f1 = min(nf, f0 + _BLOCK)
             sn = np.empty(nr)
             cs = np.empty(nr)
+            prev = np.empty((nj, 4))
+            cur = np.empty((nj, 4))
+            parity = np.zeros(nj, dtype=np.bool_)
+            if f0 > 0:  # the previous block's last frame, raw (one frame recomputed)
+                frame_quats(values, f0 - 1, cols, n_rot, rot_axis, sn, cs, prev)
             for f in range(f0, f1):
-                # sin and cos of every half angle of the frame
-                for r in range(nr):
-                    x = values[f, cols[r]] * _HALF
-                    if not abs(x) <= _POLY_MAX:
-                        sn[r] = np.sin(x)
-                        cs[r] = np.cos(x)
-                        continue
-                    q = np.rint(x * _INVPIO2)
-                    y = (x - q * _PIO2_1) - q * _PIO2_1T
-                    z = y * y
-                    sy = y + z * y * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
-                    hz = 0.5 * z
-                    w = 1.0 - hz
-                    cy = w + (
-                        ((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
-                    )
-                    n = np.int64(q) & 3
-                    a = cy if n & 1 else sy
-                    b = sy if n & 1 else cy
-                    sn[r] = -a if n & 2 else a
-                    cs[r] = -b if (n + 1) & 2 else b
-                # each joint: q = Π (c + s e_axis) in listed order; translation from channels or OFFSET
-                k = 0
+                frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, cur)
                 for j in range(nj):
-                    w, x, y, z = 1.0, 0.0, 0.0, 0.0
-                    for m in range(n_rot[j]):
-                        c = cs[k]
-                        s = sn[k]
-                        k += 1
-                        ax = rot_axis[j, m]
-                        if ax == 0:
-                            w, x, y, z = w * c - x * s, x * c + w * s, y * c + z * s, z * c - y * s
-                        elif ax == 1:
-                            w, x, y, z = w * c - y * s, x * c - z * s, y * c + w * s, z * c + x * s
-                        else:
-                            w, x, y, z = w * c - z * s, x * c + y * s, y * c - x * s, z * c + w * s
+                    w, x, y, z = cur[j, 0], cur[j, 1], cur[j, 2], cur[j, 3]
+                    if f > 0:
+                        neg = w * prev[j, 0] + x * prev[j, 1] + y * prev[j, 2] + z * prev[j, 3] < 0.0
+                        if f == f0:
+                            first_neg[blk, j] = neg
+                        elif neg:
+                            parity[j] = not parity[j]
+                    prev[j, 0], prev[j, 1], prev[j, 2], prev[j, 3] = w, x, y, z
+                    if parity[j]:
+                        w, x, y, z = -w, -x, -y, -z
                     out_rot[f, j, 0] = w
                     out_rot[f, j, 1] = x
                     out_rot[f, j, 2] = y
@@ -172,6 +201,20 @@ def _kernel():
                         out_trans[f, j, 0] = offsets[j, 0]
                         out_trans[f, j, 1] = offsets[j, 1]
                         out_trans[f, j, 2] = offsets[j, 2]
+            for j in range(nj):
+                end_parity[blk, j] = parity[j]
+        flip = np.zeros((nblocks, nj), dtype=np.bool_)
+        for blk in range(1, nblocks):
+            for j in range(nj):
+                flip[blk, j] = flip[blk - 1, j] ^ end_parity[blk - 1, j] ^ first_neg[blk, j]
+        for blk in numba.prange(nblocks):
+            f0 = blk * _BLOCK
+            f1 = min(nf, f0 + _BLOCK)
+            for j in range(nj):
+                if flip[blk, j]:
+                    for f in range(f0, f1):
+                        for c in range(4):
+                            out_rot[f, j, c] = -out_rot[f, j, c]
 
     _state["k"] = pose_nb
     return pose_nb
@@ -198,6 +241,13 @@ def _pose_numpy(values, lay: Layout, offsets, out_rot, out_trans) -> None:
                 out_trans[:, j, a3] = values[:, c] if c >= 0 else 0.0
         else:
             out_trans[:, j] = offsets[j]
+    if nf > 1:  # sign continuity, as quat.unroll: negate where an odd number of raw dots so far is negative
+        a, b = out_rot[1:], out_rot[:-1]
+        dot = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2] + a[..., 3] * b[..., 3]
+        neg = dot < 0.0  # the kernel's sum, in its order
+        odd = np.zeros((nf, out_rot.shape[1]), dtype=bool)
+        odd[1:] = np.cumsum(neg, axis=0) % 2 == 1
+        np.negative(out_rot, out=out_rot, where=odd[..., None])
 
 
 def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -215,7 +265,8 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
 
     Returns
     -------
-    rotations : (F, J, 4) ndarray, (w, x, y, z), unit
+    rotations : (F, J, 4) ndarray, (w, x, y, z), unit, sign-continuous over frames (as ``quat.unroll``:
+        consecutive frames of a joint have a non-negative dot product)
     translations : (F, J, 3) ndarray
 
     Examples
@@ -230,7 +281,7 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
     out_rot = np.empty((nf, nj, 4))
     out_trans = np.empty((nf, nj, 3))
     offsets = np.ascontiguousarray(offsets, dtype=np.float64)
-    if nf * nj >= NUMBA_MIN_JOINT_FRAMES and numba_enabled() and not _state.get("serial"):
+    if numba_worth(nf * nj, NUMBA_MIN_JOINT_FRAMES, FIRST_NUMBA_MIN_JOINT_FRAMES) and not _state.get("serial"):
         _kernel()(values, *lay[:5], offsets, out_rot, out_trans)
     else:
         _pose_numpy(values, lay, offsets, out_rot, out_trans)

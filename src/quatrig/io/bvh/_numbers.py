@@ -1,27 +1,40 @@
 """The BVH motion block: a stream of decimal numbers, parsed from raw bytes.
 
-Two paths give the same answers: a numba kernel (large blocks) and a plain
-Python one (small blocks, or ``QUATRIG_NUMBA=0``).  A number is
+Three paths give the same answers.  A number is
 ``[+-]? (digits [. digits?] | . digits) ([eE] [+-]? digits)?``; tokens are
 separated by ASCII whitespace (space, tab, CR, LF, VT, FF), so line breaks
 carry no meaning and a frame may wrap over lines.
 
-The numba kernel uses Clinger's fast path — an integer mantissa m ≤ 2**53 and
-a decimal exponent |e| ≤ 22 give ``m * 10**e`` (or ``m / 10**-e``) with one
-rounding, which is the correctly rounded double — and leaves every other
-token (more than 15–16 significant digits, big exponents) as NaN for Python's
-``float()``.  So each parsed value equals ``float(token)`` exactly.
+- numba kernel (large blocks, once numba is imported; see
+  :data:`FIRST_NUMBA_MIN_BYTES`): one pass over the bytes, on a few threads.
+  Every digit goes into an integer mantissa m (exact up to 18 significant
+  digits) and a decimal exponent e.  Clinger's fast path — m ≤ 2**53 and
+  |e| ≤ 22 give ``m * 10**e`` (or ``m / 10**-e``) with one rounding, the
+  correctly rounded double — covers the usual ``%.6f`` values; longer
+  mantissas (17-digit ``repr`` output) and big exponents take the
+  Eisel–Lemire step (m times a 128-bit truncated power of ten; when the
+  product cannot decide the rounding, or the value is subnormal or overflows,
+  it gives up).  Tokens it gives up on (and those with more than 18
+  significant digits) are left as NaN and parsed by Python's ``float()``.
+- numpy (a process that has not imported numba, small blocks,
+  ``QUATRIG_NUMBA=0``): a block of numeric bytes only is split and converted
+  by numpy, which parses each token as Python's ``float()`` does.
+- Python (anything irregular — a bad token, more values than wanted): token by
+  token against :data:`NUMBER`, which also finds where the error is.
+
+So each parsed value equals ``float(token)`` exactly, on every path.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from typing import NamedTuple
 
 import numpy as np
 
-from ..._kernels import numba_enabled
+from ..._kernels import numba_worth
 
 __all__ = ["NumberScan", "scan_numbers", "NUMBER", "max_tokens"]
 
@@ -30,6 +43,11 @@ NUMBER = re.compile(rb"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?
 
 #: Blocks at least this long (bytes) use the numba kernel.
 NUMBA_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_NUMBA_MIN_BYTES", 1 << 16))
+
+#: In a process that has not imported numba yet, blocks shorter than this use numpy (no numba import,
+#: no compilation: numpy parses ~40 MB/s, importing numba and loading the kernels costs ~0.4 s warm,
+#: compiling them ~3 s cold).
+FIRST_NUMBA_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_FIRST_NUMBA_MIN_BYTES", 24 << 20))
 
 #: Blocks at least this long are scanned in chunks on several threads.
 PARALLEL_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_PARALLEL_MIN_BYTES", 1 << 20))
@@ -64,13 +82,105 @@ def max_tokens(n_bytes: int) -> int:
     return (n_bytes + 1) // 2
 
 
+def _powers_of_ten() -> tuple[np.ndarray, np.ndarray]:
+    """128-bit mantissas, rounded down, of 10**e for e in [POW10_MIN, POW10_MAX]: (high words, low words).
+
+    For e >= 0 the top 128 bits of 10**e; for e < 0 floor(2**(b + 127) / 10**-e) with b the bit
+    length of 10**-e.  Both have their top bit set (exact integer arithmetic, made once).
+    """
+    hi = np.empty(POW10_MAX - POW10_MIN + 1, dtype=np.uint64)
+    lo = np.empty_like(hi)
+    mask = (1 << 64) - 1
+    for k, e in enumerate(range(POW10_MIN, POW10_MAX + 1)):
+        if e >= 0:
+            v = 10**e
+            b = v.bit_length()
+            v = v >> (b - 128) if b > 128 else v << (128 - b)
+        else:
+            d = 10**-e
+            v = (1 << (d.bit_length() + 127)) // d
+        hi[k] = v >> 64
+        lo[k] = v & mask
+    return hi, lo
+
+
+#: Range of decimal exponents the Eisel-Lemire step covers (beyond it a value is 0 or infinite anyway).
+POW10_MIN, POW10_MAX = -348, 347
+
+
 def _kernels():
     if "k" in _state:
         return _state["k"]
     import numba
 
+    u64 = np.uint64
+    M32 = u64(0xFFFFFFFF)
+    S32, S1, S9 = u64(32), u64(1), u64(9)
+    MASK9 = u64(0x1FF)
+    ALL1 = u64(0xFFFFFFFFFFFFFFFF)
+    TWO53 = 9007199254740992
+
+    @numba.njit(inline="always", nogil=True)
+    def mul128(a, b):  # pragma: no cover - compiled
+        # 64 x 64 -> 128-bit product (high, low) of uint64 words
+        alo, ahi = a & M32, a >> S32
+        blo, bhi = b & M32, b >> S32
+        p0, p1, p2, p3 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
+        mid = (p0 >> S32) + (p1 & M32) + (p2 & M32)
+        return p3 + (p1 >> S32) + (p2 >> S32) + (mid >> S32), (mid << S32) | (p0 & M32)
+
+    @numba.njit(nogil=True)
+    def eisel_lemire(m, e10, pow_hi, pow_lo):  # pragma: no cover - compiled
+        # m * 10**e10 (0 < m < 10**19 exact, |e10| in the table) correctly rounded, or NaN when the
+        # 128-bit product cannot decide the rounding or the result is subnormal/infinite (then the
+        # caller asks Python's float()).  Eisel & Lemire, "Number parsing at a gigabyte per second" (2021).
+        if e10 < POW10_MIN or e10 > POW10_MAX:
+            return np.nan
+        man = u64(m)
+        lz = 0
+        if man < u64(1 << 32):
+            man <<= S32
+            lz += 32
+        if man < u64(1 << 48):
+            man <<= u64(16)
+            lz += 16
+        if man < u64(1 << 56):
+            man <<= u64(8)
+            lz += 8
+        if man < u64(1 << 60):
+            man <<= u64(4)
+            lz += 4
+        if man < u64(1 << 62):
+            man <<= u64(2)
+            lz += 2
+        if man < u64(1 << 63):
+            man <<= S1
+            lz += 1
+        exp2 = ((217706 * e10) >> 16) + 64 + 1023 - lz
+        k = e10 - POW10_MIN
+        x_hi, x_lo = mul128(man, pow_hi[k])
+        if (x_hi & MASK9) == MASK9 and x_lo + man < man:  # the truncated power may matter: 64 more bits
+            y_hi, y_lo = mul128(man, pow_lo[k])
+            merged_lo = x_lo + y_hi
+            merged_hi = x_hi + S1 if merged_lo < x_lo else x_hi
+            if (merged_hi & MASK9) == MASK9 and merged_lo == ALL1 and y_lo + man < man:
+                return np.nan
+            x_hi, x_lo = merged_hi, merged_lo
+        msb = x_hi >> u64(63)
+        mant = x_hi >> (msb + S9)
+        exp2 -= 1 - np.int64(msb)
+        if x_lo == u64(0) and (x_hi & MASK9) == u64(0) and (mant & u64(3)) == S1:
+            return np.nan  # exactly half-way: undecided here
+        mant = (mant + (mant & S1)) >> S1
+        if mant >> u64(53) > u64(0):
+            mant >>= S1
+            exp2 += 1
+        if exp2 <= 0 or exp2 >= 0x7FF:
+            return np.nan  # subnormal or overflow: Python decides
+        return math.ldexp(float(mant), exp2 - 1075)
+
     @numba.njit(cache=True, nogil=True, boundscheck=False)
-    def scan_nb(buf, start, stop, out, limit):  # pragma: no cover - compiled
+    def scan_nb(buf, start, stop, out, limit, pow_hi, pow_lo):  # pragma: no cover - compiled
         # exact powers of ten 1e0..1e22 (each is a double without rounding)
         p10 = np.empty(23)
         p10[0] = 1.0
@@ -80,12 +190,11 @@ def _kernels():
         i = start
         bad = -1
         extra = -1
-        nan = np.nan
         while True:
             # skip whitespace: space 32, \t 9, \n 10, \v 11, \f 12, \r 13
             while i < stop:
                 c = buf[i]
-                if c == 32 or (c >= 9 and c <= 13):
+                if c == 32 or (c <= 13 and c >= 9):
                     i += 1
                 else:
                     break
@@ -95,87 +204,82 @@ def _kernels():
                 extra = i
                 break
             tok = i
-            neg = False
             c = buf[i]
-            if c == 45:  # '-'
-                neg = True
+            neg = c == 45  # '-'
+            if neg or c == 43:  # '+'
                 i += 1
-            elif c == 43:  # '+'
-                i += 1
+            # digits before and after '.', all into m (leading zeros add nothing; m overflows only
+            # past 18 significant digits, checked below)
             m = 0
-            nd = 0  # significant digits taken into m
-            over = False  # more digits than m can hold exactly
-            e10 = 0
-            ndig = 0  # all mantissa digits seen
+            d0 = i
             while i < stop:
-                c = buf[i]
-                if c >= 48 and c <= 57:
-                    ndig += 1
-                    if m == 0 and c == 48:
-                        pass  # leading zero
-                    elif nd < 18:
-                        m = m * 10 + (c - 48)
-                        nd += 1
-                    else:
-                        over = True
-                        e10 += 1
-                    i += 1
-                else:
+                d = np.int64(buf[i]) - 48
+                if d < 0 or d > 9:
                     break
+                m = m * 10 + d
+                i += 1
+            n_int = i - d0
+            n_frac = 0
             if i < stop and buf[i] == 46:  # '.'
                 i += 1
+                f0 = i
                 while i < stop:
-                    c = buf[i]
-                    if c >= 48 and c <= 57:
-                        ndig += 1
-                        if m == 0 and c == 48:
-                            e10 -= 1
-                        elif nd < 18:
-                            m = m * 10 + (c - 48)
-                            nd += 1
-                            e10 -= 1
-                        else:
-                            over = True
-                        i += 1
-                    else:
+                    d = np.int64(buf[i]) - 48
+                    if d < 0 or d > 9:
                         break
-            if ndig == 0:
+                    m = m * 10 + d
+                    i += 1
+                n_frac = i - f0
+            if n_int + n_frac == 0:
                 bad = tok
                 break
-            if i < stop and (buf[i] == 101 or buf[i] == 69):  # 'e' / 'E'
+            e10 = -n_frac
+            if i < stop and (buf[i] | 32) == 101:  # 'e' / 'E'
                 i += 1
                 eneg = False
                 if i < stop and (buf[i] == 45 or buf[i] == 43):
                     eneg = buf[i] == 45
                     i += 1
-                ed = 0
+                e0 = i
                 ev = 0
                 while i < stop:
-                    c = buf[i]
-                    if c >= 48 and c <= 57:
-                        if ev < 100000:
-                            ev = ev * 10 + (c - 48)
-                        ed += 1
-                        i += 1
-                    else:
+                    d = np.int64(buf[i]) - 48
+                    if d < 0 or d > 9:
                         break
-                if ed == 0:
+                    if ev < 100000:
+                        ev = ev * 10 + d
+                    i += 1
+                if i == e0:
                     bad = tok
                     break
                 e10 += -ev if eneg else ev
             if i < stop:
                 c = buf[i]
-                if not (c == 32 or (c >= 9 and c <= 13)):
+                if not (c == 32 or (c <= 13 and c >= 9)):
                     bad = tok
                     break
-            if m == 0 and not over:
+            many = False
+            if n_int + n_frac > 18:  # count significant digits: past 18, m is not exact
+                sig = 0
+                lead = True
+                for k in range(d0, d0 + n_int + n_frac + (1 if n_frac else 0)):
+                    ch = buf[k]
+                    if ch == 46:
+                        continue
+                    if lead and ch == 48:
+                        continue
+                    lead = False
+                    sig += 1
+                many = sig > 18
+            if many:
+                v = np.nan  # left for Python's float()
+            elif m == 0:
                 v = 0.0
-            elif over or m > 9007199254740992 or e10 > 22 or e10 < -22:
-                v = nan  # left for Python's float()
-            elif e10 >= 0:
-                v = float(m) * p10[e10]
+            elif m <= TWO53 and -22 <= e10 <= 22:
+                # Clinger: m and 10**|e10| are exact doubles, so one rounding gives the right answer
+                v = float(m) * p10[e10] if e10 >= 0 else float(m) / p10[-e10]
             else:
-                v = float(m) / p10[-e10]
+                v = eisel_lemire(m, e10, pow_hi, pow_lo)
             out[n] = -v if neg else v
             n += 1
         return n, bad, extra
@@ -209,6 +313,7 @@ def _kernels():
         return k
 
     _state["k"] = (scan_nb, spans_nb)
+    _state["pow10"] = _powers_of_ten()
     return _state["k"]
 
 
@@ -217,7 +322,7 @@ def token_spans(data: bytes, start: int, stop: int, wanted: np.ndarray) -> tuple
     wanted = np.ascontiguousarray(wanted, dtype=np.int64)
     s = np.zeros(len(wanted), dtype=np.int64)
     e = np.zeros(len(wanted), dtype=np.int64)
-    if numba_enabled() and stop - start >= NUMBA_MIN_BYTES:
+    if _use_numba(stop - start):
         buf = np.frombuffer(data, dtype=np.uint8)
         _kernels()[1](buf, start, stop, wanted, s, e)
         return s, e
@@ -269,7 +374,7 @@ def _scan_chunked(buf: np.ndarray, start: int, stop: int, limit: int):
     as one serial scan: values up to ``limit``, the first bad token, the first
     token past ``limit``.
     """
-    scan = _kernels()[0]
+    scan = _scan_kernel()
     k = _threads()
     cuts = [start]
     for i in range(1, k):
@@ -314,6 +419,41 @@ def token_spans_nb(buf: np.ndarray, start: int, stop: int, wanted: np.ndarray):
     return s, e
 
 
+def _scan_kernel():
+    """The numba scanner with its power-of-ten tables bound: ``scan(buf, start, stop, out, limit)``."""
+    scan_nb = _kernels()[0]
+    hi, lo = _state["pow10"]
+    return lambda buf, a, b, out, limit: scan_nb(buf, a, b, out, limit, hi, lo)
+
+
+#: Bytes a number stream may hold for the numpy path: digits, '.', '+', '-', 'e', 'E' and whitespace.
+_NUMERIC_BYTES = np.zeros(256, dtype=bool)
+_NUMERIC_BYTES[np.frombuffer(b"0123456789.+-eE \t\n\r\x0b\x0c", dtype=np.uint8)] = True
+
+
+def _scan_numpy(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
+    """numpy's own parsing of the split tokens (correctly rounded, as Python's ``float()``).
+
+    Only for a block of numeric bytes (no underscores, no 'nan'/'inf' spellings: on those bytes
+    Python's float grammar is :data:`NUMBER`) whose tokens all parse and fit ``limit``; anything
+    else (a bad token, more values than wanted) goes to :func:`_scan_python`, which finds where.
+    """
+    block = data[start:stop]
+    if _NUMERIC_BYTES[np.frombuffer(block, dtype=np.uint8)].all():
+        tokens = block.split()  # the same whitespace as NUMBER's separators
+        if len(tokens) <= limit:
+            try:
+                return NumberScan(np.array(tokens, dtype=np.float64).reshape(-1), -1, -1)
+            except ValueError:
+                pass
+    return _scan_python(data, start, stop, limit)
+
+
+def _use_numba(n_bytes: int) -> bool:
+    """The numba scanner for blocks from NUMBA_MIN_BYTES on, once numba is imported (or from FIRST_NUMBA_MIN_BYTES)."""
+    return numba_worth(n_bytes, NUMBA_MIN_BYTES, FIRST_NUMBA_MIN_BYTES)
+
+
 def _scan_python(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
     values: list[float] = []
     bad = extra = -1
@@ -356,14 +496,14 @@ def scan_numbers(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
     (4, 4)
     """
     limit = max(0, int(limit))
-    if not numba_enabled() or stop - start < NUMBA_MIN_BYTES:
-        return _scan_python(data, start, stop, limit)
+    if not _use_numba(stop - start):
+        return _scan_numpy(data, start, stop, limit)
     buf = np.frombuffer(data, dtype=np.uint8)
     if stop - start >= PARALLEL_MIN_BYTES and _threads() > 1:
         out, n, bad, extra = _scan_chunked(buf, start, stop, limit)
     else:
         out = np.empty(min(limit, max_tokens(stop - start)), dtype=np.float64)
-        n, bad, extra = _kernels()[0](buf, start, stop, out, limit)
+        n, bad, extra = _scan_kernel()(buf, start, stop, out, limit)
     values = out[:n]
     slow = np.flatnonzero(np.isnan(values))
     if len(slow):
