@@ -41,6 +41,7 @@ __all__ = [
     "try_mul",
     "try_rotate",
     "try_slerp",
+    "gather_slerp",
     "try_to_matrix",
     "mul_np",
     "rotate_np",
@@ -231,56 +232,197 @@ def _build_to_matrix(nb, T):
     return to_matrix_nb
 
 
+# fdlibm's atan polynomial (|z| <= 7/16; error < 1 ulp) and its sin/cos kernels on
+# [-π/4, π/4] after a Cody–Waite reduction by π/2: slerp's three libm sines and its atan2 were most of
+# its time.  Module-level constants: numba freezes them into the compiled (and cached) kernel.
+_ATAN_HI, _ATAN_LO = 7.85398163397448278999e-01, 3.06161699786838301793e-17  # atan(1) = π/4, high and low parts
+_ROUND = 6755399441055744.0  # 1.5 * 2**52: (x + _ROUND) - _ROUND rounds x to an integer (|x| < 2**51)
+_AT0, _AT1, _AT2 = 3.33333333333329318027e-01, -1.99999999998764832476e-01, 1.42857142725034663711e-01
+_AT3, _AT4, _AT5 = -1.11111104054623557880e-01, 9.09088713343650656196e-02, -7.69187620504482999495e-02
+_AT6, _AT7, _AT8 = 6.66107313738753120669e-02, -5.83357013379057348645e-02, 4.97687799461593236017e-02
+_AT9, _AT10 = -3.65315727442169155270e-02, 1.62858201153657823623e-02
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+_PIO2_1, _PIO2_1T, _INVPIO2 = 1.57079632673412561417e00, 6.07710050650619224932e-11, 6.36619772367581382433e-01
+#: Largest |angle| (radians) for the polynomial sin/cos (past it, and for NaN, libm).
+_POLY_MAX = 1e5
+
+
+#: Elements per block of the blocked kernels (slerp): gathered into (C, SLERP_BLOCK) scratch rows so that
+#: the arithmetic loop runs on contiguous lanes, which LLVM turns into SIMD (4 doubles per AVX2 op).
+SLERP_BLOCK = 512
+
+
+def _build_math(nb):
+    """The vectorizable block loop of slerp, shared by every slerp-based kernel (inlined into each).
+
+    ``slerp_rows(X, O, m)``: X (9, SLERP_BLOCK) rows aw ax ay az bw bx by bz t of unit quaternions,
+    O (4, SLERP_BLOCK) the slerp on the shortest arc, normalized, for the first ``m`` lanes.
+    θ = 2 atan2(|a-b|, |a+b|) (the 4-D angle, <= π/2 on the shortest arc, accurate at both ends);
+    sin θ = |a-b||a+b|/2, wb = sin tθ/sin θ, wa = sin((1-t)θ)/sin θ = cos tθ - cos θ·wb; lerp weights
+    below θ = 1e-6.  atan is fdlibm's polynomial after one reduction (z = y/x below tan(π/8), else
+    π/4 + atan((y-x)/(y+x))); sin/cos are fdlibm's kernels after a Cody–Waite reduction by π/2, with
+    libm for |tθ| > 1e5 (a fix-up loop after the vector loop).  Only selects, no branches, and
+    ``error_model='numpy'`` (no ZeroDivisionError check) keep the loop vectorizable.
+    """
+    if "math" in _state:
+        return _state["math"]
+
+    @nb.njit(inline="always", nogil=True, error_model="numpy")
+    def slerp_rows(X, O, m):  # pragma: no cover - compiled
+        far = 0
+        for k in range(m):
+            aw, ax, ay, az = X[0, k], X[1, k], X[2, k], X[3, k]
+            bw, bx, by, bz = X[4, k], X[5, k], X[6, k], X[7, k]
+            t = X[8, k]
+            sg = -1.0 if aw * bw + ax * bx + ay * by + az * bz < 0.0 else 1.0
+            bw, bx, by, bz = sg * bw, sg * bx, sg * by, sg * bz
+            dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
+            sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
+            ld = math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz)
+            ls = math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
+            # atan(ld / ls), 0 <= ld <= ls
+            near = ld < 0.41421356237309503 * ls
+            num = ld if near else ld - ls
+            den = ls if near else ld + ls
+            hi = 0.0 if near else _ATAN_HI
+            lo = 0.0 if near else _ATAN_LO
+            z = num / den
+            z2 = z * z
+            w4 = z2 * z2
+            s1 = z2 * (_AT0 + w4 * (_AT2 + w4 * (_AT4 + w4 * (_AT6 + w4 * (_AT8 + w4 * _AT10)))))
+            s2 = w4 * (_AT1 + w4 * (_AT3 + w4 * (_AT5 + w4 * (_AT7 + w4 * _AT9))))
+            theta = 2.0 * (hi - ((z * (s1 + s2) - lo) - z))
+            # sin and cos of tθ: n = round(tθ / (π/2)) (ties to even, exact below 2**51), y = tθ - n π/2
+            x = t * theta
+            q = (x * _INVPIO2 + _ROUND) - _ROUND
+            y = (x - q * _PIO2_1) - q * _PIO2_1T
+            yy = y * y
+            sy_ = y + yy * y * (_S1 + yy * (_S2 + yy * (_S3 + yy * (_S4 + yy * (_S5 + yy * _S6)))))
+            hz = 0.5 * yy
+            w = 1.0 - hz
+            cy = w + (((1.0 - w) - hz) + yy * yy * (_C1 + yy * (_C2 + yy * (_C3 + yy * (_C4 + yy * (_C5 + yy * _C6))))))
+            r4 = q - 4.0 * np.floor(q * 0.25)  # n mod 4
+            odd = (r4 == 1.0) | (r4 == 3.0)
+            sa = cy if odd else sy_
+            ca = sy_ if odd else cy
+            sn = -sa if r4 >= 2.0 else sa
+            cs = -ca if (r4 == 1.0) | (r4 == 2.0) else ca
+            far += 0 if abs(x) <= _POLY_MAX else 1
+            st = 0.5 * ld * ls
+            small = theta < 1e-6
+            wb_big = sn / st
+            wa_big = cs - (0.25 * (ls * ls - ld * ld)) * wb_big
+            wb = t if small else wb_big
+            wa = 1.0 - t if small else wa_big
+            ow, ox, oy, oz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+            r = 1.0 / math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
+            O[0, k] = ow * r
+            O[1, k] = ox * r
+            O[2, k] = oy * r
+            O[3, k] = oz * r
+        if far:  # huge |tθ| (extrapolation far past the keys) or NaN: libm sines, as the numpy path
+            for k in range(m):
+                aw, ax, ay, az = X[0, k], X[1, k], X[2, k], X[3, k]
+                bw, bx, by, bz = X[4, k], X[5, k], X[6, k], X[7, k]
+                t = X[8, k]
+                if aw * bw + ax * bx + ay * by + az * bz < 0.0:
+                    bw, bx, by, bz = -bw, -bx, -by, -bz
+                dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
+                sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
+                theta = 2 * math.atan2(
+                    math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz), math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
+                )
+                if abs(t * theta) <= _POLY_MAX:
+                    continue
+                st = math.sin(theta)
+                wa = math.sin((1.0 - t) * theta) / st
+                wb = math.sin(t * theta) / st
+                ow, ox, oy, oz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+                on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
+                O[0, k], O[1, k], O[2, k], O[3, k] = ow / on, ox / on, oy / on, oz / on
+
+    _state["math"] = slerp_rows
+    return slerp_rows
+
+
 def _build_slerp(nb, T):
     prange = nb.prange
+    slerp_rows = _build_math(nb)
+    SB = SLERP_BLOCK
 
     sig = T["Tuple"]((T["f8"], T["i8"]))(T["R2"], T["R2"], T["R1"], T["W2"], T["b1"])
 
-    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    @nb.njit(sig, parallel=True, cache=True, nogil=True, error_model="numpy")
     def slerp_nb(a, b, t, out, normalize):
         n = out.shape[0]
         bad = 0.0
         zeros = 0
-        for i in prange(n):
-            aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
-            bw, bx, by, bz = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
-            ti = t[i]
-            fa = (aw - aw) + (ax - ax) + (ay - ay) + (az - az)
-            bad += fa + ((bw - bw) + (bx - bx) + (by - by) + (bz - bz)) + (ti - ti)
-            if normalize:
-                na2 = aw * aw + ax * ax + ay * ay + az * az
-                nb2 = bw * bw + bx * bx + by * by + bz * bz
-                if not (1e-280 <= na2 <= 1e280 and 1e-280 <= nb2 <= 1e280):
-                    zeros += 1
-                na = math.sqrt(na2)
-                nbn = math.sqrt(nb2)
-                aw, ax, ay, az = aw / na, ax / na, ay / na, az / na
-                bw, bx, by, bz = bw / nbn, bx / nbn, by / nbn, bz / nbn
-            d = aw * bw + ax * bx + ay * by + az * bz
-            if d < 0:
-                bw, bx, by, bz = -bw, -bx, -by, -bz
-            # angle via atan2(|a-b|, |a+b|): accurate for tiny and large angles
-            dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
-            sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
-            theta = 2 * math.atan2(
-                math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz), math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
-            )
-            if theta < 1e-6:
-                wa = 1.0 - ti
-                wb = ti
-            else:
-                st = math.sin(theta)
-                wa = math.sin((1.0 - ti) * theta) / st
-                wb = math.sin(ti * theta) / st
-            ow, ox, oy, oz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
-            on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
-            out[i, 0] = ow / on
-            out[i, 1] = ox / on
-            out[i, 2] = oy / on
-            out[i, 3] = oz / on
+        for blk in prange((n + SB - 1) // SB):
+            s0 = blk * SB
+            m = min(SB, n - s0)
+            X = np.empty((9, SB))
+            O = np.empty((4, SB))
+            lbad = 0.0
+            lzero = 0
+            for k in range(m):
+                i = s0 + k
+                aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+                bw, bx, by, bz = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
+                ti = t[i]
+                lbad += ((aw - aw) + (ax - ax) + (ay - ay) + (az - az)) + ((bw - bw) + (bx - bx) + (by - by) + (bz - bz))
+                lbad += ti - ti
+                if normalize:
+                    na2 = aw * aw + ax * ax + ay * ay + az * az
+                    nb2 = bw * bw + bx * bx + by * by + bz * bz
+                    if not (1e-280 <= na2 <= 1e280 and 1e-280 <= nb2 <= 1e280):
+                        lzero += 1
+                    ra = 1.0 / math.sqrt(na2)
+                    rb = 1.0 / math.sqrt(nb2)
+                    aw, ax, ay, az = aw * ra, ax * ra, ay * ra, az * ra
+                    bw, bx, by, bz = bw * rb, bx * rb, by * rb, bz * rb
+                X[0, k], X[1, k], X[2, k], X[3, k] = aw, ax, ay, az
+                X[4, k], X[5, k], X[6, k], X[7, k] = bw, bx, by, bz
+                X[8, k] = ti
+            slerp_rows(X, O, m)
+            for k in range(m):
+                i = s0 + k
+                out[i, 0], out[i, 1], out[i, 2], out[i, 3] = O[0, k], O[1, k], O[2, k], O[3, k]
+            bad += lbad
+            zeros += lzero
         return bad, zeros
 
     return slerp_nb
+
+
+def _build_gather_slerp(nb, T):
+    prange = nb.prange
+    slerp_rows = _build_math(nb)
+    SB = SLERP_BLOCK
+
+    @nb.njit(T["void"](T["R2"], T["I1"], T["R1"], T["W2"]), parallel=True, cache=True, nogil=True,
+             error_model="numpy")  # fmt: skip
+    def gather_slerp_nb(q, i0, u, out):
+        # out[k] = slerp(q[i0[k]], q[i0[k] + 1], u[k]) for unit keys q (K, 4), 0 <= i0 < K - 1
+        n = out.shape[0]
+        for blk in prange((n + SB - 1) // SB):
+            s0 = blk * SB
+            m = min(SB, n - s0)
+            X = np.empty((9, SB))
+            O = np.empty((4, SB))
+            for k in range(m):
+                i = i0[s0 + k]
+                X[0, k], X[1, k], X[2, k], X[3, k] = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+                X[4, k], X[5, k], X[6, k], X[7, k] = q[i + 1, 0], q[i + 1, 1], q[i + 1, 2], q[i + 1, 3]
+                X[8, k] = u[s0 + k]
+            slerp_rows(X, O, m)
+            for k in range(m):
+                j = s0 + k
+                out[j, 0], out[j, 1], out[j, 2], out[j, 3] = O[0, k], O[1, k], O[2, k], O[3, k]
+
+    return gather_slerp_nb
 
 
 _BUILDERS = {
@@ -289,13 +431,14 @@ _BUILDERS = {
     "fk": _build_fk,
     "to_matrix": _build_to_matrix,
     "slerp": _build_slerp,
+    "gather_slerp": _build_gather_slerp,
 }
 
 
 #: Dynamic scheduling: threads take chunks of this many iterations (frames for FK, elements otherwise)
 #: instead of one static half each, so a thread that the OS pauses (2 cores shared with other work)
 #: delays one chunk, not half of the call.  FK with 64-frame chunks measured ~1.3x faster here.
-CHUNK = {"fk": 64, "mul": 16384, "rotate": 16384, "to_matrix": 16384, "slerp": 4096}
+CHUNK = {"fk": 64, "mul": 16384, "rotate": 16384, "to_matrix": 16384, "slerp": 8, "gather_slerp": 8}
 
 
 def run(name: str, *args):
@@ -631,4 +774,23 @@ def try_slerp(a, b, t, normalize: bool) -> np.ndarray | None:
     bad, zeros = run("slerp", a_rows, b_rows, t_rows, out.reshape(n, 4), normalize)
     if bad != 0.0 or zeros:
         return None
+    return out
+
+
+def gather_slerp(q: np.ndarray, i0: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray | None:
+    """slerp(q[i0], q[i0 + 1], u) of unit keys in one pass (no gathered copies), or None (numpy's turn).
+
+    ``q`` (K, 4) float64 unit quaternions (trusted: a track's validated keys; any strides), ``i0``
+    (T,) int64 segment indices with 0 <= i0 < K - 1, ``u`` (T,) float64 fractions; ``out`` (T, 4)
+    float64, any strides (e.g. one joint's column of a (T, J, 4) pose).  None when T is below
+    :data:`NUMBA_THRESHOLD` or numba is off: the caller gathers and runs its numpy slerp.
+    """
+    n = len(i0)
+    if q.dtype != np.float64 or q.ndim != 2 or q.shape[1] != 4 or not _use_numba(n):
+        return None
+    if out is None:
+        out = np.empty((n, 4))
+    i0 = np.ascontiguousarray(i0, dtype=np.int64)
+    u = np.ascontiguousarray(u, dtype=np.float64)
+    run("gather_slerp", np.broadcast_to(q, q.shape), i0, u, out)
     return out

@@ -16,6 +16,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .. import _kernels
 from ..errors import QuatrigError
 from ..quat.interp import unroll
 from ..skeleton import Pose, Skeleton, WorldPose
@@ -306,7 +307,8 @@ class FrameClip(Clip):
             r = np.empty((len(t), self.rotations.shape[1], 4))
             for j in range(self.rotations.shape[1]):
                 q = self.rotations[:, j]
-                r[:, j] = _slerp_unit(q[i0], q[i0 + 1], a)
+                if _kernels.gather_slerp(q, i0, a, out=r[:, j]) is None:
+                    r[:, j] = _slerp_unit(q[i0], q[i0 + 1], a)
         else:
             r = _slerp_unit(self.rotations[i0], self.rotations[i0 + 1], a[:, None])
         t0, t1 = self.translations[i0], self.translations[i0 + 1]

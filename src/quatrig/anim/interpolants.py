@@ -24,13 +24,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _kernels
+
 
 def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Slerp of unit quaternions on the shortest arc, broadcasting (numpy; trusts its input).
+    """Slerp of unit quaternions on the shortest arc, broadcasting (trusts its input).
 
     out ∝ sin((1-t)θ)/sin θ · a + sin(tθ)/sin θ · b, θ = acos|a·b|; lerp weights below θ = 1e-6, where
-    they agree with the sines to rounding (the weights depend on θ only at second order).
+    they agree with the sines to rounding (the weights depend on θ only at second order).  Large
+    inputs run the numba slerp kernel (the same result to ~1e-15).
     """
+    out = _kernels.try_slerp(a, b, t, normalize=False)
+    if out is not None:
+        return out
     d = np.einsum("...i,...i->...", a, b)
     sign = np.where(d < 0, -1.0, 1.0)
     theta = np.arccos(np.minimum(np.abs(d), 1.0))
@@ -114,6 +120,10 @@ class Linear(Interpolant):
         i, u = locate(times, t)
         if len(times) < 2:
             return values[i]
+        if rotation and i.ndim == 1:
+            out = _kernels.gather_slerp(values, i, u)  # many times: one pass, no gathered copies
+            if out is not None:
+                return out
         a, b = values[i], values[i + 1]
         if rotation:
             return _slerp_unit(a, b, u)
