@@ -372,8 +372,8 @@ def _build_slerp(nb, T):
                 aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
                 bw, bx, by, bz = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
                 ti = t[i]
-                lbad += ((aw - aw) + (ax - ax) + (ay - ay) + (az - az)) + ((bw - bw) + (bx - bx) + (by - by) + (bz - bz))
-                lbad += ti - ti
+                lbad += (aw - aw) + (ax - ax) + (ay - ay) + (az - az)
+                lbad += (bw - bw) + (bx - bx) + (by - by) + (bz - bz) + (ti - ti)
                 if normalize:
                     na2 = aw * aw + ax * ax + ay * ay + az * az
                     nb2 = bw * bw + bx * bx + by * by + bz * bz
