@@ -42,6 +42,7 @@ __all__ = [
     "try_rotate",
     "try_slerp",
     "gather_slerp",
+    "bezier_slerp",
     "try_to_matrix",
     "mul_np",
     "rotate_np",
@@ -425,6 +426,53 @@ def _build_gather_slerp(nb, T):
     return gather_slerp_nb
 
 
+def _build_bezier_slerp(nb, T):
+    prange = nb.prange
+    slerp_rows = _build_math(nb)
+    SB = SLERP_BLOCK
+
+    @nb.njit(inline="always", nogil=True)
+    def pair(P, x, y, u, X, m):  # pragma: no cover - compiled
+        # X rows <- points x and y of P (n, 4, SB) and fractions u
+        for c in range(4):
+            for k in range(m):
+                X[c, k] = P[x, c, k]
+                X[4 + c, k] = P[y, c, k]
+        for k in range(m):
+            X[8, k] = u[k]
+
+    @nb.njit(T["void"](T["R2"], T["R2"], T["R2"], T["I1"], T["R1"], T["W2"]), parallel=True, cache=True,
+             nogil=True, error_model="numpy")  # fmt: skip
+    def bezier_slerp_nb(q, b1, b2, i0, u, out):
+        # spherical cubic Bézier (De Casteljau with slerp) through q[i], b1[i], b2[i], q[i + 1] at u
+        n = out.shape[0]
+        for blk in prange((n + SB - 1) // SB):
+            s0 = blk * SB
+            m = min(SB, n - s0)
+            P = np.empty((9, 4, SB))  # p0 p1 p2 p3, then a b c, then d e
+            X = np.empty((9, SB))
+            U = np.empty(SB)
+            for k in range(m):
+                i = i0[s0 + k]
+                for c in range(4):
+                    P[0, c, k] = q[i, c]
+                    P[1, c, k] = b1[i, c]
+                    P[2, c, k] = b2[i, c]
+                    P[3, c, k] = q[i + 1, c]
+                U[k] = u[s0 + k]
+            for x, y, z in ((0, 1, 4), (1, 2, 5), (2, 3, 6), (4, 5, 7), (5, 6, 8)):
+                pair(P, x, y, U, X, m)
+                slerp_rows(X, P[z], m)
+            pair(P, 7, 8, U, X, m)
+            O = P[0]  # p0 is no longer needed
+            slerp_rows(X, O, m)
+            for k in range(m):
+                j = s0 + k
+                out[j, 0], out[j, 1], out[j, 2], out[j, 3] = O[0, k], O[1, k], O[2, k], O[3, k]
+
+    return bezier_slerp_nb
+
+
 _BUILDERS = {
     "mul": _build_mul,
     "rotate": _build_rotate,
@@ -432,13 +480,14 @@ _BUILDERS = {
     "to_matrix": _build_to_matrix,
     "slerp": _build_slerp,
     "gather_slerp": _build_gather_slerp,
+    "bezier_slerp": _build_bezier_slerp,
 }
 
 
 #: Dynamic scheduling: threads take chunks of this many iterations (frames for FK, elements otherwise)
 #: instead of one static half each, so a thread that the OS pauses (2 cores shared with other work)
 #: delays one chunk, not half of the call.  FK with 64-frame chunks measured ~1.3x faster here.
-CHUNK = {"fk": 64, "mul": 16384, "rotate": 16384, "to_matrix": 16384, "slerp": 8, "gather_slerp": 8}
+CHUNK = {"fk": 64, "mul": 16384, "rotate": 16384, "to_matrix": 16384, "slerp": 8, "gather_slerp": 8, "bezier_slerp": 2}
 
 
 def run(name: str, *args):
@@ -793,4 +842,21 @@ def gather_slerp(q: np.ndarray, i0: np.ndarray, u: np.ndarray, out: np.ndarray |
     i0 = np.ascontiguousarray(i0, dtype=np.int64)
     u = np.ascontiguousarray(u, dtype=np.float64)
     run("gather_slerp", np.broadcast_to(q, q.shape), i0, u, out)
+    return out
+
+
+def bezier_slerp(q, b1, b2, i0, u) -> np.ndarray | None:
+    """The spherical cubic Bézier of :class:`quatrig.anim.interpolants.Cubic` in one pass, or None.
+
+    Segment i0 (T,) runs from key ``q[i0]`` through control points ``b1[i0]``, ``b2[i0]`` to
+    ``q[i0 + 1]`` (all unit, float64, (K, 4) and (K - 1, 4)); De Casteljau with slerp at fractions
+    u (T,).  None below :data:`NUMBA_THRESHOLD` or with numba off.
+    """
+    n = len(i0)
+    if not _use_numba(n) or any(x.dtype != np.float64 or x.ndim != 2 for x in (q, b1, b2)):
+        return None
+    out = np.empty((n, 4))
+    i0 = np.ascontiguousarray(i0, dtype=np.int64)
+    u = np.ascontiguousarray(u, dtype=np.float64)
+    run("bezier_slerp", *(np.broadcast_to(x, x.shape) for x in (q, b1, b2)), i0, u, out)
     return out

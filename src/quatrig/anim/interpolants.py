@@ -232,6 +232,10 @@ class Cubic(Interpolant):
             h00, h10, h01, h11 = (h[..., None] for h in hermite_basis(u))
             return h00 * values[i] + h10 * dt * m[i] + h01 * values[i + 1] + h11 * dt * m[i + 1]
         b1, b2 = prepared
+        if i.ndim == 1:
+            out = _kernels.bezier_slerp(values, b1, b2, i, u)  # many times: one fused pass
+            if out is not None:
+                return out
         p0, p1, p2, p3 = values[i], b1[i], b2[i], values[i + 1]
         a = _slerp_unit(p0, p1, u)
         b = _slerp_unit(p1, p2, u)
