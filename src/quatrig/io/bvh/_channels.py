@@ -21,7 +21,7 @@ __all__ = ["Layout", "layout_of", "values_to_pose", "pose_angles", "euler_altern
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _state: dict = {}
 #: Joint-frames at least this many use the numba kernel.
-NUMBA_MIN_JOINT_FRAMES = 4096
+NUMBA_MIN_JOINT_FRAMES = 1024
 #: In a process that has not imported numba yet, fewer joint-frames than this use numpy (see _numbers).
 FIRST_NUMBA_MIN_JOINT_FRAMES = 2_000_000
 
@@ -221,26 +221,30 @@ def _kernel():
 
 
 def _pose_numpy(values, lay: Layout, offsets, out_rot, out_trans) -> None:
-    from ..._kernels import mul_np
-
+    """The kernel's work in numpy: per rotation slot k (0..2), every joint with a k-th channel at once."""
     nf = values.shape[0]
     half = np.pi / 360.0
-    for j in range(len(lay.n_rot)):
-        q = np.zeros((nf, 4))
-        q[:, 0] = 1.0
-        for k in range(lay.n_rot[j]):
-            a = values[:, lay.rot_col[j, k]] * half
-            e = np.zeros((nf, 4))
-            e[:, 0] = np.cos(a)
-            e[:, 1 + lay.rot_axis[j, k]] = np.sin(a)
-            q = mul_np(q, e, np.empty_like(q))
-        out_rot[:, j] = q
-        if lay.has_pos[j]:
-            for a3 in range(3):
-                c = lay.pos_col[j, a3]
-                out_trans[:, j, a3] = values[:, c] if c >= 0 else 0.0
-        else:
-            out_trans[:, j] = offsets[j]
+    out_rot[...] = (1.0, 0.0, 0.0, 0.0)
+    for k in range(int(lay.n_rot.max(initial=0))):
+        js = np.flatnonzero(lay.n_rot > k)
+        a = values[:, lay.rot_col[js, k]] * half  # (F, Jk)
+        c, s = np.cos(a), np.sin(a)
+        w, x, y, z = (out_rot[:, js, i] for i in range(4))
+        ax = lay.rot_axis[js, k]
+        e = np.zeros((3,) + a.shape)  # (x, y, z) parts of the elementary rotations
+        np.put_along_axis(e, ax[None, None, :].repeat(nf, axis=1), s[None], axis=0)
+        ex, ey, ez = e
+        # q ← q (c + ex i + ey j + ez k), the Hamilton product with one non-zero vector part
+        out_rot[:, js] = np.stack(
+            [w * c - x * ex - y * ey - z * ez, w * ex + x * c + y * ez - z * ey,
+             w * ey - x * ez + y * c + z * ex, w * ez + x * ey - y * ex + z * c], axis=-1
+        )  # fmt: skip
+    pos = lay.has_pos
+    out_trans[:, ~pos] = offsets[~pos]
+    for j in np.flatnonzero(pos):
+        for a3 in range(3):
+            col = lay.pos_col[j, a3]
+            out_trans[:, j, a3] = values[:, col] if col >= 0 else 0.0
     if nf > 1:  # sign continuity, as quat.unroll: negate where an odd number of raw dots so far is negative
         a, b = out_rot[1:], out_rot[:-1]
         dot = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2] + a[..., 3] * b[..., 3]
