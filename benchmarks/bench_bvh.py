@@ -1,18 +1,28 @@
-"""BVH load speed: MB/s from text to a quaternion clip, against the peers.
+"""BVH load speed: MB/s and values/s from text to a quaternion clip, on realistic inputs, against the peers.
 
-A 31-joint (96 channels), 10,000-frame file is generated (CMU-like layout:
-root pos XYZ + rot ZYX, other joints rot ZYX, values printed ``%.6f`` as
-Blender writes them), about 9 MB.  Peers: upc-pymotion (to quaternions with
-``get_data()``), bvhio (``readAsBvh``, which makes glm quaternions), fairmotion
-(``bvh.load`` + ``conversions.R2Q``), the ``bvh`` 0.3 package (tokenizing
-only) and ``np.loadtxt`` on the motion block alone.  The slow peers run on the
-first 1,000 frames of the same file (MB/s does not depend on the length).
-Every row is the best of ``--repeat`` runs (3) after a warm-up run.  A second
-table times the same motion written in exponent notation (``1.234560e+01``, as
-Bandai-Namco's ``e-06`` values).  Last, first-call latencies in a fresh process
-(import + read, then the first FK), with a warm and with a cold numba cache.
+Table 1 — inputs (generated in a temporary folder, never copied; plus the corpus files when
+``../shared/corpus`` or ``QUATRIG_CORPUS`` has them):
 
-Run: ``python benchmarks/bench_bvh.py`` (``--frames N`` to change the size).
+- ``quatrig.save`` CMU-like: a 31-joint (96 channels), 10,000-frame clip of smooth motion written
+  by ``quatrig.save`` (root pos XYZ + rot ZYX, values ``%.6f`` as Blender writes them), ~10 MB;
+- ``±180° %.6f``: 10 MB of angles uniform in ±180° on the same skeleton (10-character numbers);
+- ``±180° %.6e``: the same values in exponent notation (``-1.234568e+02``, Bandai-Namco style);
+- ``±180° %.2f``: the same values with 2 decimals (short numbers: the per-value rate should not
+  differ by more than 1.5x between short and long numbers);
+- ``±180° repr``: the same values as 17-digit ``repr`` (the Eisel-Lemire step of the scanner);
+- corpus: ``fairmotion_cmu_01_01.bvh`` (CMU, 2.1 MB), Bandai-Namco ``dance-short`` (2.4 MB).
+
+Each row: quatrig (numba kernels loaded, as in any process that has imported numba), quatrig's
+numpy path (``QUATRIG_NUMBA=0``: what a fresh process uses below 24 MB) and ``np.loadtxt`` on the
+motion block alone, measured side by side, best of ``--repeat`` interleaved passes.
+
+Table 2 — the peers on the CMU-like file: upc-pymotion (to quaternions with ``get_data()``), bvhio
+(``readAsBvh``), fairmotion (``bvh.load`` + ``conversions.R2Q``), the ``bvh`` 0.3 package (tokenizing
+only) and ``np.loadtxt``; the slow peers on the first 1,000 frames (MB/s does not depend on length).
+
+Fresh-process latencies (cold and warm numba cache) are in ``bench_firstcall.py``.
+
+Run: ``python benchmarks/bench_bvh.py`` (``--frames N``, ``--repeat N``, ``--no-peers``).
 """
 
 from __future__ import annotations
@@ -145,29 +155,92 @@ def exponent_text(text: str) -> str:
     return head + "Frame Time:" + first + "\n" + "\n".join(rows) + "\n"
 
 
-_FIRST_CALL = """
-import sys, time
-t0 = time.perf_counter()
-from quatrig.io import bvh
-clip = bvh.read(sys.argv[1])
-t1 = time.perf_counter()
-clip.world_positions()
-t2 = time.perf_counter()
-print(t1 - t0, t2 - t1)
-"""
+CORPUS = Path(os.environ.get("QUATRIG_CORPUS", ROOT_DIR.parent / "shared" / "corpus"))
+#: Corpus files of table 1 (label, file name); rows for missing files are left out.
+CORPUS_FILES = [
+    ("corpus CMU 01_01 (fairmotion)", "fairmotion_cmu_01_01.bvh"),
+    ("corpus Bandai-Namco dance", "bandainamco_dataset-1_dance-short_normal_001.bvh"),
+]
 
 
-def first_call(path, cache_dir: str | None = None) -> tuple[float, float]:
-    """Seconds of ``import + read`` and then of the first FK, in a fresh process (numba cache as given)."""
-    import subprocess
+def uniform_text(n_bytes: int = 10_000_000, style: str = "%.6f", seed: int = 1) -> str:
+    """BVH text on :func:`cmu_like_skeleton` whose motion values are angles uniform in ±180° (positions too).
 
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT_DIR / "src") + os.pathsep + env.get("PYTHONPATH", "")
-    if cache_dir is not None:
-        env["NUMBA_CACHE_DIR"] = cache_dir
-    out = subprocess.run([sys.executable, "-c", _FIRST_CALL, str(path)], capture_output=True, text=True, env=env,
-                         timeout=600, check=True).stdout.split()  # fmt: skip
-    return float(out[0]), float(out[1])
+    ``style`` is a %-format ('%.6f', '%.6e', '%.2f') or 'repr' (17 significant digits); the frame
+    count is chosen from the '%.6f' size, so every style holds the same values.
+    """
+    from quatrig.io.bvh import to_text
+
+    head = to_text(_rest_clip(), rotation_order="ZYX")
+    head = head[: head.index("Frames:")]
+    n_chan = 96
+    n_frames = max(1, n_bytes // (n_chan * 11))
+    vals = np.random.default_rng(seed).uniform(-180.0, 180.0, (n_frames, n_chan))
+    fmt = repr if style == "repr" else (lambda v: style % v)
+    rows = "\n".join(" ".join(fmt(float(v)) for v in row) for row in vals)
+    return f"{head}Frames: {n_frames}\nFrame Time: 0.008333\n{rows}\n"
+
+
+def _rest_clip():
+    from quatrig.anim import FrameClip
+
+    sk = cmu_like_skeleton()
+    return FrameClip(sk, np.tile(sk.rest_rotations, (1, 1, 1)), fps=120)
+
+
+def _motion_block(path) -> str:
+    text = Path(path).read_text()
+    i = text.index("Frame Time:")
+    return text[text.index("\n", i) + 1 :]
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def input_rows(paths: list[tuple[str, Path]], repeat: int) -> list[dict]:
+    """Table 1: quatrig (numba), quatrig (numpy path), np.loadtxt on each input, interleaved passes."""
+    from quatrig.io.bvh import read
+
+    rows = []
+    for label, path in paths:
+        size = path.stat().st_size
+        block = _motion_block(path)
+        n_values = len(block.split())
+        numba_fn = lambda p=path: read(p)  # noqa: E731
+        os.environ["QUATRIG_NUMBA"] = "0"
+        try:
+            read(path)
+        finally:
+            os.environ.pop("QUATRIG_NUMBA")
+        read(path)  # warm-up of the numba path (kernels already loaded by main)
+        best = {"numba": np.inf, "numpy": np.inf, "loadtxt": np.inf}
+        for _ in range(repeat):
+            best["numba"] = min(best["numba"], _timed(numba_fn))
+            os.environ["QUATRIG_NUMBA"] = "0"
+            try:
+                best["numpy"] = min(best["numpy"], _timed(numba_fn))
+            finally:
+                os.environ.pop("QUATRIG_NUMBA")
+            best["loadtxt"] = min(best["loadtxt"], _timed(lambda b=block: np.loadtxt(io.StringIO(b))))
+        rows.append({"input": label, "size": size, "values": n_values, **best})
+    return rows
+
+
+def _input_table(rows: list[dict]) -> None:
+    print(f"{'input':<32} {'MB':>6} {'quatrig MB/s':>12} {'M values/s':>10} {'numpy path MB/s':>15} "
+          f"{'np.loadtxt MB/s':>15} {'× loadtxt':>9}")  # fmt: skip
+    for r in rows:
+        mb = r["size"] / 1e6
+        print(f"{r['input']:<32} {mb:>6.2f} {mb / r['numba']:>12.0f} {r['values'] / r['numba'] / 1e6:>10.1f} "
+              f"{mb / r['numpy']:>15.0f} {mb / r['loadtxt']:>15.0f} {r['loadtxt'] / r['numba']:>9.1f}")  # fmt: skip
+    by = {r["input"]: r for r in rows}
+    if "±180° %.2f" in by and "±180° %.6f" in by:
+        short, long_ = by["±180° %.2f"], by["±180° %.6f"]
+        ratio = (short["values"] / short["numba"]) / (long_["values"] / long_["numba"])
+        print(f"per-value rate, short (%.2f) / long (%.6f) numbers: {ratio:.2f}×")
 
 
 def _row(name, factory, path, frames, repeat, note) -> dict:
@@ -196,54 +269,61 @@ def _table(title: str, rows: list[dict]) -> None:
 
 def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=10_000)
+    ap.add_argument("--frames", type=int, default=10_000, help="frames of the CMU-like file")
     ap.add_argument("--short-frames", type=int, default=1_000, help="frames for the slow peers")
-    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs, for every peer (after a warm-up)")
-    ap.add_argument("--no-first-call", action="store_true", help="skip the fresh-process first-call timings")
+    ap.add_argument("--repeat", type=int, default=5, help="best of this many passes (after a warm-up)")
+    ap.add_argument("--no-peers", action="store_true", help="only table 1 (quatrig and np.loadtxt)")
     args = ap.parse_args(argv if argv is not None else [])
-    rows, exp_rows = [], []
+    if os.environ.get("QUATRIG_BENCH_QUICK"):
+        args.frames, args.repeat = min(args.frames, 2000), min(args.repeat, 3)
+    import quatrig
+
+    rows, peer_rows = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        long_path = Path(tmp) / "bench_31j.bvh"
-        long_path.write_text(generate(args.frames))
-        text = long_path.read_text()
-        head, _, body = text.partition("Frame Time:")
-        first, _, rest = body.partition("\n")
-        short_lines = rest.split("\n")[: args.short_frames]
-        short_text = head.replace(f"Frames: {args.frames}", f"Frames: {len(short_lines)}") + "Frame Time:" + first
-        short_path = Path(tmp) / "bench_31j_short.bvh"
-        short_path.write_text(short_text + "\n" + "\n".join(short_lines) + "\n")
-        exp_path = Path(tmp) / "bench_31j_exponents.bvh"
-        exp_path.write_text(exponent_text(text))
+        tmp = Path(tmp)
+        long_path = tmp / "cmu_like_31j.bvh"
+        quatrig.save(bvh_clip(args.frames), long_path)
+        size = 10_000_000 if not os.environ.get("QUATRIG_BENCH_QUICK") else 2_000_000
+        inputs = [("quatrig.save CMU-like, %.6f", long_path)]
+        for style, label in (("%.6f", "±180° %.6f"), ("%.6e", "±180° %.6e"), ("%.2f", "±180° %.2f"),
+                             ("repr", "±180° repr (17 digits)")):  # fmt: skip
+            p = tmp / f"uniform_{len(inputs)}.bvh"
+            p.write_text(uniform_text(size, style))
+            inputs.append((label, p))
+        inputs += [(label, CORPUS / "bvh" / name) for label, name in CORPUS_FILES if (CORPUS / "bvh" / name).is_file()]
+        import numba  # noqa: F401 - as in any process that has imported numba: the kernels are used
+
         from quatrig.io.bvh import read
 
-        read(long_path)  # compile / load the numba cache outside the timing
-        for name, factory, short, note in PEERS:
-            path, frames = (short_path, args.short_frames) if short else (long_path, args.frames)
-            rows.append(_row(name, factory, path, frames, args.repeat, note))
-        for name, factory, short, note in PEERS:
-            if not short:  # the slow peers' speed does not depend on the number style
-                exp_rows.append(_row(name, factory, exp_path, args.frames, args.repeat, note))
-        firsts = None
-        if not args.no_first_call:
-            small = Path(tmp) / "small.bvh"
-            small.write_text(generate(100))
-            cold = Path(tmp) / "numba_cache"
-            firsts = {
-                "small file (100 frames), warm numba cache": first_call(small),
-                f"{long_path.stat().st_size / 1e6:.0f} MB file, warm numba cache": first_call(long_path),
-                f"{long_path.stat().st_size / 1e6:.0f} MB file, cold numba cache": first_call(long_path, str(cold)),
-            }
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"(machine: {os.cpu_count()} cores, load average {load:.1f} while running: other work slows every row; "
-          f"every row is the best of {args.repeat} runs after one warm-up run)")  # fmt: skip
-    _table(f"BVH load, 31 joints × 96 channels, generated file {rows[0]['size'] / 1e6:.1f} MB, values '%.6f' "
-           f"({args.frames} frames; bvhio and fairmotion on the first {args.short_frames})", rows)  # fmt: skip
-    _table(f"Same motion, every value in exponent notation '%.6e' ({exp_rows[0]['size'] / 1e6:.1f} MB)", exp_rows)
-    if firsts:
-        print("First call in a fresh process (import quatrig.io.bvh + read; then the first world_positions):")
-        for what, (t_read, t_fk) in firsts.items():
-            print(f"  {what:<42} read {t_read:6.2f} s   FK {t_fk:6.2f} s")
-    return rows + exp_rows
+        read(inputs[1][1])  # compile / load the numba cache outside the timing
+        rows = input_rows(inputs, args.repeat)
+        if not args.no_peers:
+            text = long_path.read_text()
+            head, _, body = text.partition("Frame Time:")
+            first, _, rest = body.partition("\n")
+            short_lines = rest.split("\n")[: args.short_frames]
+            short_text = head.replace(f"Frames: {args.frames}", f"Frames: {len(short_lines)}") + "Frame Time:" + first
+            short_path = tmp / "cmu_like_31j_short.bvh"
+            short_path.write_text(short_text + "\n" + "\n".join(short_lines) + "\n")
+            for name, factory, short, note in PEERS:
+                path, frames = (short_path, args.short_frames) if short else (long_path, args.frames)
+                peer_rows.append(_row(name, factory, path, frames, min(args.repeat, 3), note))
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    print(f"(machine: {os.cpu_count()} cores, load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min) "
+          f"while running: other work slows every row; best of {args.repeat} interleaved passes)")  # fmt: skip
+    print("BVH text → FrameClip (quaternions): quatrig with numba loaded, its numpy path, np.loadtxt (floats only)")
+    _input_table(rows)
+    if peer_rows:
+        _table(f"\nPeers on the quatrig.save CMU-like file ({peer_rows[0]['size'] / 1e6:.1f} MB, {args.frames} "
+               f"frames; bvhio and fairmotion on the first {args.short_frames})", peer_rows)  # fmt: skip
+    return rows + peer_rows
+
+
+def bvh_clip(n_frames: int = 10_000, seed: int = 0):
+    """The CMU-like clip of :func:`generate` (before writing)."""
+    from quatrig.io.bvh import read
+
+    return read(generate(n_frames, seed), name="cmu_like")
 
 
 if __name__ == "__main__":

@@ -60,7 +60,7 @@ NUMBA_THRESHOLD = 8192
 #: ~1-2 s, while the numpy paths run 2-40 M elements/s.  Below it, a process that has not imported numba
 #: stays on numpy (a CLI call on a 10 MB file pays no compilation); once numba is imported (by a large
 #: call, or by the user), every call from :data:`NUMBA_THRESHOLD` on uses the kernels.
-FIRST_USE = {"fk": 2_000_000}
+FIRST_USE = {"fk": 2_000_000, "sample": 1_000_000}
 
 _state: dict = {}
 
@@ -251,6 +251,8 @@ _PIO2_1, _PIO2_1T, _INVPIO2 = 1.57079632673412561417e00, 6.07710050650619224932e
 _POLY_MAX = 1e5
 
 
+_nb_slerp_rows = _nb_pair_rows = None  # numba helpers of the slerp kernels, made by _build_math
+
 #: Elements per block of the blocked kernels (slerp): gathered into (C, SLERP_BLOCK) scratch rows so that
 #: the arithmetic loop runs on contiguous lanes, which LLVM turns into SIMD (4 doubles per AVX2 op).
 SLERP_BLOCK = 512
@@ -268,10 +270,11 @@ def _build_math(nb):
     libm for |tθ| > 1e5 (a fix-up loop after the vector loop).  Only selects, no branches, and
     ``error_model='numpy'`` (no ZeroDivisionError check) keep the loop vectorizable.
     """
+    global _nb_slerp_rows, _nb_pair_rows
     if "math" in _state:
         return _state["math"]
 
-    @nb.njit(inline="always", nogil=True, error_model="numpy")
+    @nb.njit(nogil=True, error_model="numpy")
     def slerp_rows(X, O, m):  # pragma: no cover - compiled
         far = 0
         for k in range(m):
@@ -345,13 +348,26 @@ def _build_math(nb):
                 on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
                 O[0, k], O[1, k], O[2, k], O[3, k] = ow / on, ox / on, oy / on, oz / on
 
+    @nb.njit(nogil=True)
+    def pair_rows(P, x, y, u, X, m):  # pragma: no cover - compiled
+        # X rows <- points x and y of P (n, 4, SB) and fractions u
+        for c in range(4):
+            for k in range(m):
+                X[c, k] = P[x, c, k]
+                X[4 + c, k] = P[y, c, k]
+        for k in range(m):
+            X[8, k] = u[k]
+
+    # module globals, not closure variables: a cached kernel's key includes its closure's contents,
+    # and a dispatcher pickles differently in every process (the cache would never be reused)
+    _nb_slerp_rows, _nb_pair_rows = slerp_rows, pair_rows
     _state["math"] = slerp_rows
     return slerp_rows
 
 
 def _build_slerp(nb, T):
     prange = nb.prange
-    slerp_rows = _build_math(nb)
+    _build_math(nb)
     SB = SLERP_BLOCK
 
     sig = T["Tuple"]((T["f8"], T["i8"]))(T["R2"], T["R2"], T["R1"], T["W2"], T["b1"])
@@ -387,7 +403,7 @@ def _build_slerp(nb, T):
                 X[0, k], X[1, k], X[2, k], X[3, k] = aw, ax, ay, az
                 X[4, k], X[5, k], X[6, k], X[7, k] = bw, bx, by, bz
                 X[8, k] = ti
-            slerp_rows(X, O, m)
+            _nb_slerp_rows(X, O, m)
             for k in range(m):
                 i = s0 + k
                 out[i, 0], out[i, 1], out[i, 2], out[i, 3] = O[0, k], O[1, k], O[2, k], O[3, k]
@@ -400,7 +416,7 @@ def _build_slerp(nb, T):
 
 def _build_gather_slerp(nb, T):
     prange = nb.prange
-    slerp_rows = _build_math(nb)
+    _build_math(nb)
     SB = SLERP_BLOCK
 
     @nb.njit(T["void"](T["R2"], T["I1"], T["R1"], T["W2"]), parallel=True, cache=True, nogil=True,
@@ -418,7 +434,7 @@ def _build_gather_slerp(nb, T):
                 X[0, k], X[1, k], X[2, k], X[3, k] = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
                 X[4, k], X[5, k], X[6, k], X[7, k] = q[i + 1, 0], q[i + 1, 1], q[i + 1, 2], q[i + 1, 3]
                 X[8, k] = u[s0 + k]
-            slerp_rows(X, O, m)
+            _nb_slerp_rows(X, O, m)
             for k in range(m):
                 j = s0 + k
                 out[j, 0], out[j, 1], out[j, 2], out[j, 3] = O[0, k], O[1, k], O[2, k], O[3, k]
@@ -428,18 +444,8 @@ def _build_gather_slerp(nb, T):
 
 def _build_bezier_slerp(nb, T):
     prange = nb.prange
-    slerp_rows = _build_math(nb)
+    _build_math(nb)
     SB = SLERP_BLOCK
-
-    @nb.njit(inline="always", nogil=True)
-    def pair(P, x, y, u, X, m):  # pragma: no cover - compiled
-        # X rows <- points x and y of P (n, 4, SB) and fractions u
-        for c in range(4):
-            for k in range(m):
-                X[c, k] = P[x, c, k]
-                X[4 + c, k] = P[y, c, k]
-        for k in range(m):
-            X[8, k] = u[k]
 
     @nb.njit(T["void"](T["R2"], T["R2"], T["R2"], T["I1"], T["R1"], T["W2"]), parallel=True, cache=True,
              nogil=True, error_model="numpy")  # fmt: skip
@@ -461,11 +467,11 @@ def _build_bezier_slerp(nb, T):
                     P[3, c, k] = q[i + 1, c]
                 U[k] = u[s0 + k]
             for x, y, z in ((0, 1, 4), (1, 2, 5), (2, 3, 6), (4, 5, 7), (5, 6, 8)):
-                pair(P, x, y, U, X, m)
-                slerp_rows(X, P[z], m)
-            pair(P, 7, 8, U, X, m)
+                _nb_pair_rows(P, x, y, U, X, m)
+                _nb_slerp_rows(X, P[z], m)
+            _nb_pair_rows(P, 7, 8, U, X, m)
             O = P[0]  # p0 is no longer needed
-            slerp_rows(X, O, m)
+            _nb_slerp_rows(X, O, m)
             for k in range(m):
                 j = s0 + k
                 out[j, 0], out[j, 1], out[j, 2], out[j, 3] = O[0, k], O[1, k], O[2, k], O[3, k]
@@ -794,11 +800,12 @@ def try_to_matrix(q) -> np.ndarray | None:
     return m
 
 
-def try_slerp(a, b, t, normalize: bool) -> np.ndarray | None:
+def try_slerp(a, b, t, normalize: bool, first_use: int = 0) -> np.ndarray | None:
     """Slerp of large float arrays in one pass (inputs checked finite, and non-zero when
     ``normalize``; a and b normalized first when ``normalize``); None when not eligible or invalid.
 
-    ``t`` may be a float ndarray or a Python/numpy real number.
+    ``t`` may be a float ndarray or a Python/numpy real number.  ``first_use``: as for
+    :func:`numba_worth` (0: numba is imported for any call from :data:`NUMBA_THRESHOLD` on).
     """
     a, b = _float_array(a), _float_array(b)
     if isinstance(t, (float, int, np.floating, np.integer)) and not isinstance(t, bool):
@@ -812,7 +819,7 @@ def try_slerp(a, b, t, normalize: bool) -> np.ndarray | None:
     except ValueError:
         return None
     n = math.prod(lead)
-    if not _use_numba(n):
+    if not numba_worth(n, NUMBA_THRESHOLD, first_use):
         return None
     out = np.empty(lead + (4,))
     a_rows, b_rows, t_rows = (
@@ -832,10 +839,16 @@ def gather_slerp(q: np.ndarray, i0: np.ndarray, u: np.ndarray, out: np.ndarray |
     ``q`` (K, 4) float64 unit quaternions (trusted: a track's validated keys; any strides), ``i0``
     (T,) int64 segment indices with 0 <= i0 < K - 1, ``u`` (T,) float64 fractions; ``out`` (T, 4)
     float64, any strides (e.g. one joint's column of a (T, J, 4) pose).  None when T is below
-    :data:`NUMBA_THRESHOLD` or numba is off: the caller gathers and runs its numpy slerp.
+    :data:`NUMBA_THRESHOLD` or numba is off (or not imported yet and T < ``FIRST_USE['sample']``):
+    the caller gathers and runs its numpy slerp.
     """
     n = len(i0)
-    if q.dtype != np.float64 or q.ndim != 2 or q.shape[1] != 4 or not _use_numba(n):
+    if (
+        q.dtype != np.float64
+        or q.ndim != 2
+        or q.shape[1] != 4
+        or not numba_worth(n, NUMBA_THRESHOLD, FIRST_USE["sample"])
+    ):
         return None
     if out is None:
         out = np.empty((n, 4))
@@ -853,7 +866,9 @@ def bezier_slerp(q, b1, b2, i0, u) -> np.ndarray | None:
     u (T,).  None below :data:`NUMBA_THRESHOLD` or with numba off.
     """
     n = len(i0)
-    if not _use_numba(n) or any(x.dtype != np.float64 or x.ndim != 2 for x in (q, b1, b2)):
+    if not numba_worth(n, NUMBA_THRESHOLD, FIRST_USE["sample"]):
+        return None
+    if any(x.dtype != np.float64 or x.ndim != 2 for x in (q, b1, b2)):
         return None
     out = np.empty((n, 4))
     i0 = np.ascontiguousarray(i0, dtype=np.int64)

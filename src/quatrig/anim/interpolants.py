@@ -34,7 +34,7 @@ def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     they agree with the sines to rounding (the weights depend on θ only at second order).  Large
     inputs run the numba slerp kernel (the same result to ~1e-15).
     """
-    out = _kernels.try_slerp(a, b, t, normalize=False)
+    out = _kernels.try_slerp(a, b, t, normalize=False, first_use=_kernels.FIRST_USE["sample"])
     if out is not None:
         return out
     d = np.einsum("...i,...i->...", a, b)

@@ -101,12 +101,16 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
+_nb_frame_quats = None  # numba helper of pose_nb, made by _kernel()
+
+
 def _kernel():
+    global _nb_frame_quats
     if "k" in _state:
         return _state["k"]
     import numba
 
-    @numba.njit(inline="always", nogil=True, boundscheck=False)
+    @numba.njit(nogil=True, boundscheck=False)
     def frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, q):  # pragma: no cover - compiled
         # raw local rotations (J, 4) of frame f: q_j = Π (c + s e_axis) in listed order
         for r in range(cols.shape[0]):
@@ -146,6 +150,8 @@ def _kernel():
             q[j, 2] = y
             q[j, 3] = z
 
+    _nb_frame_quats = frame_quats  # a module global: a closure variable would defeat the on-disk cache
+
     @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
     def pose_nb(values, n_rot, rot_axis, rot_col, pos_col, has_pos, offsets, out_rot, out_trans):  # pragma: no cover
         nf = values.shape[0]
@@ -175,9 +181,9 @@ def _kernel():
             cur = np.empty((nj, 4))
             parity = np.zeros(nj, dtype=np.bool_)
             if f0 > 0:  # the previous block's last frame, raw (one frame recomputed)
-                frame_quats(values, f0 - 1, cols, n_rot, rot_axis, sn, cs, prev)
+                _nb_frame_quats(values, f0 - 1, cols, n_rot, rot_axis, sn, cs, prev)
             for f in range(f0, f1):
-                frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, cur)
+                _nb_frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, cur)
                 for j in range(nj):
                     w, x, y, z = cur[j, 0], cur[j, 1], cur[j, 2], cur[j, 3]
                     if f > 0:

@@ -108,7 +108,11 @@ def _powers_of_ten() -> tuple[np.ndarray, np.ndarray]:
 POW10_MIN, POW10_MAX = -348, 347
 
 
+_nb_mul128 = _nb_eisel_lemire = None  # numba helpers of scan_nb, made by _kernels()
+
+
 def _kernels():
+    global _nb_mul128, _nb_eisel_lemire
     if "k" in _state:
         return _state["k"]
     import numba
@@ -120,7 +124,7 @@ def _kernels():
     ALL1 = u64(0xFFFFFFFFFFFFFFFF)
     TWO53 = 9007199254740992
 
-    @numba.njit(inline="always", nogil=True)
+    @numba.njit(nogil=True)
     def mul128(a, b):  # pragma: no cover - compiled
         # 64 x 64 -> 128-bit product (high, low) of uint64 words
         alo, ahi = a & M32, a >> S32
@@ -158,9 +162,9 @@ def _kernels():
             lz += 1
         exp2 = ((217706 * e10) >> 16) + 64 + 1023 - lz
         k = e10 - POW10_MIN
-        x_hi, x_lo = mul128(man, pow_hi[k])
+        x_hi, x_lo = _nb_mul128(man, pow_hi[k])
         if (x_hi & MASK9) == MASK9 and x_lo + man < man:  # the truncated power may matter: 64 more bits
-            y_hi, y_lo = mul128(man, pow_lo[k])
+            y_hi, y_lo = _nb_mul128(man, pow_lo[k])
             merged_lo = x_lo + y_hi
             merged_hi = x_hi + S1 if merged_lo < x_lo else x_hi
             if (merged_hi & MASK9) == MASK9 and merged_lo == ALL1 and y_lo + man < man:
@@ -178,6 +182,10 @@ def _kernels():
         if exp2 <= 0 or exp2 >= 0x7FF:
             return np.nan  # subnormal or overflow: Python decides
         return math.ldexp(float(mant), exp2 - 1075)
+
+    # module globals, not closure variables: a cached kernel's key includes its closure's contents, and
+    # a dispatcher pickles differently in every process (the on-disk cache would never be reused)
+    _nb_mul128, _nb_eisel_lemire = mul128, eisel_lemire
 
     @numba.njit(cache=True, nogil=True, boundscheck=False)
     def scan_nb(buf, start, stop, out, limit, pow_hi, pow_lo):  # pragma: no cover - compiled
@@ -279,7 +287,7 @@ def _kernels():
                 # Clinger: m and 10**|e10| are exact doubles, so one rounding gives the right answer
                 v = float(m) * p10[e10] if e10 >= 0 else float(m) / p10[-e10]
             else:
-                v = eisel_lemire(m, e10, pow_hi, pow_lo)
+                v = _nb_eisel_lemire(m, e10, pow_hi, pow_lo)
             out[n] = -v if neg else v
             n += 1
         return n, bad, extra
