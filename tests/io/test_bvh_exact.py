@@ -195,8 +195,10 @@ def test_numpy_path_never_imports_numba_and_stays_exact(tmp_path):
     rng = np.random.default_rng(3)
     vals = rng.uniform(-180, 180, (2000, 96))
     vals[::7, 5] = rng.standard_normal(len(vals[::7])) * 1e-310  # subnormals too
-    head = "HIERARCHY\nROOT r\n{\n OFFSET 0 0 0\n CHANNELS 96 " + " ".join(["Xrotation"] * 96)
-    text = head + "\n End Site\n { OFFSET 0 1 0 }\n}\nMOTION\nFrames: 2000\nFrame Time: 0.01\n"
+    joint = "{} j{}\n{{\n OFFSET 0 1 0\n CHANNELS 3 Zrotation Xrotation Yrotation\n"
+    chain = "".join(joint.format("ROOT" if k == 0 else "JOINT", k) for k in range(32))
+    text = "HIERARCHY\n" + chain + "End Site\n{ OFFSET 0 1 0 }\n" + "}\n" * 32
+    text += "MOTION\nFrames: 2000\nFrame Time: 0.01\n"
     text += "\n".join(" ".join(repr(float(v)) for v in row) for row in vals) + "\n"
     path = tmp_path / "big.bvh"
     path.write_text(text)
