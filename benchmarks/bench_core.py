@@ -526,6 +526,59 @@ def warm_up() -> None:
     sk.fk(q[: 600 * len(sk)].reshape(600, len(sk), 4))
 
 
+def fk_memory_bound(frames: int, repeats: int = 7) -> list[tuple[str, float]]:
+    """FK against the memory-bandwidth bound of its traffic, measured side by side (interleaved passes).
+
+    The bound: a numba parallel kernel (same threads, same 64-frame chunks) that reads the local
+    quaternions and the (broadcast) offsets and writes world rotations and positions as FK does, doing
+    no arithmetic.  Into preallocated outputs, and into fresh ones (the page faults of new memory).
+    Returns (label, M joint-frames/s).
+    """
+    import numba
+
+    from quatrig import _kernels
+
+    @numba.njit(parallel=True, nogil=True)
+    def copy_bound(rot, trans, out_rot, out_pos):  # pragma: no cover - compiled
+        for f in numba.prange(rot.shape[0]):
+            for j in range(rot.shape[1]):
+                for c in range(4):
+                    out_rot[f, j, c] = rot[f, j, c]
+                for c in range(3):
+                    out_pos[f, j, c] = trans[f, j, c]
+
+    sk = quatrig.figures.humanoid()
+    nj = len(sk)
+    rot = random_unit(np.random.default_rng(7), (frames, nj))
+    trans = np.broadcast_to(sk.offsets, (frames, nj, 3))
+    out = quatrig.WorldPose(np.empty((frames, nj, 4)), np.empty((frames, nj, 3)))
+    nb_chunk = numba.get_parallel_chunksize()
+
+    def bound(fresh: bool):
+        o = (np.empty((frames, nj, 4)), np.empty((frames, nj, 3))) if fresh else out
+        numba.set_parallel_chunksize(_kernels.CHUNK["fk"])
+        try:
+            copy_bound(rot, trans, o[0], o[1])
+        finally:
+            numba.set_parallel_chunksize(nb_chunk)
+
+    work = {
+        "copy bound, preallocated outputs": lambda: bound(False),
+        "FK out=": lambda: sk.fk(rot, out=out),
+        "copy bound, fresh outputs": lambda: bound(True),
+        "FK (fresh outputs)": lambda: sk.fk(rot),
+    }
+    for fn in work.values():
+        fn()
+    best = dict.fromkeys(work, np.inf)
+    for _ in range(repeats):
+        for name, fn in work.items():
+            t0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return [(name, frames * nj / sec / 1e6) for name, sec in best.items()]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes (N = 1e5, FK 10k and 40k frames)")
@@ -559,6 +612,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((label + " out=", f"{frames * 31 / 1e6:.3g}M jf", {"quatrig": cells["quatrig out="]}))
 
     second_pass()
+    bound_rows = fk_memory_bound(fk_frames[-1])
 
     # the numpy fallback (QUATRIG_NUMBA=0), quatrig only
     old = os.environ.get("QUATRIG_NUMBA")
@@ -588,6 +642,12 @@ def main(argv: list[str] | None = None) -> int:
     print("out= rows write into preallocated outputs (no page faults on fresh memory); (_kernels.try_*) rows:")
     print("validation fused into the kernel (one pass over memory), the path quat.mul / quat.rotate can take.\n")
     print(table(rows))
+    rate = dict(bound_rows)
+    print(f"\nFK at {fk_frames[-1] // 1000}k frames against its memory-bandwidth bound (same run, interleaved, M jf/s;")
+    print("bound = read local quaternions + offsets, write world rotations + positions, no arithmetic):")
+    for name, r in bound_rows:
+        ref = rate["copy bound, preallocated outputs"]
+        print(f"  {name:<34} {r:8.1f}  ({100 * r / ref:3.0f} % of the preallocated bound)")
     print("\nnumpy fallback (QUATRIG_NUMBA=0), M/s: " + ", ".join(f"{k} {c.text(None)}" for k, c in fallback.items()))
     if not args.no_first_call:
         print("\nfirst call in a fresh process, seconds:")
