@@ -209,15 +209,15 @@ def _kernel():
                         out_trans[f, j, 2] = offsets[j, 2]
             for j in range(nj):
                 end_parity[blk, j] = parity[j]
-        flip = np.zeros((nblocks, nj), dtype=np.bool_)
+        # serial (one parallel region only: on a busy machine each region waits for its slowest thread),
+        # and cheap: motion capture rarely changes sign between blocks
+        flip = np.zeros(nj, dtype=np.bool_)
         for blk in range(1, nblocks):
-            for j in range(nj):
-                flip[blk, j] = flip[blk - 1, j] ^ end_parity[blk - 1, j] ^ first_neg[blk, j]
-        for blk in numba.prange(nblocks):
             f0 = blk * _BLOCK
             f1 = min(nf, f0 + _BLOCK)
             for j in range(nj):
-                if flip[blk, j]:
+                flip[j] = flip[j] ^ end_parity[blk - 1, j] ^ first_neg[blk, j]
+                if flip[j]:
                     for f in range(f0, f1):
                         for c in range(4):
                             out_rot[f, j, c] = -out_rot[f, j, c]
@@ -292,7 +292,13 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
     out_trans = np.empty((nf, nj, 3))
     offsets = np.ascontiguousarray(offsets, dtype=np.float64)
     if numba_worth(nf * nj, NUMBA_MIN_JOINT_FRAMES, FIRST_NUMBA_MIN_JOINT_FRAMES) and not _state.get("serial"):
-        _kernel()(values, *lay[:5], offsets, out_rot, out_trans)
+        kern = _kernel()
+        numba = sys.modules["numba"]
+        old = numba.set_parallel_chunksize(4)  # dynamic: a thread the OS pauses delays 4 blocks, not half
+        try:
+            kern(values, *lay[:5], offsets, out_rot, out_trans)
+        finally:
+            numba.set_parallel_chunksize(old)
     else:
         _pose_numpy(values, lay, offsets, out_rot, out_trans)
     return out_rot, out_trans

@@ -52,6 +52,8 @@ FIRST_NUMBA_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_FIRST_NUMBA_MIN_BYTES", 
 #: Blocks at least this long are scanned in chunks on several threads.
 PARALLEL_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_PARALLEL_MIN_BYTES", 1 << 20))
 MAX_THREADS = 4
+#: Smallest chunk of the threaded scan.
+CHUNK_MIN_BYTES = 1 << 18
 _SPACE = re.compile(rb"[ \t\n\r\x0b\x0c]")
 _NONSPACE = re.compile(rb"[^ \t\n\r\x0b\x0c]")
 
@@ -383,7 +385,8 @@ def _scan_chunked(buf: np.ndarray, start: int, stop: int, limit: int):
     token past ``limit``.
     """
     scan = _scan_kernel()
-    k = _threads()
+    # a few chunks per thread (the pool hands them out): a thread the OS pauses delays one chunk
+    k = min(4 * _threads(), max(_threads(), (stop - start) // CHUNK_MIN_BYTES))
     cuts = [start]
     for i in range(1, k):
         c = max(cuts[-1], start + (stop - start) * i // k)
