@@ -286,3 +286,26 @@ def test_pose_is_sign_continuous_on_both_paths(monkeypatch, rng):
     ref = unroll(raw)  # the same rotations, continuous; frame 0 may have the other sign
     sign = np.sign(np.einsum("ji,ji->j", ref[0], fast[0]))
     np.testing.assert_allclose(fast, ref * sign[None, :, None], rtol=0, atol=1e-12)
+
+
+def test_many_files_switch_to_numba_once_numpy_has_paid_as_much(tmp_path):
+    """A process reading many medium files stays on numpy until it has parsed FIRST_NUMBA_MIN_BYTES."""
+    rng = np.random.default_rng(5)
+    sk_text = "HIERARCHY\nROOT r\n{\n OFFSET 0 0 0\n CHANNELS 3 Zrotation Xrotation Yrotation\n"
+    sk_text += " End Site\n { OFFSET 0 1 0 }\n}\nMOTION\nFrames: 6000\nFrame Time: 0.01\n"
+    vals = rng.uniform(-180, 180, (6000, 3))
+    path = tmp_path / "medium.bvh"
+    path.write_text(sk_text + "\n".join(" ".join(f"{v:.6f}" for v in row) for row in vals) + "\n")
+    size = path.stat().st_size
+    code = (
+        "import sys\n"
+        "from quatrig.io import bvh\n"
+        f"a = bvh.read({str(path)!r}); first = 'numba' in sys.modules\n"
+        f"b = bvh.read({str(path)!r}); second = 'numba' in sys.modules\n"
+        "assert (a.rotations == b.rotations).all() or abs(a.rotations - b.rotations).max() < 2e-15\n"
+        "print(first, second)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(SRC), QUATRIG_BVH_FIRST_NUMBA_MIN_BYTES=str(int(size * 1.5)))
+    env.pop("QUATRIG_NUMBA", None)
+    res = subprocess.run([sys.executable, "-c", code], check=True, timeout=300, env=env, capture_output=True, text=True)
+    assert res.stdout.split() == ["False", "True"]  # and the numpy and numba reads agreed

@@ -46,7 +46,7 @@ NUMBA_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_NUMBA_MIN_BYTES", 1 << 16))
 
 #: In a process that has not imported numba yet, blocks shorter than this use numpy (no numba import,
 #: no compilation: numpy parses ~40 MB/s, importing numba and loading the kernels costs ~0.4 s warm,
-#: compiling them ~3 s cold).
+#: compiling them ~3 s cold) until the process has parsed this many bytes on numpy.
 FIRST_NUMBA_MIN_BYTES = int(os.environ.get("QUATRIG_BVH_FIRST_NUMBA_MIN_BYTES", 24 << 20))
 
 #: Blocks at least this long are scanned in chunks on several threads.
@@ -461,8 +461,12 @@ def _scan_numpy(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
 
 
 def _use_numba(n_bytes: int) -> bool:
-    """The numba scanner for blocks from NUMBA_MIN_BYTES on, once numba is imported (or from FIRST_NUMBA_MIN_BYTES)."""
-    return numba_worth(n_bytes, NUMBA_MIN_BYTES, FIRST_NUMBA_MIN_BYTES)
+    """The numba scanner for blocks from NUMBA_MIN_BYTES on, once numba is imported, or once this process
+    has parsed FIRST_NUMBA_MIN_BYTES with numpy (this block included: a script reading many files pays
+    numba's start-up once it has paid as much on numpy)."""
+    if n_bytes < NUMBA_MIN_BYTES:
+        return False
+    return numba_worth(n_bytes + _state.get("numpy_bytes", 0), NUMBA_MIN_BYTES, FIRST_NUMBA_MIN_BYTES)
 
 
 def _scan_python(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
@@ -508,6 +512,7 @@ def scan_numbers(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
     """
     limit = max(0, int(limit))
     if not _use_numba(stop - start):
+        _state["numpy_bytes"] = _state.get("numpy_bytes", 0) + (stop - start)
         return _scan_numpy(data, start, stop, limit)
     buf = np.frombuffer(data, dtype=np.uint8)
     if stop - start >= PARALLEL_MIN_BYTES and _threads() > 1:
