@@ -65,17 +65,24 @@ FIRST_USE = {"fk": 2_000_000, "sample": 1_000_000}
 _state: dict = {}
 
 
-def numba_worth(n: int, threshold: int, first_use: int) -> bool:
+def numba_worth(n: int, threshold: int, first_use: int, key: str | None = None) -> bool:
     """Whether work of size ``n`` should run a numba kernel.
 
     True when ``n >= threshold``, numba is enabled, and either numba is already imported in this
-    process or ``n >= first_use`` (enough work to pay for importing numba and loading or compiling
-    the kernel).  Never imports numba for a call that answers False.
+    process or the work is enough to pay for importing it and loading or compiling the kernel:
+    ``n >= first_use``, or, with a ``key``, the work of that kind this process has already done on
+    numpy (this call included) reaches ``first_use`` (a script of many medium calls pays numba's
+    start-up once it has paid as much on numpy).  Never imports numba for a call that answers False.
     """
     if n < threshold:
         return False
-    if n < first_use and "numba" not in sys.modules:
-        return False
+    if "numba" not in sys.modules:
+        declined = _state.setdefault("declined", {})
+        done = n + (declined.get(key, 0) if key is not None else 0)
+        if done < first_use:
+            if key is not None:
+                declined[key] = done
+            return False
     return numba_enabled()
 
 
@@ -723,7 +730,7 @@ def fk(parents, levels, rot, trans, out_rot=None, out_pos=None):
     direct = rows_r is not None and rows_p is not None
     if not direct:
         rows_r, rows_p = np.empty((n, nj, 4)), np.empty((n, nj, 3))
-    if numba_worth(n * nj, NUMBA_THRESHOLD, FIRST_USE["fk"]):
+    if numba_worth(n * nj, NUMBA_THRESHOLD, FIRST_USE["fk"], "fk"):
         run("fk", parents, r, t, rows_r, rows_p)
     else:
         fk_np(parents, levels, r, t, rows_r, rows_p)
@@ -819,7 +826,7 @@ def try_slerp(a, b, t, normalize: bool, first_use: int = 0) -> np.ndarray | None
     except ValueError:
         return None
     n = math.prod(lead)
-    if not numba_worth(n, NUMBA_THRESHOLD, first_use):
+    if not numba_worth(n, NUMBA_THRESHOLD, first_use, "sample" if first_use else None):
         return None
     out = np.empty(lead + (4,))
     a_rows, b_rows, t_rows = (
@@ -847,7 +854,7 @@ def gather_slerp(q: np.ndarray, i0: np.ndarray, u: np.ndarray, out: np.ndarray |
         q.dtype != np.float64
         or q.ndim != 2
         or q.shape[1] != 4
-        or not numba_worth(n, NUMBA_THRESHOLD, FIRST_USE["sample"])
+        or not numba_worth(n, NUMBA_THRESHOLD, FIRST_USE["sample"], "sample")
     ):
         return None
     if out is None:
@@ -866,7 +873,7 @@ def bezier_slerp(q, b1, b2, i0, u) -> np.ndarray | None:
     u (T,).  None below :data:`NUMBA_THRESHOLD` or with numba off.
     """
     n = len(i0)
-    if not numba_worth(n, NUMBA_THRESHOLD, FIRST_USE["sample"]):
+    if not numba_worth(n, NUMBA_THRESHOLD, FIRST_USE["sample"], "sample"):
         return None
     if any(x.dtype != np.float64 or x.ndim != 2 for x in (q, b1, b2)):
         return None

@@ -121,7 +121,7 @@ def test_sampling_stays_on_numpy_without_numba():
         "from quatrig.figures import humanoid\n"
         "from quatrig.anim import FrameClip\n"
         "sk = humanoid(); c = FrameClip(sk, np.tile(sk.rest_rotations, (300, 1, 1)), fps=30)\n"
-        "c.sample(np.linspace(0, c.end, 20000)); assert 'numba' not in sys.modules\n"
+        "c.sample(np.linspace(0, c.end, 10000)); assert 'numba' not in sys.modules\n"
     )
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2] / "src"))
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120, env=env)

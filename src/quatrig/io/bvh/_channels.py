@@ -291,7 +291,8 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
     out_rot = np.empty((nf, nj, 4))
     out_trans = np.empty((nf, nj, 3))
     offsets = np.ascontiguousarray(offsets, dtype=np.float64)
-    if numba_worth(nf * nj, NUMBA_MIN_JOINT_FRAMES, FIRST_NUMBA_MIN_JOINT_FRAMES) and not _state.get("serial"):
+    use = numba_worth(nf * nj, NUMBA_MIN_JOINT_FRAMES, FIRST_NUMBA_MIN_JOINT_FRAMES, "bvh-pose")
+    if use and not _state.get("serial"):
         kern = _kernel()
         numba = sys.modules["numba"]
         old = numba.set_parallel_chunksize(4)  # dynamic: a thread the OS pauses delays 4 blocks, not half

@@ -464,9 +464,7 @@ def _use_numba(n_bytes: int) -> bool:
     """The numba scanner for blocks from NUMBA_MIN_BYTES on, once numba is imported, or once this process
     has parsed FIRST_NUMBA_MIN_BYTES with numpy (this block included: a script reading many files pays
     numba's start-up once it has paid as much on numpy)."""
-    if n_bytes < NUMBA_MIN_BYTES:
-        return False
-    return numba_worth(n_bytes + _state.get("numpy_bytes", 0), NUMBA_MIN_BYTES, FIRST_NUMBA_MIN_BYTES)
+    return numba_worth(n_bytes, NUMBA_MIN_BYTES, FIRST_NUMBA_MIN_BYTES, "bvh-scan")
 
 
 def _scan_python(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
@@ -512,7 +510,6 @@ def scan_numbers(data: bytes, start: int, stop: int, limit: int) -> NumberScan:
     """
     limit = max(0, int(limit))
     if not _use_numba(stop - start):
-        _state["numpy_bytes"] = _state.get("numpy_bytes", 0) + (stop - start)
         return _scan_numpy(data, start, stop, limit)
     buf = np.frombuffer(data, dtype=np.uint8)
     if stop - start >= PARALLEL_MIN_BYTES and _threads() > 1:
