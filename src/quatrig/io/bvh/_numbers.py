@@ -216,8 +216,7 @@ def _kernels():
             tok = i
             c = buf[i]
             neg = c == 45  # '-'
-            if neg or c == 43:  # '+'
-                i += 1
+            i += 1 if (neg or c == 43) else 0  # '+': a select, not a branch (signs of angles are random)
             # digits before and after '.', all into m (leading zeros add nothing; m overflows only
             # past 18 significant digits, checked below)
             m = 0
