@@ -20,7 +20,7 @@ from .. import _kernels
 from ..errors import QuatrigError
 from ..quat.interp import unroll
 from ..skeleton import Pose, Skeleton, WorldPose
-from .interpolants import Cubic, Linear, Step, StepLeft, _slerp_unit, hermite_basis
+from .interpolants import Cubic, Linear, Step, StepLeft, _slerp_unit, _slerp_unit_np, hermite_basis
 from .tracks import Track
 
 __all__ = ["Clip", "FrameClip", "KeyframeClip"]
@@ -308,7 +308,7 @@ class FrameClip(Clip):
             for j in range(self.rotations.shape[1]):
                 q = self.rotations[:, j]
                 if _kernels.gather_slerp(q, i0, a, out=r[:, j]) is None:
-                    r[:, j] = _slerp_unit(q[i0], q[i0 + 1], a)
+                    r[:, j] = _slerp_unit_np(q[i0], q[i0 + 1], a)
         else:
             r = _slerp_unit(self.rotations[i0], self.rotations[i0 + 1], a[:, None])
         t0, t1 = self.translations[i0], self.translations[i0 + 1]

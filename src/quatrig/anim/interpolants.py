@@ -37,6 +37,11 @@ def _slerp_unit(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     out = _kernels.try_slerp(a, b, t, normalize=False, first_use=_kernels.FIRST_USE["sample"])
     if out is not None:
         return out
+    return _slerp_unit_np(a, b, t)
+
+
+def _slerp_unit_np(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """:func:`_slerp_unit` in numpy (for callers whose kernel was just declined: no second try)."""
     d = np.einsum("...i,...i->...", a, b)
     sign = np.where(d < 0, -1.0, 1.0)
     theta = np.arccos(np.minimum(np.abs(d), 1.0))
@@ -120,10 +125,9 @@ class Linear(Interpolant):
         i, u = locate(times, t)
         if len(times) < 2:
             return values[i]
-        if rotation and i.ndim == 1:
-            out = _kernels.gather_slerp(values, i, u)  # many times: one pass, no gathered copies
-            if out is not None:
-                return out
+        if rotation and i.ndim == 1:  # many times: one pass, no gathered copies
+            out = _kernels.gather_slerp(values, i, u)
+            return out if out is not None else _slerp_unit_np(values[i], values[i + 1], u)
         a, b = values[i], values[i + 1]
         if rotation:
             return _slerp_unit(a, b, u)
@@ -232,15 +236,17 @@ class Cubic(Interpolant):
             h00, h10, h01, h11 = (h[..., None] for h in hermite_basis(u))
             return h00 * values[i] + h10 * dt * m[i] + h01 * values[i + 1] + h11 * dt * m[i + 1]
         b1, b2 = prepared
+        slerp = _slerp_unit
         if i.ndim == 1:
             out = _kernels.bezier_slerp(values, b1, b2, i, u)  # many times: one fused pass
             if out is not None:
                 return out
+            slerp = _slerp_unit_np  # the kernels were declined for this work: not six more tries
         p0, p1, p2, p3 = values[i], b1[i], b2[i], values[i + 1]
-        a = _slerp_unit(p0, p1, u)
-        b = _slerp_unit(p1, p2, u)
-        c = _slerp_unit(p2, p3, u)
-        return _slerp_unit(_slerp_unit(a, b, u), _slerp_unit(b, c, u), u)
+        a = slerp(p0, p1, u)
+        b = slerp(p1, p2, u)
+        c = slerp(p2, p3, u)
+        return slerp(slerp(a, b, u), slerp(b, c, u), u)
 
 
 class Squad(Interpolant):
