@@ -80,6 +80,7 @@ _PIO2_1, _PIO2_1T, _INVPIO2 = 1.57079632673412561417e00, 6.07710050650619224932e
 #: Largest |angle| (degrees) for the polynomial sin/cos.
 POLY_MAX_DEGREES = 1e6
 _HALF = np.pi / 360.0  # degrees → half-angle radians
+_ROUND = 6755399441055744.0  # 1.5 * 2**52: (x + _ROUND) - _ROUND rounds x to an integer
 _POLY_MAX = POLY_MAX_DEGREES * _HALF
 _BLOCK = 64  # frames per work item
 
@@ -110,27 +111,37 @@ def _kernel():
         return _state["k"]
     import numba
 
-    @numba.njit(nogil=True, boundscheck=False)
+    @numba.njit(nogil=True, boundscheck=False, error_model="numpy")
     def frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, q):  # pragma: no cover - compiled
-        # raw local rotations (J, 4) of frame f: q_j = Π (c + s e_axis) in listed order
-        for r in range(cols.shape[0]):
-            x = values[f, cols[r]] * _HALF
-            if not abs(x) <= _POLY_MAX:
-                sn[r] = np.sin(x)
-                cs[r] = np.cos(x)
-                continue
-            qq = np.rint(x * _INVPIO2)
+        # raw local rotations (J, 4) of frame f: q_j = Π (c + s e_axis) in listed order.  sin and cos of
+        # every half angle in one branch-free loop (selects only: LLVM vectorizes it), libm after it for
+        # the rare |angle| past POLY_MAX_DEGREES (or NaN)
+        nr = cols.shape[0]
+        far = 0
+        for r in range(nr):  # the half angles, gathered into contiguous lanes (cs is the scratch)
+            cs[r] = values[f, cols[r]] * _HALF
+        for r in range(nr):
+            x = cs[r]
+            qq = (x * _INVPIO2 + _ROUND) - _ROUND  # nearest integer (ties to even), |x| < 2**51
             y = (x - qq * _PIO2_1) - qq * _PIO2_1T
             z = y * y
             sy = y + z * y * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
             hz = 0.5 * z
             w = 1.0 - hz
             cy = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
-            n = np.int64(qq) & 3
-            a = cy if n & 1 else sy
-            b = sy if n & 1 else cy
-            sn[r] = -a if n & 2 else a
-            cs[r] = -b if (n + 1) & 2 else b
+            r4 = qq - 4.0 * np.floor(qq * 0.25)  # quadrant mod 4
+            odd = (r4 == 1.0) | (r4 == 3.0)
+            a = cy if odd else sy
+            b = sy if odd else cy
+            sn[r] = -a if r4 >= 2.0 else a
+            cs[r] = -b if (r4 == 1.0) | (r4 == 2.0) else b
+            far += 0 if abs(x) <= _POLY_MAX else 1
+        if far:
+            for r in range(nr):
+                x = values[f, cols[r]] * _HALF
+                if not abs(x) <= _POLY_MAX:
+                    sn[r] = np.sin(x)
+                    cs[r] = np.cos(x)
         k = 0
         for j in range(n_rot.shape[0]):
             w, x, y, z = 1.0, 0.0, 0.0, 0.0

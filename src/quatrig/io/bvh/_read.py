@@ -207,7 +207,8 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
         rot, trans = values_to_pose(values, lay, offsets)
         trans = np.broadcast_to(offsets, trans.shape).copy()  # no frames: the rest pose
     else:
-        if not np.all(np.isfinite(values)):
+        lo, hi = values.min(axis=0), values.max(axis=0)  # NaN and ±inf show in them: no separate pass
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             _not_finite(data, loc, h, values)
         rot, trans = values_to_pose(values, lay, offsets)
     if scale != 1.0:
@@ -221,7 +222,7 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
         "frames_declared": f_decl,
         "frames_read": n_frames,
         "first_values": values[0].tolist() if n_frames else None,
-        "value_ranges": np.stack([values.min(axis=0), values.max(axis=0)], axis=1).tolist() if n_frames else None,
+        "value_ranges": np.stack([lo, hi], axis=1).tolist() if n_frames else None,
         "encoding": h.encoding,
         "path": path,
         "scale": float(scale),
