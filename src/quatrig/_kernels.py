@@ -281,7 +281,7 @@ def _build_math(nb):
     if "math" in _state:
         return _state["math"]
 
-    @nb.njit(nogil=True, error_model="numpy")
+    @nb.njit(nogil=True, error_model="numpy", cache=True)
     def slerp_rows(X, O, m):  # pragma: no cover - compiled
         far = 0
         for k in range(m):
@@ -355,7 +355,7 @@ def _build_math(nb):
                 on = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
                 O[0, k], O[1, k], O[2, k], O[3, k] = ow / on, ox / on, oy / on, oz / on
 
-    @nb.njit(nogil=True)
+    @nb.njit(nogil=True, cache=True)
     def pair_rows(P, x, y, u, X, m):  # pragma: no cover - compiled
         # X rows <- points x and y of P (n, 4, SB) and fractions u
         for c in range(4):
