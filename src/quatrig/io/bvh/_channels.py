@@ -14,14 +14,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..._kernels import numba_enabled
+from ..._kernels import numba_worth
 
 __all__ = ["Layout", "layout_of", "values_to_pose", "pose_angles", "euler_alternate", "euler_filter"]
 
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _state: dict = {}
 #: Joint-frames at least this many use the numba kernel.
-NUMBA_MIN_JOINT_FRAMES = 4096
+NUMBA_MIN_JOINT_FRAMES = 1024
+#: In a process that has not imported numba yet, fewer joint-frames than this use numpy (see _numbers).
+FIRST_NUMBA_MIN_JOINT_FRAMES = 2_000_000
 
 
 class Layout(NamedTuple):
@@ -78,6 +80,7 @@ _PIO2_1, _PIO2_1T, _INVPIO2 = 1.57079632673412561417e00, 6.07710050650619224932e
 #: Largest |angle| (degrees) for the polynomial sin/cos.
 POLY_MAX_DEGREES = 1e6
 _HALF = np.pi / 360.0  # degrees → half-angle radians
+_ROUND = 6755399441055744.0  # 1.5 * 2**52: (x + _ROUND) - _ROUND rounds x to an integer
 _POLY_MAX = POLY_MAX_DEGREES * _HALF
 _BLOCK = 64  # frames per work item
 
@@ -99,10 +102,66 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
+_nb_frame_quats = None  # numba helper of pose_nb, made by _kernel()
+
+
 def _kernel():
+    global _nb_frame_quats
     if "k" in _state:
         return _state["k"]
     import numba
+
+    @numba.njit(nogil=True, boundscheck=False, error_model="numpy")
+    def frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, q):  # pragma: no cover - compiled
+        # raw local rotations (J, 4) of frame f: q_j = Π (c + s e_axis) in listed order.  sin and cos of
+        # every half angle in one branch-free loop (selects only: LLVM vectorizes it), libm after it for
+        # the rare |angle| past POLY_MAX_DEGREES (or NaN)
+        nr = cols.shape[0]
+        far = 0
+        for r in range(nr):  # the half angles, gathered into contiguous lanes (cs is the scratch)
+            cs[r] = values[f, cols[r]] * _HALF
+        for r in range(nr):
+            x = cs[r]
+            qq = (x * _INVPIO2 + _ROUND) - _ROUND  # nearest integer (ties to even), |x| < 2**51
+            y = (x - qq * _PIO2_1) - qq * _PIO2_1T
+            z = y * y
+            sy = y + z * y * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+            hz = 0.5 * z
+            w = 1.0 - hz
+            cy = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
+            r4 = qq - 4.0 * np.floor(qq * 0.25)  # quadrant mod 4
+            odd = (r4 == 1.0) | (r4 == 3.0)
+            a = cy if odd else sy
+            b = sy if odd else cy
+            sn[r] = -a if r4 >= 2.0 else a
+            cs[r] = -b if (r4 == 1.0) | (r4 == 2.0) else b
+            far += 0 if abs(x) <= _POLY_MAX else 1
+        if far:
+            for r in range(nr):
+                x = values[f, cols[r]] * _HALF
+                if not abs(x) <= _POLY_MAX:
+                    sn[r] = np.sin(x)
+                    cs[r] = np.cos(x)
+        k = 0
+        for j in range(n_rot.shape[0]):
+            w, x, y, z = 1.0, 0.0, 0.0, 0.0
+            for m in range(n_rot[j]):
+                c = cs[k]
+                s = sn[k]
+                k += 1
+                ax = rot_axis[j, m]
+                if ax == 0:
+                    w, x, y, z = w * c - x * s, x * c + w * s, y * c + z * s, z * c - y * s
+                elif ax == 1:
+                    w, x, y, z = w * c - y * s, x * c - z * s, y * c + w * s, z * c + x * s
+                else:
+                    w, x, y, z = w * c - z * s, x * c + y * s, y * c - x * s, z * c + w * s
+            q[j, 0] = w
+            q[j, 1] = x
+            q[j, 2] = y
+            q[j, 3] = z
+
+    _nb_frame_quats = frame_quats  # a module global: a closure variable would defeat the on-disk cache
 
     @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
     def pose_nb(values, n_rot, rot_axis, rot_col, pos_col, has_pos, offsets, out_rot, out_trans):  # pragma: no cover
@@ -118,48 +177,35 @@ def _kernel():
                 cols[k] = rot_col[j, m]
                 k += 1
         nblocks = (nf + _BLOCK - 1) // _BLOCK
+        # Sign continuity, as quat.unroll: frame f of joint j is negated iff an odd number of the
+        # raw dot products q(g)·q(g-1), 0 < g <= f, are negative.  Blocks of frames run in parallel:
+        # each counts its own (parity), first_neg[b] is the dot across its first boundary, and a
+        # serial pass over the blocks gives each block's sign.
+        first_neg = np.zeros((nblocks, nj), dtype=np.bool_)
+        end_parity = np.zeros((nblocks, nj), dtype=np.bool_)
         for blk in numba.prange(nblocks):
             f0 = blk * _BLOCK
             f1 = min(nf, f0 + _BLOCK)
             sn = np.empty(nr)
             cs = np.empty(nr)
+            prev = np.empty((nj, 4))
+            cur = np.empty((nj, 4))
+            parity = np.zeros(nj, dtype=np.bool_)
+            if f0 > 0:  # the previous block's last frame, raw (one frame recomputed)
+                _nb_frame_quats(values, f0 - 1, cols, n_rot, rot_axis, sn, cs, prev)
             for f in range(f0, f1):
-                # sin and cos of every half angle of the frame
-                for r in range(nr):
-                    x = values[f, cols[r]] * _HALF
-                    if not abs(x) <= _POLY_MAX:
-                        sn[r] = np.sin(x)
-                        cs[r] = np.cos(x)
-                        continue
-                    q = np.rint(x * _INVPIO2)
-                    y = (x - q * _PIO2_1) - q * _PIO2_1T
-                    z = y * y
-                    sy = y + z * y * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
-                    hz = 0.5 * z
-                    w = 1.0 - hz
-                    cy = w + (
-                        ((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
-                    )
-                    n = np.int64(q) & 3
-                    a = cy if n & 1 else sy
-                    b = sy if n & 1 else cy
-                    sn[r] = -a if n & 2 else a
-                    cs[r] = -b if (n + 1) & 2 else b
-                # each joint: q = Π (c + s e_axis) in listed order; translation from channels or OFFSET
-                k = 0
+                _nb_frame_quats(values, f, cols, n_rot, rot_axis, sn, cs, cur)
                 for j in range(nj):
-                    w, x, y, z = 1.0, 0.0, 0.0, 0.0
-                    for m in range(n_rot[j]):
-                        c = cs[k]
-                        s = sn[k]
-                        k += 1
-                        ax = rot_axis[j, m]
-                        if ax == 0:
-                            w, x, y, z = w * c - x * s, x * c + w * s, y * c + z * s, z * c - y * s
-                        elif ax == 1:
-                            w, x, y, z = w * c - y * s, x * c - z * s, y * c + w * s, z * c + x * s
-                        else:
-                            w, x, y, z = w * c - z * s, x * c + y * s, y * c - x * s, z * c + w * s
+                    w, x, y, z = cur[j, 0], cur[j, 1], cur[j, 2], cur[j, 3]
+                    if f > 0:
+                        neg = w * prev[j, 0] + x * prev[j, 1] + y * prev[j, 2] + z * prev[j, 3] < 0.0
+                        if f == f0:
+                            first_neg[blk, j] = neg
+                        elif neg:
+                            parity[j] = not parity[j]
+                    prev[j, 0], prev[j, 1], prev[j, 2], prev[j, 3] = w, x, y, z
+                    if parity[j]:
+                        w, x, y, z = -w, -x, -y, -z
                     out_rot[f, j, 0] = w
                     out_rot[f, j, 1] = x
                     out_rot[f, j, 2] = y
@@ -172,32 +218,57 @@ def _kernel():
                         out_trans[f, j, 0] = offsets[j, 0]
                         out_trans[f, j, 1] = offsets[j, 1]
                         out_trans[f, j, 2] = offsets[j, 2]
+            for j in range(nj):
+                end_parity[blk, j] = parity[j]
+        # serial (one parallel region only: on a busy machine each region waits for its slowest thread),
+        # and cheap: motion capture rarely changes sign between blocks
+        flip = np.zeros(nj, dtype=np.bool_)
+        for blk in range(1, nblocks):
+            f0 = blk * _BLOCK
+            f1 = min(nf, f0 + _BLOCK)
+            for j in range(nj):
+                flip[j] = flip[j] ^ end_parity[blk - 1, j] ^ first_neg[blk, j]
+                if flip[j]:
+                    for f in range(f0, f1):
+                        for c in range(4):
+                            out_rot[f, j, c] = -out_rot[f, j, c]
 
     _state["k"] = pose_nb
     return pose_nb
 
 
 def _pose_numpy(values, lay: Layout, offsets, out_rot, out_trans) -> None:
-    from ..._kernels import mul_np
-
+    """The kernel's work in numpy: per rotation slot k (0..2), every joint with a k-th channel at once."""
     nf = values.shape[0]
     half = np.pi / 360.0
-    for j in range(len(lay.n_rot)):
-        q = np.zeros((nf, 4))
-        q[:, 0] = 1.0
-        for k in range(lay.n_rot[j]):
-            a = values[:, lay.rot_col[j, k]] * half
-            e = np.zeros((nf, 4))
-            e[:, 0] = np.cos(a)
-            e[:, 1 + lay.rot_axis[j, k]] = np.sin(a)
-            q = mul_np(q, e, np.empty_like(q))
-        out_rot[:, j] = q
-        if lay.has_pos[j]:
-            for a3 in range(3):
-                c = lay.pos_col[j, a3]
-                out_trans[:, j, a3] = values[:, c] if c >= 0 else 0.0
-        else:
-            out_trans[:, j] = offsets[j]
+    out_rot[...] = (1.0, 0.0, 0.0, 0.0)
+    for k in range(int(lay.n_rot.max(initial=0))):
+        js = np.flatnonzero(lay.n_rot > k)
+        a = values[:, lay.rot_col[js, k]] * half  # (F, Jk)
+        c, s = np.cos(a), np.sin(a)
+        w, x, y, z = (out_rot[:, js, i] for i in range(4))
+        ax = lay.rot_axis[js, k]
+        e = np.zeros((3,) + a.shape)  # (x, y, z) parts of the elementary rotations
+        np.put_along_axis(e, ax[None, None, :].repeat(nf, axis=1), s[None], axis=0)
+        ex, ey, ez = e
+        # q ← q (c + ex i + ey j + ez k), the Hamilton product with one non-zero vector part
+        out_rot[:, js] = np.stack(
+            [w * c - x * ex - y * ey - z * ez, w * ex + x * c + y * ez - z * ey,
+             w * ey - x * ez + y * c + z * ex, w * ez + x * ey - y * ex + z * c], axis=-1
+        )  # fmt: skip
+    pos = lay.has_pos
+    out_trans[:, ~pos] = offsets[~pos]
+    for j in np.flatnonzero(pos):
+        for a3 in range(3):
+            col = lay.pos_col[j, a3]
+            out_trans[:, j, a3] = values[:, col] if col >= 0 else 0.0
+    if nf > 1:  # sign continuity, as quat.unroll: negate where an odd number of raw dots so far is negative
+        a, b = out_rot[1:], out_rot[:-1]
+        dot = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2] + a[..., 3] * b[..., 3]
+        neg = dot < 0.0  # the kernel's sum, in its order
+        odd = np.zeros((nf, out_rot.shape[1]), dtype=bool)
+        odd[1:] = np.cumsum(neg, axis=0) % 2 == 1
+        np.negative(out_rot, out=out_rot, where=odd[..., None])
 
 
 def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -215,7 +286,8 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
 
     Returns
     -------
-    rotations : (F, J, 4) ndarray, (w, x, y, z), unit
+    rotations : (F, J, 4) ndarray, (w, x, y, z), unit, sign-continuous over frames (as ``quat.unroll``:
+        consecutive frames of a joint have a non-negative dot product)
     translations : (F, J, 3) ndarray
 
     Examples
@@ -230,8 +302,15 @@ def values_to_pose(values: np.ndarray, lay: Layout, offsets: np.ndarray) -> tupl
     out_rot = np.empty((nf, nj, 4))
     out_trans = np.empty((nf, nj, 3))
     offsets = np.ascontiguousarray(offsets, dtype=np.float64)
-    if nf * nj >= NUMBA_MIN_JOINT_FRAMES and numba_enabled() and not _state.get("serial"):
-        _kernel()(values, *lay[:5], offsets, out_rot, out_trans)
+    use = numba_worth(nf * nj, NUMBA_MIN_JOINT_FRAMES, FIRST_NUMBA_MIN_JOINT_FRAMES, "bvh-pose")
+    if use and not _state.get("serial"):
+        kern = _kernel()
+        numba = sys.modules["numba"]
+        old = numba.set_parallel_chunksize(4)  # dynamic: a thread the OS pauses delays 4 blocks, not half
+        try:
+            kern(values, *lay[:5], offsets, out_rot, out_trans)
+        finally:
+            numba.set_parallel_chunksize(old)
     else:
         _pose_numpy(values, lay, offsets, out_rot, out_trans)
     return out_rot, out_trans
