@@ -23,20 +23,32 @@ needs_fork = pytest.mark.skipif(sys.platform == "win32", reason="needs fork")
 # every parallel kernel of the package, run once in the parent and again in forked children
 _ALL_KERNELS = """
 import multiprocessing as mp, os, sys, tempfile
-import numpy as np, numba, quatrig
-from quatrig import quat as Q
+import numba  # imported first: every call from NUMBA_THRESHOLD on then takes the kernels
+import numpy as np, quatrig
+from quatrig import quat as Q, ik
+from quatrig.mesh import body_mesh
 rng = np.random.default_rng(0)
 sk = quatrig.figures.humanoid()
 rot = Q.random((20000, 31), rng)
 q, p = Q.random(40000, rng), Q.random(40000, rng)
 v = rng.normal(size=(40000, 3))
 frames = quatrig.FrameClip(sk, rot[:3000], fps=60)
+keys = quatrig.KeyframeClip.from_frames(frames.frames(slice(0, 300)), "cubic")
+body = body_mesh(sk)
+hand = sk.world_positions()[sk.index("LeftHand")] + rng.normal(scale=0.1, size=(20000, 3))
 path = os.path.join(tempfile.mkdtemp(), "big.bvh")
 quatrig.save(frames, path)
 
 def work(i):
-    out = [float(sk.fk(rot).positions.sum()), float(Q.mul(q, p).sum()), float(Q.rotate(q, v).sum()),
-           float(Q.slerp(q, p, 0.3).sum()), float(Q.to_matrix(q).sum())]
+    wp = sk.fk(rot)
+    out = [float(wp.positions.sum()), float(Q.mul(q, p).sum()), float(Q.rotate(q, v).sum()),
+           float(Q.slerp(q, p, 0.3).sum()), float(Q.to_matrix(q).sum()),
+           float(frames.sample(np.linspace(0, frames.duration, 40000)).rotations.sum()),
+           float(keys.sample(np.linspace(0, keys.duration, 40000)).rotations.sum()),
+           float(body.deform(sk.fk(rot[:200]), method="lbs").sum()),
+           float(body.deform(sk.fk(rot[:200]), method="dqs").sum()),
+           float(ik.two_bone(sk, rot, "LeftHand", hand).sum()),
+           float(quatrig.retarget(frames, sk, verbose=False).rotations.sum())]
     from quatrig.io.bvh import _numbers
     _numbers.PARALLEL_MIN_BYTES, _numbers.NUMBA_MIN_BYTES = 1 << 16, 1 << 12
     out.append(float(quatrig.load(path).rotations.sum()))
@@ -45,9 +57,11 @@ def work(i):
 if __name__ == "__main__":
     parent = work(0)
     with mp.get_context("fork").Pool(2) as pool:
-        kids = pool.map_async(work, range(2)).get(timeout=120)
+        kids = pool.map_async(work, range(2)).get(timeout=240)
     assert kids == [parent, parent], (kids, parent)
     from quatrig import _kernels
+    built = {"mul", "rotate", "fk", "slerp", "to_matrix"} - set(_kernels._state)
+    assert not built, f"these kernels did not run on numba: {built}"
     maps = sorted({l.split()[-1] for l in open("/proc/self/maps") if "libtbb" in l}) if sys.platform == "linux" else []
     print(numba.threading_layer(), _kernels._state.get("tbb_path"), maps)
 """
