@@ -166,6 +166,20 @@ def clip_result(clip, task: Task) -> dict:
     }
 
 
+def _same_kernels_everywhere() -> None:
+    """Take the numba kernels in every process that builds (when numba is there).
+
+    A fresh process keeps medium-sized work on numpy until it has done enough of it
+    (``quatrig._kernels.numba_worth``), and the numpy paths agree with the kernels only to rounding. The
+    stores of one process, a pool and a Dask cluster must be bit-identical, so every worker (and the parent
+    building in-process) imports numba before its first file: the same size thresholds then pick the same
+    path everywhere.  ``QUATRIG_NUMBA=0`` (numpy everywhere) is respected.
+    """
+    from .. import _kernels
+
+    _kernels.numba_enabled()
+
+
 def process(task: Task) -> dict:
     """Read one file and compute its clips' features; errors are returned, not raised.
 
@@ -177,6 +191,7 @@ def process(task: Task) -> dict:
         animation in the file; ``multi`` says the reader returned several).
     """
     t0 = time.perf_counter()
+    _same_kernels_everywhere()
     out: dict = {"path": task.path, "status": "ok", "error": None, "error_type": None, "clips": [], "multi": False}
     try:
         out["size"] = os.path.getsize(task.path)
