@@ -67,7 +67,7 @@ def main() -> int:
 
         # 2. every command: --help and one real run
         for cmd in COMMANDS:
-            runs = [[cmd, "--help"]]
+            runs = [[cmd.replace("_", "-"), "--help"]]  # module export_html is command export-html
             if cmd in real:
                 runs.append(real[cmd])
                 if f"{cmd} info" in real:
