@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import quat
+from .._kernels import mul_np
 from ..errors import QuatError
 from ..quat._validate import as_array
 
@@ -27,18 +28,8 @@ def as_dualquat(dq, name: str = "dq") -> np.ndarray:
 
 
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (..., 4) arrays (numpy, no validation)."""
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    """Hamilton product of (..., 4) arrays, broadcasting (numpy, no validation: ``_kernels.mul_np``)."""
+    return mul_np(a, b, np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b)))
 
 
 def _qconj(q: np.ndarray) -> np.ndarray:

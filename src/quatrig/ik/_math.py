@@ -10,24 +10,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._kernels import mul_np
+
 _EPS = 1e-12
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a·b (b applied first)."""
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    """Hamilton product a·b (b applied first), broadcasting; numpy, no validation (``_kernels.mul_np``)."""
+    return mul_np(a, b, np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b)))
 
 
 def qconj(q: np.ndarray) -> np.ndarray:
