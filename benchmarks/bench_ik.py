@@ -129,7 +129,11 @@ def main(quick: bool = False) -> None:
 
     def two(numpy: bool = False):
         run = lambda: ik.two_bone(leg, rot, "foot", tg, pole)  # noqa: E731
-        return _best(_numpy_only(run), 1) if numpy else _best(run)
+        if numpy:
+            return _best(_numpy_only(run), 1)
+        for _ in range(5):  # steady state: TBB's threads and the kernel's pages warm (16 ms a run)
+            run()
+        return _best(run, 10)
 
     tb = [("two-bone, quatrig (numba)", n2, *two()), ("two-bone, quatrig (numpy path)", n2, *two(numpy=True))]
 
@@ -138,7 +142,7 @@ def main(quick: bool = False) -> None:
     nf = 2_000 if quick else 10_000
     tg = pose_targets(sk, nf, 1)
     res = ik.solve(sk, None, {"j10": tg})  # compile / load
-    rows.append(("FABRIK 10 joints, quatrig (numba)", nf, *_best(lambda: ik.solve(sk, None, {"j10": tg}))))
+    rows.append(("FABRIK 10 joints, quatrig (numba)", nf, *_best(lambda: ik.solve(sk, None, {"j10": tg}), 10)))
     conv = float(res.converged.mean())
     rows.append(("FABRIK 10 joints, quatrig (numpy path)", nf,
                  *_best(_numpy_only(lambda: ik.solve(sk, None, {"j10": tg})), 1)))  # fmt: skip
