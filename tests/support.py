@@ -53,3 +53,23 @@ def wait_for_window(env: dict, proc: subprocess.Popen, timeout: float = 90.0, se
             return
         time.sleep(0.3)
     raise AssertionError(f"no quatrig window appeared within {timeout:.0f} s")
+
+
+def peak_bytes(fn) -> int:
+    """Peak bytes Python allocated while ``fn()`` ran (tracemalloc); a FormatError it raises is expected."""
+    import tracemalloc
+    import warnings
+
+    from quatrig import FormatError
+
+    tracemalloc.start()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                fn()
+            except FormatError:
+                pass
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()

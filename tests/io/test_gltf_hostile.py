@@ -20,6 +20,7 @@ from quatrig import FormatError, FrameClip, Skeleton
 from quatrig.io.gltf import write
 from quatrig.io.gltf.reader import read_bytes
 from quatrig.quat import from_axis_angle
+from support import peak_bytes
 
 
 def _small_clip():
@@ -439,22 +440,6 @@ def test_long_node_chain_loads_in_linear_work():
 
 
 # ----------------------------------------------------------------------------- allocation bounds
-def _peak_bytes(fn):
-    import tracemalloc
-
-    tracemalloc.start()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                fn()
-            except FormatError:
-                pass
-        return tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-
-
 def _implicit_position(small_files, count, gl_type="VEC3", sparse=False):
     def fn(js, b):
         prim = js["meshes"][0]["primitives"][0]
@@ -478,7 +463,7 @@ def test_tiny_file_cannot_force_a_large_allocation(small_files, count, gl_type):
     """A 1 kB file with a bufferView-less accessor of millions of elements: refused or a zero-cost view."""
     data, ai = _implicit_position(small_files, count, gl_type)
     assert len(data) < 20_000
-    assert _peak_bytes(lambda: read_bytes(data)) < 8 << 20
+    assert peak_bytes(lambda: read_bytes(data)) < 8 << 20
     if gl_type == "MAT4":
         expect(data, pointer=f"/accessors/{ai}/type", match="POSITION must be a VEC3")
     elif count * 3 * 8 > 64 << 20:
@@ -489,7 +474,7 @@ def test_bufferview_less_accessor_is_a_zero_view(small_files):
     data, _ = _implicit_position(small_files, 2_000_000)  # 48 MB as float64, not allocated
     peak = []
     clip = []
-    peak.append(_peak_bytes(lambda: clip.append(read_bytes(data))))
+    peak.append(peak_bytes(lambda: clip.append(read_bytes(data))))
     assert peak[0] < 8 << 20
     pos = clip[0].metadata["gltf"]["meshes"][0]["primitives"][0]["positions"]
     assert pos.shape == (2_000_000, 3) and not pos.any() and not pos.flags.writeable
@@ -511,7 +496,7 @@ def test_aliasing_accessors_cannot_multiply_a_file(small_files):
     js["nodes"].append({"mesh": len(js["meshes"]) - 1})
     js["scenes"][0]["nodes"].append(len(js["nodes"]) - 1)
     data = make_glb(js, b)
-    assert _peak_bytes(lambda: read_bytes(data)) < 200 << 20
+    assert peak_bytes(lambda: read_bytes(data)) < 200 << 20
     expect(data, match="refusing to allocate")
 
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import io
 import json
 import struct
-import tracemalloc
 import warnings
 
 import numpy as np
@@ -17,6 +16,7 @@ from quatrig.io.gltf import write
 from quatrig.io.gltf._container import pack_glb
 from quatrig.io.gltf.reader import read_bytes
 from quatrig.mesh import Material, limb
+from support import peak_bytes
 
 
 @pytest.fixture(scope="module")
@@ -147,20 +147,6 @@ def test_inverse_bind_matrices(base):
     expect(mutate(base, singular), pointer=f"/accessors/{ai}", match="singular")
 
 
-def _peak(fn):
-    tracemalloc.start()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                fn()
-            except FormatError:
-                pass
-        return tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-
-
 def test_a_billion_vertex_claim_allocates_nothing(base):
     js, _ = parts(base)
 
@@ -169,7 +155,7 @@ def test_a_billion_vertex_claim_allocates_nothing(base):
             js["accessors"][k]["count"] = 10**9
 
     data = mutate(base, claim)
-    assert _peak(lambda: read_bytes(data)) < 8 << 20
+    assert peak_bytes(lambda: read_bytes(data)) < 8 << 20
     err = str(expect(data))  # the mesh's budget or the bytes there, whichever is checked first
     assert "refusing to allocate" in err or "accessor needs" in err, err
 
@@ -180,7 +166,7 @@ def test_a_billion_vertex_claim_allocates_nothing(base):
             js["accessors"][k].pop("byteOffset", None)
 
     data = mutate(base, implicit)
-    assert _peak(lambda: read_bytes(data)) < 8 << 20
+    assert peak_bytes(lambda: read_bytes(data)) < 8 << 20
     expect(data, match="refusing")
 
 
@@ -196,7 +182,7 @@ def test_a_moderate_zero_mesh_is_refused_by_the_budget(base):
             js["accessors"][k].pop("byteOffset", None)
 
     data = mutate(base, implicit)
-    assert _peak(lambda: read_bytes(data)) < 64 << 20
+    assert peak_bytes(lambda: read_bytes(data)) < 64 << 20
     expect(data, pointer=PRIM, match="refusing to allocate")
 
 
@@ -221,10 +207,10 @@ def _replace_image(js, b, data: bytes):
 
 def test_hostile_images(base):
     bomb = mutate(base, lambda js, b: _replace_image(js, b, _png_header(60_000, 60_000)))
-    assert _peak(lambda: read_bytes(bomb)) < 8 << 20
+    assert peak_bytes(lambda: read_bytes(bomb)) < 8 << 20
     expect(bomb, pointer="/images/0", match="more than")
     big = mutate(base, lambda js, b: _replace_image(js, b, _png_header(8000, 8000)))  # 256 MB decoded: over budget
-    assert _peak(lambda: read_bytes(big)) < 8 << 20
+    assert peak_bytes(lambda: read_bytes(big)) < 8 << 20
     expect(big, pointer="/images/0", match="refusing to allocate")
     expect(mutate(base, lambda js, b: _replace_image(js, b, b"not an image at all")), pointer="/images/0",
            match="not a PNG or JPEG")  # fmt: skip
