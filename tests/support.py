@@ -73,3 +73,11 @@ def peak_bytes(fn) -> int:
         return tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
+
+
+def code_blocks(doc: str, lang: str = "python") -> list[str]:
+    """The fenced ```lang blocks of ``doc`` (a path relative to the project), in order."""
+    import re
+
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    return re.findall(rf"```{lang}\n(.*?)```", text, flags=re.S)

@@ -1,16 +1,13 @@
 """docs/ik.md: every ```python block runs as written, every ```toml block is a valid timeline."""
 
-import re
-from pathlib import Path
-
 import pytest
 
 from quatrig.io.timeline import loads
+from support import ROOT, code_blocks
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "ik.md"
-TEXT = DOC.read_text(encoding="utf-8")
-PYTHON = re.findall(r"```python\n(.*?)```", TEXT, flags=re.S)
-TOML = re.findall(r"```toml\n(.*?)```", TEXT, flags=re.S)
+DOC = ROOT / "docs/ik.md"
+PYTHON = code_blocks("docs/ik.md", "python")
+TOML = code_blocks("docs/ik.md", "toml")
 
 
 def test_the_doc_has_examples():
