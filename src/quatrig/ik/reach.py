@@ -23,6 +23,10 @@ class _Eased:
     """The weight of a constraint in time: 0 before ``start``, eases to 1 over ``duration``, holds for
     ``hold`` seconds (forever by default), then eases back to 0 over ``release``."""
 
+    def __repr__(self) -> str:
+        tgt = "moving" if callable(self.target) else np.round(self.target, 4).tolist()
+        return f"{type(self).__name__}({self.bone!r}, {tgt}, start={self.start:g}, duration={self.duration:g})"
+
     def _init_time(self, start, duration, easing, hold, release):
         from ..anim.easing import get_easing
 
@@ -121,10 +125,6 @@ class Reach(_Eased):
         self.limits = limits
         self._init_time(start, duration, easing, hold, release)
 
-    def __repr__(self) -> str:
-        tgt = "moving" if callable(self.target) else np.round(self.target, 4).tolist()
-        return f"Reach({self.bone!r}, {tgt}, start={self.start:g}, duration={self.duration:g})"
-
     def apply(self, skeleton, times, rotations, translations) -> np.ndarray:
         """Rotations (T, J, 4) with the reach solved at every time where its weight is > 0."""
         from .solve import solve
@@ -172,10 +172,6 @@ class LookAt(_Eased):
         self.axis = None if axis is None else m.unit(np.asarray(axis, dtype=np.float64))
         self.limits = limits
         self._init_time(start, duration, easing, hold, release)
-
-    def __repr__(self) -> str:
-        tgt = "moving" if callable(self.target) else np.round(self.target, 4).tolist()
-        return f"LookAt({self.bone!r}, {tgt}, start={self.start:g}, duration={self.duration:g})"
 
     def apply(self, skeleton, times, rotations, translations) -> np.ndarray:
         from ._pose import resolve_limits
