@@ -293,6 +293,39 @@ class FrameClip(Clip):
         self.interpolation = interpolation
         self.meshes = _meshes(meshes)
 
+    @classmethod
+    def _trusted(
+        cls,
+        skeleton: Skeleton,
+        rotations: np.ndarray,
+        translations: np.ndarray,
+        fps: float,
+        start: float = 0.0,
+        name: str = "",
+        metadata: dict | None = None,
+        interpolation: str = "linear",
+        meshes=(),
+    ) -> FrameClip:
+        """A clip from arrays the caller vouches for: no checks, no copies (internal producers only).
+
+        ``rotations`` (F, J, 4) C-contiguous float64 unit quaternions, sign-continuous along frames;
+        ``translations`` (F, J, 3) C-contiguous finite float64; ``fps`` > 0. The result is what the
+        checked constructor gives for the same arrays (``tests/anim/test_clip_trusted.py``); a producer whose
+        arrays come from a validated clip through kernels that keep these properties (FK, retargeting, the
+        BVH reader) skips the constructor's 3 passes over the frames.
+        """
+        self = cls.__new__(cls)
+        self.skeleton = skeleton
+        self.rotations = rotations
+        self.translations = translations
+        self.fps = float(fps)
+        self._start = float(start)
+        self.name = name
+        self.metadata = {} if metadata is None else dict(metadata)
+        self.interpolation = interpolation
+        self.meshes = _meshes(meshes)
+        return self
+
     def __len__(self) -> int:
         return self.rotations.shape[0]
 
