@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quatrig import FrameClip
 from quatrig.render.camera import Camera
 from quatrig.web.motion import motion
 from quatrig.web.page import player_config, standalone_html
@@ -398,4 +399,32 @@ def test_a_clip_read_from_fox_shows_with_its_textured_mesh(new_page, tmp_path):
     p.js("window.quatrigPlayer.seek(0.3)")
     got = np.array(p.js("window.quatrigPlayer.jointWorldPositions(0)"))
     np.testing.assert_allclose(got, clips[2].fk(0.3).positions, atol=1e-3)
+    assert p.errors == []
+
+
+def test_files_in_different_units_are_shown_at_the_first_ones_size(new_page, tmp_path, walk):
+    """A glb authored in centimetres (100× too big) beside a metre figure: the player scales it as the window does."""
+    base = travelling_wave()
+    big = FrameClip(base.skeleton.replace(offsets=base.skeleton.offsets * 100), base.rotations,
+                    base.translations * 100, fps=base.fps, name="centimetres")  # fmt: skip
+    from quatrig.io.gltf.writer import write
+
+    write(big, tmp_path / "cm.glb", scale=1.0)  # as a tool that ignores glTF's metres would write it
+    other = motion(tmp_path / "cm.glb")
+    config = player_config([walk, other], playing=False)
+    scale = [it["scale"] for it in config["items"]]
+    assert scale[0] == 1.0 and abs(scale[1] - 0.01) < 1e-9, scale
+    assert abs(config["items"][1]["size"] - config["items"][0]["size"]) < 1e-9
+    off = [np.array(it["offset"]) for it in config["items"]]
+    f = tmp_path / "units.html"
+    f.write_text(standalone_html([walk, other], config), encoding="utf-8")
+    p = new_page(width=W, height=H)
+    p.open(f.as_uri())
+    p.js("window.quatrigPlayer.seek(0.5)")
+    for k, m in enumerate([walk, other]):
+        got = np.array(p.js(f"window.quatrigPlayer.jointWorldPositions({k})"))
+        want = m.clips[0].fk(0.5).positions * scale[k] + off[k]
+        np.testing.assert_allclose(got, want, atol=1e-4 * np.abs(want).max())
+    sizes = [np.ptp(np.array(p.js(f"window.quatrigPlayer.jointWorldPositions({k})")), axis=0).max() for k in (0, 1)]
+    assert 0.8 < sizes[1] / sizes[0] < 1.25, sizes
     assert p.errors == []

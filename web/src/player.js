@@ -164,6 +164,7 @@ export class Player {
     wrapper.name = src.name ?? `motion ${index}`;
     const off = src.offset ?? [0, 0, 0];
     wrapper.position.set(off[0], off[1], off[2]);
+    wrapper.scale.setScalar(Number(src.scale) > 0 ? Number(src.scale) : 1); // Scene's match_sizes (units)
     const scene = gltf.scene ?? gltf.scenes[0];
     wrapper.add(scene);
     this.scene.add(wrapper);

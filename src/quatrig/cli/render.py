@@ -60,7 +60,7 @@ def add_input_options(p) -> None:
 
 def build_scene(clips, args, body: bool = False, bones: bool = False):
     """The scene of ``clips`` side by side, with the view options of ``args`` (``body``/``bones``: defaults)."""
-    from ..render.scene import Character, Scene
+    from ..render.scene import Character, Scene, match_sizes
 
     colors = list(getattr(args, "color", None) or [])
     if len(colors) > len(clips):
@@ -70,12 +70,8 @@ def build_scene(clips, args, body: bool = False, bones: bool = False):
         )
     body = body or bool(getattr(args, "body", False))
     chars = [Character(c, color=colors[k] if k < len(colors) else None, body=body) for k, c in enumerate(clips)]
-    sizes = [ch.size for ch in chars]
-    if len(chars) > 1 and max(sizes) > 2.5 * min(sizes):
-        # different units (cm, m, inches): show them at the first figure's size
-        for ch in chars[1:]:
-            ch.scale = sizes[0] / ch.size
-            ch.size = sizes[0]
+    sizes = match_sizes(chars)  # different units (cm, m, inches): shown at the first figure's size
+    if sizes is not None:
         print(
             f"note: figures of different sizes ({', '.join(f'{s:.3g}' for s in sizes)}) shown at the first's size",
             file=sys.stderr,

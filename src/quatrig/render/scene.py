@@ -13,7 +13,7 @@ import numpy as np
 from ..anim import Clip
 from ..errors import RenderError
 
-__all__ = ["Character", "Path", "Label", "Scene", "PALETTE", "parse_color"]
+__all__ = ["Character", "Path", "Label", "Scene", "PALETTE", "parse_color", "match_sizes"]
 
 #: Character colours, in the order characters get them.
 PALETTE = ["#4c9be8", "#f28e2b", "#59c26b", "#e15759", "#b07aa1", "#76b7b2", "#edc948", "#ff9da7", "#9c755f"]
@@ -206,6 +206,44 @@ class Character:
         m = np.diag([self.scale, self.scale, self.scale, 1.0])
         m[:3, 3] = self.offset
         return m
+
+
+def match_sizes(characters, ratio: float = 2.5) -> list[float] | None:
+    """Show figures in different units (cm, m, inches) at the first one's size.
+
+    When the largest :attr:`Character.size` exceeds ``ratio`` × the smallest, every figure after the first
+    gets ``scale = size₀ / size`` (uniform, about the world origin) and ``size = size₀``; the desktop window,
+    the renderer and the browser player (``quatrig play/render/serve/export-html A B``) all do this.
+
+    Parameters
+    ----------
+    characters : sequence of Character
+        Changed in place (``scale``, ``size``).
+    ratio : float
+        Largest size ratio shown as it is.
+
+    Returns
+    -------
+    list of float or None
+        The sizes before matching when figures were rescaled (for a note to the user), else None.
+
+    Examples
+    --------
+    >>> from quatrig.skeleton import humanoid
+    >>> from quatrig.anim import FrameClip
+    >>> sk = humanoid()
+    >>> rest = sk.rest_pose((1,)).rotations
+    >>> chars = [Character(FrameClip(sk, rest)), Character(FrameClip(sk.replace(offsets=sk.offsets * 100), rest))]
+    >>> [round(s, 2) for s in match_sizes(chars)], round(chars[1].scale, 6), chars[1].size == chars[0].size
+    ([1.71, 171.0], 0.01, True)
+    """
+    sizes = [float(ch.size) for ch in characters]
+    if len(sizes) < 2 or max(sizes) <= ratio * min(sizes):
+        return None
+    for ch in characters[1:]:
+        ch.scale = sizes[0] / ch.size
+        ch.size = sizes[0]
+    return sizes
 
 
 def _mesh_samples(mesh, n_random: int = 48) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

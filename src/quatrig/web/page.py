@@ -49,14 +49,16 @@ def player_config(motions: list[Motion], *, camera=None, ui: bool = True, title:
     ``state`` may set the initial ``time``, ``playing``, ``speed``, ``loop``, ``follow``, ``skinning``
     ('lbs' or 'dqs'), ``clip`` (index or name), ``skeleton`` and ``mesh`` (shown or not).
     """
-    from ..render.scene import Character, Scene
+    from ..render.scene import Character, Scene, match_sizes
 
     unknown = set(state) - set(_STATE_KEYS)
     if unknown:
         raise TypeError(f"unknown player settings {sorted(unknown)}; known: {', '.join(_STATE_KEYS)}")
     scene = Scene()
-    for m in motions:
-        scene.add(Character(m.clips[0], name=m.name))
+    chars = [Character(m.clips[0], name=m.name) for m in motions]
+    match_sizes(chars)  # files in different units (a cm fox beside a metre humanoid) at the first one's size
+    for ch in chars:
+        scene.add(ch)
     scene.arrange()
     lo, hi = scene.bounds()
     ground_y, centre, half = scene.ground()
@@ -68,6 +70,7 @@ def player_config(motions: list[Motion], *, camera=None, ui: bool = True, title:
             "name": m.name,
             "color": str(ch.color),
             "offset": _finite(ch.offset),
+            "scale": float(ch.scale),
             "joints": list(m.joint_nodes),
             "names": list(sk.names),
             "parents": [int(x) for x in sk.parents],
