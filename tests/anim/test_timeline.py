@@ -178,3 +178,12 @@ def test_repeat_absolute_restarts_relative_accumulates(sk):
     # alternate relative: back and forth, not accumulating
     tl = Timeline(sk).move("LeftHand", 0, 1, axis=Z, angle=1.0, repeat=4, relative=True, alternate=True)
     assert np.isclose(ang(tl, 1.0), 1.0) and np.isclose(ang(tl, 2.0), 0, atol=1e-12) and np.isclose(ang(tl, 9), 0)
+
+
+def test_the_wave_demo_keeps_within_the_humanoids_own_joint_limits():
+    """Elbows are hinges: the forearm only flexes; the arm's roll is the upper arm's (humeral) twist."""
+    from quatrig.anim.demos import wave
+    from quatrig.figures import humanoid
+
+    clip = wave(60)
+    assert humanoid().limits.violations(clip.rotations).max() < 1e-9

@@ -24,17 +24,17 @@ def _arm(side: str, lag: float) -> list[dict]:
     moves = [
         # raise: shoulder girdle first, then the upper arm (up and a little forward), the elbow, the wrist
         {"bone": f"{p}Shoulder", "start": 0.0 + lag, "duration": 0.8, "axis": [0, 0, s], "angle": 12},
-        {"bone": f"{p}UpperArm", "start": 0.15 + lag, "duration": 1.3, "euler": [-20 * s, 40 * s, 0],
+        {"bone": f"{p}UpperArm", "start": 0.15 + lag, "duration": 1.3, "euler": [-20 * s, 40 * s, -82],
          "order": "YZX", "easing": "ease-in-out-sine"},
-        {"bone": f"{p}LowerArm", "start": 0.5 + lag, "duration": 1.1, "euler": [45 * s, -90, 0], "order": "ZXY",
+        {"bone": f"{p}LowerArm", "start": 0.5 + lag, "duration": 1.1, "axis": [0, -s, 0], "angle": 45,
          "easing": "ease-in-out-sine"},
         {"bone": f"{p}Hand", "start": 0.9 + lag, "duration": 0.8, "axis": [0, 0, s], "angle": 15},
         # wave: the forearm swings in the frontal plane, the hand follows 0.12 s later
-        {"bone": f"{p}LowerArm", "start": wave_start, "duration": 0.3, "axis": [0, 0, s], "angle": 25,
+        {"bone": f"{p}LowerArm", "start": wave_start, "duration": 0.3, "axis": [0, -s, 0], "angle": 25,
          "relative": "parent", "easing": "ease-out-sine"},
-        {"bone": f"{p}LowerArm", "start": wave_start + 0.3, "duration": 0.5, "axis": [0, 0, s], "angle": -50,
+        {"bone": f"{p}LowerArm", "start": wave_start + 0.3, "duration": 0.5, "axis": [0, -s, 0], "angle": -50,
          "relative": "parent", "easing": "ease-in-out-sine", "repeat": 6, "alternate": True},
-        {"bone": f"{p}LowerArm", "start": wave_start + 3.3, "duration": 0.3, "axis": [0, 0, s], "angle": -25,
+        {"bone": f"{p}LowerArm", "start": wave_start + 3.3, "duration": 0.3, "axis": [0, -s, 0], "angle": -25,
          "relative": "parent", "easing": "ease-in-sine"},
         {"bone": f"{p}Hand", "start": wave_start + 0.12, "duration": 0.3, "axis": [0, -1, 0], "angle": 15,
          "relative": "local", "easing": "ease-out-sine"},
