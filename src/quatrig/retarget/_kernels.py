@@ -133,3 +133,222 @@ def retarget_rotations(S, mode, a, b, w, K, Pa, Pb, parents, rest, out) -> np.nd
     finally:
         nb.set_parallel_chunksize(old)
     return out
+
+
+def _build_clip(nb, T):
+    """The whole clip in one pass: source FK (rotations; positions only where asked), target rotations, root."""
+    prange = nb.prange
+    sig = T["void"](T["R3"], T["R3"], T["I1"], T["I1"], T["I1"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"],
+                    T["R2"], T["R2"], T["I1"], T["R2"], T["R2"], T["I1"], T["R1"], T["I1"], T["I1"], T["I1"], T["I1"],
+                    T["W3"], T["W3"], T["W2"], T["W2"], nb.types.Array(nb.types.int64, 1, "A"), T["i8"])  # fmt: skip
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def retarget_clip_nb(R, Tr, sparents, need, need_sub, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf,
+                         sub, sfeet, tchain, tfeet, out, out_t, ys, yt, bad, chunk):  # fmt: skip
+        nf = R.shape[0]
+        ns = R.shape[1]
+        nt = out.shape[1]
+        nchunks = (nf + chunk - 1) // chunk
+        root, rpar, an0, an1, rsrc = ri[0], ri[1], ri[2], ri[3], ri[4]
+        scale = rf[0]
+        for c in prange(nchunks):
+            W = np.empty((ns, 4))
+            P = np.empty((ns, 3))
+            PT = np.empty((nt, 3))
+            f0 = c * chunk
+            f1 = min(nf, f0 + chunk)
+            flag = 0
+            for f in range(f0, f1):
+                # source FK, parents first: world rotations of the joints the target reads, positions of the
+                # few the root needs (need 1: rotation, 2: rotation and position); on the ground's subsample
+                # frames also the positions along the feet chains
+                si = sub[f]
+                nds = need if si < 0 else need_sub
+                for j in range(ns):
+                    nd = nds[j]
+                    if nd == 0:
+                        continue
+                    p = sparents[j]
+                    lw, lx, ly, lz = R[f, j, 0], R[f, j, 1], R[f, j, 2], R[f, j, 3]
+                    if p < 0:
+                        W[j, 0], W[j, 1], W[j, 2], W[j, 3] = lw, lx, ly, lz
+                        if nd == 2:
+                            P[j, 0], P[j, 1], P[j, 2] = Tr[f, j, 0], Tr[f, j, 1], Tr[f, j, 2]
+                        continue
+                    uw, ux, uy, uz = W[p, 0], W[p, 1], W[p, 2], W[p, 3]
+                    W[j, 0] = uw * lw - ux * lx - uy * ly - uz * lz
+                    W[j, 1] = uw * lx + ux * lw + uy * lz - uz * ly
+                    W[j, 2] = uw * ly - ux * lz + uy * lw + uz * lx
+                    W[j, 3] = uw * lz + ux * ly - uy * lx + uz * lw
+                    if nd == 2:
+                        tx, ty, tz = Tr[f, j, 0], Tr[f, j, 1], Tr[f, j, 2]
+                        cx = 2.0 * (uy * tz - uz * ty)
+                        cy = 2.0 * (uz * tx - ux * tz)
+                        cz = 2.0 * (ux * ty - uy * tx)
+                        P[j, 0] = P[p, 0] + tx + uw * cx + (uy * cz - uz * cy)
+                        P[j, 1] = P[p, 1] + ty + uw * cy + (uz * cx - ux * cz)
+                        P[j, 2] = P[p, 2] + tz + uw * cz + (ux * cy - uy * cx)
+                # target world rotations, parents first, into out[f]
+                for j in range(nt):
+                    p = parents[j]
+                    m = mode[j]
+                    if m == 0:
+                        tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
+                        if p >= 0:
+                            uw, ux, uy, uz = out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3]
+                            tw, tx, ty, tz = (
+                                uw * tw - ux * tx - uy * ty - uz * tz,
+                                uw * tx + ux * tw + uy * tz - uz * ty,
+                                uw * ty - ux * tz + uy * tw + uz * tx,
+                                uw * tz + ux * ty - uy * tx + uz * tw,
+                            )
+                    elif m == 1:
+                        s = a[j]
+                        uw, ux, uy, uz = W[s, 0], W[s, 1], W[s, 2], W[s, 3]
+                        kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
+                        tw, tx, ty, tz = (
+                            uw * kw - ux * kx - uy * ky - uz * kz,
+                            uw * kx + ux * kw + uy * kz - uz * ky,
+                            uw * ky - ux * kz + uy * kw + uz * kx,
+                            uw * kz + ux * ky - uy * kx + uz * kw,
+                        )
+                    else:
+                        s, s2 = a[j], b[j]
+                        uw, ux, uy, uz = W[s, 0], W[s, 1], W[s, 2], W[s, 3]
+                        kw, kx, ky, kz = Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3]
+                        aw, ax, ay, az = (
+                            uw * kw - ux * kx - uy * ky - uz * kz,
+                            uw * kx + ux * kw + uy * kz - uz * ky,
+                            uw * ky - ux * kz + uy * kw + uz * kx,
+                            uw * kz + ux * ky - uy * kx + uz * kw,
+                        )
+                        uw, ux, uy, uz = W[s2, 0], W[s2, 1], W[s2, 2], W[s2, 3]
+                        kw, kx, ky, kz = Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3]
+                        bw, bx, by, bz = (
+                            uw * kw - ux * kx - uy * ky - uz * kz,
+                            uw * kx + ux * kw + uy * kz - uz * ky,
+                            uw * ky - ux * kz + uy * kw + uz * kx,
+                            uw * kz + ux * ky - uy * kx + uz * kw,
+                        )
+                        d = aw * bw + ax * bx + ay * by + az * bz
+                        if d < 0:
+                            bw, bx, by, bz = -bw, -bx, -by, -bz
+                        dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
+                        sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
+                        theta = 2 * math.atan2(
+                            math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
+                            math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz),
+                        )
+                        t = w[j]
+                        if theta < 1e-6:
+                            wa, wb = 1.0 - t, t
+                        else:
+                            st = math.sin(theta)
+                            wa, wb = math.sin((1.0 - t) * theta) / st, math.sin(t * theta) / st
+                        uw, ux, uy, uz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+                        on = math.sqrt(uw * uw + ux * ux + uy * uy + uz * uz)
+                        uw, ux, uy, uz = uw / on, ux / on, uy / on, uz / on
+                        kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
+                        tw, tx, ty, tz = (
+                            uw * kw - ux * kx - uy * ky - uz * kz,
+                            uw * kx + ux * kw + uy * kz - uz * ky,
+                            uw * ky - ux * kz + uy * kw + uz * kx,
+                            uw * kz + ux * ky - uy * kx + uz * kw,
+                        )
+                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
+                # translations: the rest offsets, and the root from the source's scaled position
+                for j in range(nt):
+                    out_t[f, j, 0], out_t[f, j, 1], out_t[f, j, 2] = offsets[j, 0], offsets[j, 1], offsets[j, 2]
+                if root >= 0:
+                    if an0 >= 0:  # 'legs': scale·(source hip joints' midpoint) − hips world · legs offset
+                        uw, ux, uy, uz = out[f, root, 0], out[f, root, 1], out[f, root, 2], out[f, root, 3]
+                        tx, ty, tz = rf[1], rf[2], rf[3]
+                        cx = 2.0 * (uy * tz - uz * ty)
+                        cy = 2.0 * (uz * tx - ux * tz)
+                        cz = 2.0 * (ux * ty - uy * tx)
+                        px = scale * 0.5 * (P[an0, 0] + P[an1, 0]) - (tx + uw * cx + (uy * cz - uz * cy))
+                        py = scale * 0.5 * (P[an0, 1] + P[an1, 1]) - (ty + uw * cy + (uz * cx - ux * cz))
+                        pz = scale * 0.5 * (P[an0, 2] + P[an1, 2]) - (tz + uw * cz + (ux * cy - uy * cx))
+                    else:  # 'hips': the source joint's position, scaled
+                        px, py, pz = scale * P[rsrc, 0], scale * P[rsrc, 1], scale * P[rsrc, 2]
+                    if rpar >= 0:  # into the (rest) parent's frame
+                        uw, ux, uy, uz = rf[4], rf[5], rf[6], rf[7]
+                        tx, ty, tz = px - rf[8], py - rf[9], pz - rf[10]
+                        cx = 2.0 * (uy * tz - uz * ty)
+                        cy = 2.0 * (uz * tx - ux * tz)
+                        cz = 2.0 * (ux * ty - uy * tx)
+                        px = tx + uw * cx + (uy * cz - uz * cy)
+                        py = ty + uw * cy + (uz * cx - ux * cz)
+                        pz = tz + uw * cz + (ux * cy - uy * cx)
+                    out_t[f, root, 0], out_t[f, root, 1], out_t[f, root, 2] = px, py, pz
+                if si >= 0:  # the ground's subsample: heights of the source's and the target's feet
+                    for k in range(sfeet.shape[0]):
+                        ys[si, k] = P[sfeet[k], 1]
+                    for j in tchain:
+                        p = parents[j]
+                        tx, ty, tz = out_t[f, j, 0], out_t[f, j, 1], out_t[f, j, 2]
+                        if p < 0:
+                            PT[j, 0], PT[j, 1], PT[j, 2] = tx, ty, tz
+                            continue
+                        uw, ux, uy, uz = out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3]
+                        cx = 2.0 * (uy * tz - uz * ty)
+                        cy = 2.0 * (uz * tx - ux * tz)
+                        cz = 2.0 * (ux * ty - uy * tx)
+                        PT[j, 0] = PT[p, 0] + tx + uw * cx + (uy * cz - uz * cy)
+                        PT[j, 1] = PT[p, 1] + ty + uw * cy + (uz * cx - ux * cz)
+                        PT[j, 2] = PT[p, 2] + tz + uw * cz + (ux * cy - uy * cx)
+                    for k in range(tfeet.shape[0]):
+                        yt[si, k] = PT[tfeet[k], 1]
+                # local = parent world⁻¹ · world, children first (in place); unit norms (to the clip
+                # constructor's 2e-12 on |q|²) and sign continuity with the previous frame of the chunk are
+                # checked on the way (flags 2 and 1: the caller normalizes or unrolls, which is rare)
+                for j in range(nt - 1, -1, -1):
+                    p = parents[j]
+                    if mode[j] == 0:
+                        kw, kx, ky, kz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
+                    else:
+                        kw, kx, ky, kz = out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3]
+                        if p >= 0:
+                            uw, ux, uy, uz = out[f, p, 0], -out[f, p, 1], -out[f, p, 2], -out[f, p, 3]
+                            kw, kx, ky, kz = (
+                                uw * kw - ux * kx - uy * ky - uz * kz,
+                                uw * kx + ux * kw + uy * kz - uz * ky,
+                                uw * ky - ux * kz + uy * kw + uz * kx,
+                                uw * kz + ux * ky - uy * kx + uz * kw,
+                            )
+                        if abs(kw * kw + kx * kx + ky * ky + kz * kz - 1.0) > 2e-12:
+                            flag |= 2
+                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = kw, kx, ky, kz
+                    if f > f0:
+                        g = f - 1
+                        if kw * out[g, j, 0] + kx * out[g, j, 1] + ky * out[g, j, 2] + kz * out[g, j, 3] < 0:
+                            flag |= 1
+            bad[c] = flag
+
+    return retarget_clip_nb
+
+
+#: Frames per parallel task of :func:`retarget_clip` (each task keeps its source pose in a small scratch).
+CLIP_CHUNK = 64
+
+
+def retarget_clip(R, Tr, sparents, need, need_sub, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sub,
+                  sfeet, tchain, tfeet, out, out_t, ys, yt) -> tuple[bool, bool]:  # fmt: skip
+    """Fused retargeting of a clip (numba): ``out`` (F, Jt, 4) local rotations, ``out_t`` (F, Jt, 3), and the
+    feet heights ``ys``, ``yt`` (S, K) on the frames where ``sub`` ≥ 0 (their row).
+
+    Returns (unit, continuous): whether every rotation's |q|² is within 2e-12 of 1, and whether they are
+    sign-continuous along frames (else the caller normalizes or unrolls them).
+    """
+    k = _state.get("clip")
+    if k is None:
+        _base.kernel("mul")
+        k = _state["clip"] = _build_clip(_base._state["numba"], _base._state["types"])
+    nf = R.shape[0]
+    bad = np.zeros(max(1, -(-nf // CLIP_CHUNK)), dtype=np.int64)
+    k(R, Tr, sparents, need, need_sub, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sub, sfeet, tchain,
+      tfeet, out, out_t, ys, yt, bad, CLIP_CHUNK)  # fmt: skip
+    flags = int(np.bitwise_or.reduce(bad))
+    starts = np.arange(CLIP_CHUNK, nf, CLIP_CHUNK)
+    continuous = not (flags & 1 or (len(starts) and np.any(np.einsum("fji,fji->fj", out[starts], out[starts - 1]) < 0)))
+    return not flags & 2, continuous

@@ -18,17 +18,23 @@ ground level is the source's (scaled).
 
 from __future__ import annotations
 
+import io
 import os
+import sys
+import threading
+from collections import OrderedDict
+from contextlib import redirect_stderr
 
 import numpy as np
 
 from .. import _kernels
 from ..errors import QuatrigError
 from ..quat import conj, from_matrix, mul, rotate
+from ..quat.interp import unroll
 from .mapping import Mapping, resolve_mapping
 from .slots import NotHumanoid, SlotMap, auto_slots, joint_side
 
-__all__ = ["retarget", "RetargetPlan", "leg_length"]
+__all__ = ["retarget", "plan", "RetargetPlan", "leg_length", "clear_plans"]
 
 _FEET_SLOTS = ("left_foot", "right_foot", "left_toe", "right_toe")
 
@@ -230,6 +236,22 @@ class RetargetPlan:
                 mid = Xt[[tgt.index(x) for x in tl]].mean(axis=0) - Xt[self.root_index]
                 self.legs_offset = rotate(conj(T0[self.root_index]), mid)
         self.target_ankles = _feet(tgt, ts, ("left_foot", "right_foot"))
+        self._feet_chains = (_ancestors_of(src.parents, self.source_feet),
+                             _ancestors_of(self.parents, self.target_feet))  # fmt: skip
+        self._fused_cache: dict = {}
+        m = mapping
+        self._meta = {
+            "source": "",
+            "mapping": m.names(),
+            "drives": {t: (d.a, d.b, d.w) for t, d in m.drives.items() if d.w},
+            "scale": self.scale,
+            "scale_from": self.scale_from,
+            "ground_shift": 0.0,
+            "root": self.root,
+            "root_mode": "legs",
+            "source_slots": dict(ss.slots) if ss else None,
+            "target_slots": dict(ts.slots) if ts else None,
+        }
 
     def _primary_child(self, j, children, driven, t_slot):
         """The nearest mapped descendant on the body's main line (centre joints first, then the biggest)."""
@@ -281,56 +303,112 @@ class RetargetPlan:
             return p
         return rotate(conj(self.rest_world[par]), p - self.rest_positions[par])
 
+    def _fused(self, root: str):
+        """Arrays of the one-pass path for a root mode: which source joints it reads (1: world rotation,
+        2: world rotation and position), and the root's indices (ri) and numbers (rf)."""
+        got = self._fused_cache.get(root)
+        if got is not None:
+            return got
+        src = self.source
+        sp = src.parents
+        need = np.zeros(len(src), dtype=np.int64)
+
+        def mark(j, level, arr=need):  # the joint and its ancestors, up to ``level``
+            while j >= 0 and arr[j] < level:
+                arr[j] = level
+                j = sp[j]
+
+        for j in np.flatnonzero(self.driven):
+            mark(int(self.a[j]), 1)
+            mark(int(self.b[j]), 1)
+        ri = np.full(5, -1, dtype=np.int64)
+        rf = np.zeros(11)
+        rf[0] = self.scale
+        if self.root is not None:
+            j = self.root_index
+            par = int(self.parents[j])
+            ri[0], ri[1], ri[4] = j, par, self.root_source
+            if root == "legs" and self.legs_anchor is not None:
+                ri[2], ri[3] = self.legs_anchor
+                rf[1:4] = self.legs_offset
+                mark(self.legs_anchor[0], 2)
+                mark(self.legs_anchor[1], 2)
+            else:
+                mark(self.root_source, 2)
+            if par >= 0:
+                rf[4:8] = conj(self.rest_world[par])
+                rf[8:11] = self.rest_positions[par]
+        need_sub = need.copy()  # on the ground's subsample frames: the feet chains' positions too
+        for j in self.source_feet:
+            mark(j, 2, need_sub)
+        feet = tuple(np.asarray(x, dtype=np.int64) for x in (self.source_feet, self._feet_chains[1], self.target_feet))
+        got = self._fused_cache[root] = (need, need_sub, ri, rf) + feet
+        return got
+
     def apply(self, clip, *, ground: bool = True, root: str = "legs", name: str | None = None):
         """The clip (on the plan's source skeleton) retargeted: what :func:`retarget` returns, the plan reused.
 
-        Retargeting many clips between the same two skeletons builds the plan (slots, alignment) once.
+        Retargeting many clips between the same two skeletons builds the plan (slots, alignment) once;
+        ``plan(clip)`` is the same call.
         """
-        from ..anim.clip import FrameClip
-
         if clip.skeleton is not self.source and clip.skeleton != self.source:
             raise QuatrigError("apply: the clip is not on this plan's source skeleton")
-        if not isinstance(clip, FrameClip):
-            clip = clip.to_frames()
-        src, tgt = self.source, self.target
-        world = src.fk(clip.rotations, clip.translations)
-        rot = self.target_rotations(world.rotations)
-        trans = np.empty(rot.shape[:2] + (3,))
-        trans[:] = tgt.offsets
-        shift = 0.0
+        return self._apply(clip, self.target, ground=ground, root=root, name=name)
+
+    __call__ = apply
+
+    def _apply(self, clip, target, *, ground: bool, root: str, name: str | None, use_numba: bool | None = None):
+        """One pass over the frames: source FK (world rotations; positions only on the root's chain), the
+        target's local rotations and translations, then the ground from ≤ 240 frames along the feet chains."""
+        from ..anim.clip import FrameClip
+
         if root not in ("legs", "hips"):
             raise QuatrigError(f"root must be 'legs' or 'hips', got {root!r}")
-        if self.root is not None:
-            j, par = self.root_index, self.parents[self.root_index]
-            if root == "legs" and self.legs_anchor is not None:
-                # the hips go where the target's hip joints (between the upper legs) land on the source's, scaled
-                anchor = world.positions[:, self.legs_anchor].mean(axis=1)
-                hips_world = rot[:, j] if par < 0 else mul(self.rest_world[par], rot[:, j])
-                trans[:, j] = self.root_positions(anchor - rotate(hips_world, self.legs_offset) / self.scale)
-            else:
-                trans[:, j] = self.root_positions(world.positions[:, self.root_source])
-            if ground:
-                shift = _ground_shift(self, world.positions, rot, trans)
-                if shift:
-                    j, par = self.root_index, self.parents[self.root_index]
-                    up = np.array([0.0, shift, 0.0])
-                    trans[:, j] += up if par < 0 else rotate(conj(self.rest_world[par]), up)
+        if not isinstance(clip, FrameClip):
+            clip = clip.to_frames()
+        R = np.ascontiguousarray(clip.rotations, dtype=np.float64)
+        Tr = np.ascontiguousarray(clip.translations, dtype=np.float64)
+        f, nt = R.shape[0], len(self.target)
+        need, need_sub, ri, rf, sfeet, tchain, tfeet = self._fused(root)
+        if use_numba is None:
+            work = f * (nt + int(np.count_nonzero(need)))
+            use_numba = _kernels.numba_worth(work, _kernels.NUMBA_THRESHOLD, _kernels.FIRST_USE["fk"], "retarget")
+        rot, trans = np.empty((f, nt, 4)), np.empty((f, nt, 3))
+        grounded = ground and self.root is not None and len(sfeet) > 0 and len(tfeet) > 0
+        shift = 0.0
+        if use_numba:
+            from ._kernels import retarget_clip
 
-        m = self.mapping
-        meta = {
-            "source": clip.name,
-            "mapping": m.names(),
-            "drives": {t: (d.a, d.b, d.w) for t, d in m.drives.items() if d.w},
-            "scale": self.scale,
-            "scale_from": self.scale_from,
-            "ground_shift": shift,
-            "root": self.root,
-            "root_mode": root,
-            "source_slots": dict(self.source_slots.slots) if self.source_slots else None,
-            "target_slots": dict(self.target_slots.slots) if self.target_slots else None,
-        }
-        return FrameClip(tgt, rot, trans, fps=clip.fps, start=clip.start, name=name or clip.name,
-                         metadata={"retarget": meta})  # fmt: skip
+            idx = _ground_frames(f) if grounded else np.empty(0, dtype=np.int64)
+            sub = np.full(f, -1, dtype=np.int64)
+            sub[idx] = np.arange(len(idx))
+            ys, yt = np.empty((len(idx), len(sfeet))), np.empty((len(idx), len(tfeet)))
+            unit, continuous = retarget_clip(R, Tr, self.source.parents, need, need_sub, self.mode, self.a, self.b,
+                                             self.w, self.K, self.Pa, self.Pb, self.parents, self.rest,
+                                             self.target.offsets, ri, rf, sub, sfeet, tchain, tfeet, rot, trans, ys,
+                                             yt)  # fmt: skip
+            if grounded:
+                shift = _ground_level(self, ys, yt)
+        else:
+            unit, continuous = _clip_np(self, R, Tr, need, ri, rf, rot, trans)
+            if grounded:
+                shift = _ground_shift(self, R, Tr, rot, trans)
+        if not unit:
+            rot /= np.sqrt(np.einsum("fji,fji->fj", rot, rot))[..., None]
+        if not continuous:
+            rot = np.ascontiguousarray(unroll(rot, axis=0))
+        if shift:
+            j, par = self.root_index, self.parents[self.root_index]
+            up = np.array([0.0, shift, 0.0])
+            trans[:, j] += up if par < 0 else rotate(conj(self.rest_world[par]), up)
+        meta = dict(self._meta)
+        meta.update(source=clip.name, mapping=dict(meta["mapping"]), drives=dict(meta["drives"]),
+                    ground_shift=shift, root_mode=root)  # fmt: skip
+        for k in ("source_slots", "target_slots"):
+            if meta[k] is not None:
+                meta[k] = dict(meta[k])
+        return FrameClip._trusted(target, rot, trans, clip.fps, start=clip.start, name=name or clip.name,
+                                  metadata={"retarget": meta})  # fmt: skip
 
 
 def _count(k, children) -> int:
@@ -365,8 +443,136 @@ def _feet(sk, slots, which=_FEET_SLOTS) -> list[int]:
     return [sk.index(j) for j in foot_joints(sk)]
 
 
-def _rotations_np(plan: RetargetPlan, S: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """The numpy path: world rotations parents first into ``out``, then local rotations children first."""
+# ---------------------------------------------------------------------- plans, cached per skeleton pair
+
+#: Plans kept (least recently used dropped first): (source, target, mapping, scale) → plan.
+PLAN_CACHE_SIZE = 32
+_plans: OrderedDict = OrderedDict()
+_plans_lock = threading.Lock()
+
+
+def _skeleton_key(sk) -> tuple:
+    """What a plan depends on in a skeleton (its content: equal skeletons loaded twice share a plan)."""
+    return (sk.names, sk.parents.tobytes(), sk.offsets.tobytes(), sk.rest_rotations.tobytes(), sk.end_sites.tobytes())
+
+
+def _freeze(x):
+    if isinstance(x, dict):
+        return ("dict", tuple(sorted((str(k), _freeze(v)) for k, v in x.items())))
+    if isinstance(x, (list, tuple)):
+        return tuple(_freeze(v) for v in x)
+    hash(x)  # TypeError for what cannot be a key
+    return x
+
+
+def _mapping_key(mapping):
+    """A hashable stand-in for ``mapping`` (a file by its path, size and modification time), or None."""
+    if isinstance(mapping, Mapping):
+        return ("mapping", id(mapping), tuple((t, d.a, d.b, d.w) for t, d in mapping.drives.items()))
+    if isinstance(mapping, str) and mapping in ("auto", "names"):
+        return ("str", mapping)
+    if isinstance(mapping, dict):
+        try:
+            return ("dict", _freeze(mapping))
+        except TypeError:
+            return None
+    if isinstance(mapping, (str, os.PathLike)):
+        try:
+            st = os.stat(mapping)
+        except OSError:
+            return None  # resolve_mapping says what is wrong
+        return ("file", os.path.abspath(os.fspath(mapping)), st.st_mtime_ns, st.st_size)
+    return None
+
+
+def _cached_plan(src, tgt, mapping, scale, verbose, source_name, target_name) -> RetargetPlan:
+    """The plan of (src, tgt, mapping, scale), built once: a second call on the same pair only looks it up
+    (and prints again what the automatic mapper matched, when verbose)."""
+    if verbose is None:
+        verbose = isinstance(mapping, str) and mapping == "auto"
+    mkey = _mapping_key(mapping)
+    skey = scale if isinstance(scale, str) else ("num", float(scale)) if np.isscalar(scale) else None
+    key = None if mkey is None or skey is None else (_skeleton_key(src), _skeleton_key(tgt), mkey, skey)
+    if key is not None:
+        with _plans_lock:
+            hit = _plans.get(key)
+            if hit is not None:
+                _plans.move_to_end(key)
+        if hit is not None and (mkey[0] != "mapping" or hit[2] is mapping):
+            if verbose and hit[1]:
+                sys.stderr.write(hit[1])
+            return hit[0]
+    said = io.StringIO()
+    with redirect_stderr(said):
+        m = resolve_mapping(src, tgt, mapping, source_name=source_name, target_name=target_name, verbose=verbose)
+    if verbose:
+        sys.stderr.write(said.getvalue())
+    if not m.drives:
+        raise QuatrigError("the mapping maps no joint: nothing to retarget (check the names, or give a mapping)")
+    rp = RetargetPlan(src, tgt, m, scale=scale)
+    if key is not None:
+        with _plans_lock:
+            _plans[key] = (rp, said.getvalue(), mapping if mkey[0] == "mapping" else None)
+            while len(_plans) > PLAN_CACHE_SIZE:
+                _plans.popitem(last=False)
+    return rp
+
+
+def clear_plans() -> None:
+    """Forget every cached plan (they are rebuilt on the next call; a mapping file edited in place within
+    the same second and size is the one case where this matters)."""
+    with _plans_lock:
+        _plans.clear()
+
+
+def plan(source, target, mapping="auto", *, scale="legs", verbose: bool | None = None) -> RetargetPlan:
+    """The reusable plan of retargeting from ``source``'s skeleton onto ``target`` (ozz-style: build once,
+    apply to many clips).
+
+    Everything that depends only on the two skeletons and the mapping — the slots, the joint mapping, the
+    rest alignments ``A_j``, the chain blends, the root scale, the feet chains — is computed here, once
+    per (source, target, mapping, scale): :func:`retarget` keeps the same plans (the last
+    :data:`PLAN_CACHE_SIZE`), so its second call on a pair pays only for the frames.
+
+    Parameters
+    ----------
+    source, target : Skeleton, Clip or path
+        The skeletons (a clip or a file gives its skeleton).
+    mapping, scale, verbose
+        As :func:`retarget`.
+
+    Returns
+    -------
+    RetargetPlan
+        ``plan(clip, ground=True, root='legs', name=None)`` (or ``plan.apply``) retargets a clip on the
+        source skeleton; the result is what :func:`retarget` gives.
+
+    Examples
+    --------
+    >>> from quatrig.anim import demos
+    >>> from quatrig.figures import humanoid
+    >>> from quatrig.retarget.figures import scheme_skeleton
+    >>> wave = demos.wave()
+    >>> p = plan(wave.skeleton, scheme_skeleton("mixamo", a_pose=45, units=100), verbose=False)
+    >>> out = p(wave)
+    >>> out.skeleton.names[0], len(out) == len(wave), round(p.scale, 6)
+    ('mixamorig:Hips', True, 100.0)
+    >>> [len(p(c)) for c in (wave.frames(slice(0, 10)), wave)] == [10, len(wave)]   # many clips, one plan
+    True
+    """
+    src, sname = _as_skeleton(source, "source")
+    tgt, tname = _as_skeleton(target)
+    rp = _cached_plan(src, tgt, mapping, scale, verbose, sname, tname)
+    if rp.source is src and rp.target is tgt:
+        return rp
+    out = object.__new__(RetargetPlan)  # the cached plan's arrays, with the caller's skeletons
+    out.__dict__.update(rp.__dict__)
+    out.source, out.target = src, tgt
+    return out
+
+
+def _world_np(plan: RetargetPlan, S: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Target world rotations into ``out`` (F, Jt, 4), parents first, from source world rotations S (F, Js, 4)."""
     mul_np, slerp_np = _kernels.mul_np, _kernels.slerp_np
     f, nt = S.shape[0], len(plan.target)
     tmp = np.empty((f, 4))
@@ -383,14 +589,65 @@ def _rotations_np(plan: RetargetPlan, S: np.ndarray, out: np.ndarray) -> np.ndar
             da = mul_np(S[:, plan.a[j]], plan.Pa[j], np.empty((f, 4)))
             db = mul_np(S[:, plan.b[j]], plan.Pb[j], tmp)
             mul_np(slerp_np(da, db, np.full(f, plan.w[j])), plan.K[j], out[:, j])
+    return out
+
+
+def _local_np(plan: RetargetPlan, out: np.ndarray) -> np.ndarray:
+    """World rotations in ``out`` made local (parent world⁻¹ · world), children first, in place."""
+    mul_np = _kernels.mul_np
     sign = np.array([1.0, -1.0, -1.0, -1.0])
-    for j in range(nt - 1, -1, -1):
+    for j in range(len(plan.target) - 1, -1, -1):
         p = plan.parents[j]
         if plan.mode[j] == 0:
             out[:, j] = plan.rest[j]
         elif p >= 0:
             mul_np(out[:, p] * sign, out[:, j].copy(), out[:, j])
     return out
+
+
+def _rotations_np(plan: RetargetPlan, S: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The numpy path of :meth:`RetargetPlan.target_rotations`."""
+    return _local_np(plan, _world_np(plan, S, out))
+
+
+def _source_fk_np(parents, need, R, Tr):
+    """Joint-major world rotations (Js, F, 4) and positions (Js, F, 3) of the joints ``need`` marks (numpy)."""
+    mul_np, rotate_np = _kernels.mul_np, _kernels.rotate_np
+    ns, f = R.shape[1], R.shape[0]
+    W, P = np.empty((ns, f, 4)), np.empty((ns, f, 3))
+    for j in np.flatnonzero(need):
+        p = parents[j]
+        if p < 0:
+            W[j] = R[:, j]
+            if need[j] == 2:
+                P[j] = Tr[:, j]
+            continue
+        mul_np(W[p], R[:, j], W[j])
+        if need[j] == 2:
+            rotate_np(W[p], Tr[:, j], P[j], unit=True)
+            P[j] += P[p]
+    return W, P
+
+
+def _clip_np(plan: RetargetPlan, R, Tr, need, ri, rf, rot, trans) -> tuple[bool, bool]:
+    """The numpy path of the one-pass retargeting (same answers as the numba kernel, to rounding)."""
+    W, P = _source_fk_np(plan.source.parents, need, R, Tr)
+    _world_np(plan, W.swapaxes(0, 1), rot)
+    trans[:] = plan.target.offsets
+    j, par, an0, an1, rsrc = (int(x) for x in ri)
+    if j >= 0:
+        if an0 >= 0:
+            off = _kernels.rotate_np(rot[:, j], rf[1:4], np.empty((len(R), 3)), unit=True)
+            p = rf[0] * 0.5 * (P[an0] + P[an1]) - off
+        else:
+            p = rf[0] * P[rsrc]
+        if par >= 0:
+            p = _kernels.rotate_np(rf[4:8], p - rf[8:11], np.empty_like(p), unit=True)
+        trans[:, j] = p
+    _local_np(plan, rot)
+    n2 = np.einsum("fji,fji->fj", rot, rot)
+    unit = bool(np.abs(n2 - 1.0).max() <= 2e-12)
+    return unit, not (len(rot) > 1 and np.any(np.einsum("fji,fji->fj", rot[1:], rot[:-1]) < 0))
 
 
 def retarget(
@@ -457,13 +714,8 @@ def retarget(
             from ..ik import lock_feet
         except ImportError:
             raise QuatrigError("feet='lock' needs quatrig.ik (the IK module), which is not installed here") from None
-    if verbose is None:
-        verbose = isinstance(mapping, str) and mapping == "auto"
-    m = resolve_mapping(src, tgt, mapping, source_name=clip.name or "source", target_name=tname, verbose=verbose)
-    if not m.drives:
-        raise QuatrigError("the mapping maps no joint: nothing to retarget (check the names, or give a mapping)")
-    plan = RetargetPlan(src, tgt, m, scale=scale)
-    out = plan.apply(clip, ground=ground, root=root, name=name)
+    rp = _cached_plan(src, tgt, mapping, scale, verbose, clip.name or "source", tname)
+    out = rp._apply(clip, tgt, ground=ground, root=root, name=name)
     if feet == "lock":
         meta = out.metadata["retarget"]
         out = lock_feet(out)
@@ -471,13 +723,47 @@ def retarget(
     return out
 
 
-def _ground_shift(plan: RetargetPlan, src_pos: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> float:
-    """Root height change that puts the target feet's ground level at the source's (scaled), from ≤ 240 frames."""
-    if not plan.source_feet or not plan.target_feet:
-        return 0.0
-    f = rot.shape[0]
-    idx = np.unique(np.linspace(0, f - 1, min(f, 240)).round().astype(np.int64))
-    g_s = float(np.percentile(src_pos[idx][:, plan.source_feet, 1].min(axis=1), 2.0))
-    tp = plan.target.fk(rot[idx], trans[idx]).positions
-    g_t = float(np.percentile(tp[:, plan.target_feet, 1].min(axis=1), 2.0))
+def _chain_heights(parents, chain, joints, R, Tr) -> np.ndarray:
+    """(n, K) heights (world Y) of ``joints`` from local rotations R (n, J, 4) and translations Tr (n, J, 3),
+    computing only ``chain`` (the joints and their ancestors, parents first)."""
+    mul_np, rotate_np = _kernels.mul_np, _kernels.rotate_np
+    n = R.shape[0]
+    W, P = {}, {}
+    for j in chain:
+        p = parents[j]
+        if p < 0:
+            W[j], P[j] = R[:, j], Tr[:, j]
+        else:
+            W[j] = mul_np(W[p], R[:, j], np.empty((n, 4)))
+            P[j] = P[p] + rotate_np(W[p], Tr[:, j], np.empty((n, 3)), unit=True)
+    return np.stack([P[j][:, 1] for j in joints], axis=1)
+
+
+def _ancestors_of(parents, joints) -> list[int]:
+    keep = set()
+    for j in joints:
+        while j >= 0 and j not in keep:
+            keep.add(int(j))
+            j = parents[j]
+    return sorted(keep)
+
+
+def _ground_frames(f: int) -> np.ndarray:
+    """The ≤ 240 frames (evenly spread) the ground level is estimated from."""
+    return np.unique(np.linspace(0, f - 1, min(f, 240)).round().astype(np.int64))
+
+
+def _ground_level(plan: RetargetPlan, ys: np.ndarray, yt: np.ndarray) -> float:
+    """Root height change from the feet heights (S, K) of the source and the target on the subsample: the
+    ground of each is the 2nd percentile of its lowest foot joint's height, the source's scaled."""
+    g_s = float(np.percentile(ys.min(axis=1), 2.0))
+    g_t = float(np.percentile(yt.min(axis=1), 2.0))
     return plan.scale * g_s - g_t
+
+
+def _ground_shift(plan: RetargetPlan, R, Tr, rot: np.ndarray, trans: np.ndarray) -> float:
+    """:func:`_ground_level` of the subsample, the feet chains computed with numpy (the numpy path)."""
+    idx = _ground_frames(rot.shape[0])
+    ys = _chain_heights(plan.source.parents, plan._feet_chains[0], plan.source_feet, R[idx], Tr[idx])
+    yt = _chain_heights(plan.parents, plan._feet_chains[1], plan.target_feet, rot[idx], trans[idx])
+    return _ground_level(plan, ys, yt)
