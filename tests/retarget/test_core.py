@@ -94,6 +94,8 @@ def test_rest_pose_source_puts_an_a_pose_target_into_the_source_t_pose():
 
 
 def test_numba_and_numpy_paths_agree(monkeypatch):
+    pytest.importorskip("numba")  # imported: calls from NUMBA_THRESHOLD on take the kernel
+
     src = scheme_skeleton("bandai-namco", a_pose=30, rest_rotations=True)  # 2 spine joints: blended chain
     tgt = scheme_skeleton("unity", rest_rotations=True, seed=5)
     clip = _random_clip(src, frames=400)
