@@ -2,16 +2,21 @@
 
 Frames per second of
 
-- ``quatrig.retarget`` end to end (finding the slots, the plan, source FK, the retarget kernel, root and
-  ground, building the clip), and ``RetargetPlan.apply`` (the same with the plan built once),
-- the retarget kernel alone (``RetargetPlan.target_rotations`` on the source's world rotations): numba,
-  and the numpy path (a loop over joints vectorized over frames),
-- a plain numpy per-frame implementation of the same math (a loop over frames, numpy on each frame's
-  (J, 4) arrays), the way a script would write it; timed on 300 frames.
+- ``quatrig.retarget(clip, target)``, the whole call a user makes: *first call on the pair* (the slots, the
+  mapping and the plan are built; the kernel is already loaded, as after any earlier call in the process)
+  and *warm* (the plan of the pair is cached: only the frames are paid for), on every core and on one
+  thread, and on the numpy path (``QUATRIG_NUMBA=0``, what a process that has not imported numba runs for
+  clips under ~2 M joint-frames);
+- ``plan(clip)``, the reusable plan (``quatrig.retarget.plan(source_skeleton, target)``);
+- the retarget kernel alone on precomputed source world rotations (``RetargetPlan.target_rotations``);
+- a plain numpy per-frame implementation of the same whole job (source FK, the target's rotations, the
+  root), a loop over frames with numpy on each frame's (J, ·) arrays, the way a script would write it;
+  timed on 300 frames and checked against ``retarget`` on them.
 
-The ratios are against the plain per-frame version.  Target: ≥ 1 M frames/s of 31 joints.
-Run alone: ``python benchmarks/bench_retarget.py`` (the corpus clip is tiled to 10,000 frames; without
-the corpus a synthetic 31-joint motion on a CMU-named skeleton is used).
+Ratios are against the plain per-frame version.  Target: ≥ 1 M frames/s of 31 joints.  Best of several
+runs (the machine is shared: the load average is printed).  Run alone: ``python benchmarks/bench_retarget.py``
+(the corpus clip is tiled to 10,000 frames; without the corpus a synthetic motion on a LAFAN1-named
+skeleton is used).
 """
 
 from __future__ import annotations
@@ -56,14 +61,23 @@ def _source(n_frames: int):
     return FrameClip(sk, rot, fps=120, name="synthetic"), "synthetic (corpus absent)"
 
 
-def plain_per_frame(plan, source_world: np.ndarray) -> np.ndarray:
-    """The same math as RetargetPlan.target_rotations, one frame at a time with numpy (the reference)."""
-    from quatrig.quat import conj, mul, slerp
+def plain_per_frame(plan, rotations: np.ndarray, translations: np.ndarray):
+    """The whole retargeting, one frame at a time with numpy (the reference): source FK, the target's local
+    rotations (the same math as the plan), the root placed from the source's hip joints, scaled."""
+    from quatrig.quat import conj, mul, rotate, slerp
 
-    nt = len(plan.target)
-    out = np.empty((len(source_world), nt, 4))
-    for f in range(len(source_world)):
-        S = source_world[f]
+    src, nt = plan.source, len(plan.target)
+    out = np.empty((len(rotations), nt, 4))
+    trans = np.empty((len(rotations), nt, 3))
+    j0, par0 = plan.root_index, plan.parents[plan.root_index]
+    for f in range(len(rotations)):
+        sw, sp = np.empty((len(src), 4)), np.empty((len(src), 3))
+        for j in range(len(src)):  # source FK
+            p = src.parents[j]
+            if p < 0:
+                sw[j], sp[j] = rotations[f, j], translations[f, j]
+            else:
+                sw[j], sp[j] = mul(sw[p], rotations[f, j]), sp[p] + rotate(sw[p], translations[f, j])
         world = np.empty((nt, 4))
         for j in range(nt):
             p = plan.parents[j]
@@ -72,34 +86,70 @@ def plain_per_frame(plan, source_world: np.ndarray) -> np.ndarray:
                 world[j] = plan.rest[j] if p < 0 else mul(world[p], plan.rest[j])
                 continue
             if plan.mode[j] == 1:
-                tj = mul(S[plan.a[j]], plan.K[j])
+                tj = mul(sw[plan.a[j]], plan.K[j])
             else:
-                tj = mul(slerp(mul(S[plan.a[j]], plan.Pa[j]), mul(S[plan.b[j]], plan.Pb[j]), plan.w[j]), plan.K[j])
+                tj = mul(slerp(mul(sw[plan.a[j]], plan.Pa[j]), mul(sw[plan.b[j]], plan.Pb[j]), plan.w[j]), plan.K[j])
             world[j] = tj
             out[f, j] = tj if p < 0 else mul(conj(world[p]), tj)
-    return out
+        trans[f] = plan.target.offsets
+        anchor = sp[plan.legs_anchor].mean(axis=0)
+        hips = plan.scale * anchor - rotate(world[j0], plan.legs_offset)
+        trans[f, j0] = hips if par0 < 0 else rotate(conj(plan.rest_world[par0]), hips - plan.rest_positions[par0])
+    return out, trans
 
 
-def _rows(tname, tgt, clip, world, n_frames, repeat):
-    from quatrig.retarget import RetargetPlan, resolve_mapping, retarget
+def _rows(tname, tgt, clip, n_frames, repeat):
+    import numba
+
+    from quatrig.retarget import clear_plans, plan, retarget
 
     src = clip.skeleton
-    plan = RetargetPlan(src, tgt, resolve_mapping(src, tgt, "auto"))
-    retarget(clip.frames(slice(0, 200)), tgt, verbose=False)  # compile / load the kernels once
-    plan.target_rotations(world.rotations[:200], use_numba=True)
+    rp = plan(src, tgt, verbose=False)
+    world = src.fk(clip.rotations, clip.translations)
+    retarget(clip.frames(slice(0, 300)), tgt, verbose=False)  # the kernels are loaded (compiled once)
+    rp.target_rotations(world.rotations[:300], use_numba=True)
     k = 300
-    t_plain = _best(lambda: plain_per_frame(plan, world.rotations[:k]), 1) / k * n_frames
-    ref = plain_per_frame(plan, world.rotations[:k])
-    fast = plan.target_rotations(world.rotations[:k], use_numba=True)
-    assert np.allclose(np.abs(np.sum(fast * ref, axis=-1)), 1, atol=1e-12)
-    t_nb = _best(lambda: plan.target_rotations(world.rotations, use_numba=True), repeat)
-    t_np = _best(lambda: plan.target_rotations(world.rotations, use_numba=False), repeat)
-    t_all = _best(lambda: retarget(clip, tgt, verbose=False), max(1, repeat // 2))
-    t_apply = _best(lambda: plan.apply(clip), max(1, repeat // 2))
-    return [(tname, name, n_frames / sec, t_plain / sec) for name, sec in (
-        ("quatrig.retarget end to end", t_all), ("RetargetPlan.apply (plan reused)", t_apply),
-        ("retarget kernel, numba", t_nb), ("retarget kernel, numpy path", t_np),
-        ("plain numpy per frame", t_plain))]  # fmt: skip
+    head = clip.frames(slice(0, k))
+    t_plain = _best(lambda: plain_per_frame(rp, head.rotations, head.translations), 1) / k * n_frames
+    ref_r, ref_t = plain_per_frame(rp, head.rotations, head.translations)
+    ours = retarget(head, tgt, verbose=False, ground=False)
+    assert np.allclose(np.abs(np.sum(ours.rotations * ref_r, axis=-1)), 1, atol=1e-12)
+    assert np.allclose(ours.translations, ref_t, atol=1e-9 * np.abs(ref_t).max())
+
+    def first_call():
+        clear_plans()
+        retarget(clip, tgt, verbose=False)
+
+    def numpy_path():
+        os.environ["QUATRIG_NUMBA"] = "0"
+        try:
+            retarget(clip, tgt, verbose=False)
+        finally:
+            del os.environ["QUATRIG_NUMBA"]
+
+    t_first = _best(first_call, max(2, repeat // 2))
+    t_warm = _best(lambda: retarget(clip, tgt, verbose=False), 2 * repeat)
+    t_plan = _best(lambda: rp(clip), 2 * repeat)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        t_warm1 = _best(lambda: retarget(clip, tgt, verbose=False), 2 * repeat)
+        t_nb1 = _best(lambda: rp.target_rotations(world.rotations, use_numba=True), repeat)
+    finally:
+        numba.set_num_threads(threads)
+    t_np = _best(numpy_path, max(2, repeat // 2))
+    t_nb = _best(lambda: rp.target_rotations(world.rotations, use_numba=True), repeat)
+    names = (
+        ("retarget(), first call on the pair", t_first),
+        (f"retarget(), warm ({threads} threads)", t_warm),
+        ("retarget(), warm, 1 thread", t_warm1),
+        ("plan(clip) (plan reused)", t_plan),
+        ("retarget(), numpy path", t_np),
+        ("kernel alone, numba", t_nb),
+        ("kernel alone, numba, 1 thread", t_nb1),
+        ("plain numpy per frame", t_plain),
+    )
+    return [(tname, name, n_frames / sec, t_plain / sec) for name, sec in names]
 
 
 def main(n_frames: int = 10_000, repeat: int = 5) -> list[tuple[str, str, float, float]]:
@@ -108,20 +158,21 @@ def main(n_frames: int = 10_000, repeat: int = 5) -> list[tuple[str, str, float,
 
     clip, label = _source(n_frames)
     src = clip.skeleton
-    world = src.fk(clip.rotations, clip.translations)
     rows = []
     targets = {"humanoid (31 joints)": humanoid(),
                "Mixamo-style, cm, A-pose (27 joints)": scheme_skeleton("mixamo", a_pose=45, units=100,
                                                                        rest_rotations=True)}  # fmt: skip
+    load0 = os.getloadavg()
     for tname, tgt in targets.items():
-        rows += _rows(tname, tgt, clip, world, n_frames, repeat)
+        rows += _rows(tname, tgt, clip, n_frames, repeat)
     load = os.getloadavg()
-    print(f"Retargeting {n_frames:,} frames of {label} ({len(src)} joints incl. end sites); "
-          f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")  # fmt: skip
-    print(f"| {'target':38s} | {'implementation':32s} | {'frames/s':>12s} | {'× plain':>8s} |")
-    print(f"|{'-' * 40}|{'-' * 34}|{'-' * 14}|{'-' * 10}|")
+    print(f"Retargeting {n_frames:,} frames of {label} ({len(src)} joints incl. end sites); load average "
+          f"{load0[0]:.2f} at the start, {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end, on "
+          f"{os.cpu_count()} cores")  # fmt: skip
+    print(f"| {'target':38s} | {'implementation':36s} | {'frames/s':>12s} | {'× plain':>8s} | ≥ 1 M |")
+    print(f"|{'-' * 40}|{'-' * 38}|{'-' * 14}|{'-' * 10}|-------|")
     for tname, name, fps, ratio in rows:
-        print(f"| {tname:38s} | {name:32s} | {fps:12,.0f} | {ratio:8.1f} |")
+        print(f"| {tname:38s} | {name:36s} | {fps:12,.0f} | {ratio:8.0f} | {'yes' if fps >= 1e6 else 'no':5s} |")
     return rows
 
 

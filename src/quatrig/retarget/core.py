@@ -351,7 +351,8 @@ class RetargetPlan:
         Retargeting many clips between the same two skeletons builds the plan (slots, alignment) once;
         ``plan(clip)`` is the same call.
         """
-        if clip.skeleton is not self.source and clip.skeleton != self.source:
+        sk = clip.skeleton
+        if sk is not self.source and _skeleton_key(sk) != _skeleton_key(self.source) and sk != self.source:
             raise QuatrigError("apply: the clip is not on this plan's source skeleton")
         return self._apply(clip, self.target, ground=ground, root=root, name=name)
 
@@ -749,16 +750,25 @@ def _ancestors_of(parents, joints) -> list[int]:
 
 
 def _ground_frames(f: int) -> np.ndarray:
-    """The ≤ 240 frames (evenly spread) the ground level is estimated from."""
-    return np.unique(np.linspace(0, f - 1, min(f, 240)).round().astype(np.int64))
+    """The ≤ 240 frames (evenly spread, distinct) the ground level is estimated from."""
+    if f <= 240:
+        return np.arange(f, dtype=np.int64)
+    return np.linspace(0, f - 1, 240).round().astype(np.int64)  # steps ≥ 1: distinct after rounding
+
+
+def _percentile_2(x: np.ndarray) -> float:
+    """``np.percentile(x, 2.0)`` (linear interpolation between the sorted values), without its overhead."""
+    v = np.sort(x)
+    h = 0.02 * (len(v) - 1)
+    lo = int(h)
+    hi = min(lo + 1, len(v) - 1)
+    return float(v[lo] + (h - lo) * (v[hi] - v[lo]))
 
 
 def _ground_level(plan: RetargetPlan, ys: np.ndarray, yt: np.ndarray) -> float:
     """Root height change from the feet heights (S, K) of the source and the target on the subsample: the
     ground of each is the 2nd percentile of its lowest foot joint's height, the source's scaled."""
-    g_s = float(np.percentile(ys.min(axis=1), 2.0))
-    g_t = float(np.percentile(yt.min(axis=1), 2.0))
-    return plan.scale * g_s - g_t
+    return plan.scale * _percentile_2(ys.min(axis=1)) - _percentile_2(yt.min(axis=1))
 
 
 def _ground_shift(plan: RetargetPlan, R, Tr, rot: np.ndarray, trans: np.ndarray) -> float:
