@@ -132,16 +132,18 @@ def test_root_scaled_by_leg_length_and_feet_kept_on_the_ground():
     src = humanoid()
     tgt = scheme_skeleton("mixamo", units=100, proportions={"upper_leg": 1.25, "lower_leg": 1.25})
     clip = _random_clip(src, amount=0.2)
-    out = retarget(clip, tgt, verbose=False)
+    out = retarget(clip, tgt, verbose=False, stance=False)
     k = out.metadata["retarget"]["scale"]
     assert k == pytest.approx(100 * 1.25)
-    # default root='legs': the point between the hip joints follows the source's, scaled (x, z)
+    # root='legs' (default): the point between the hip joints follows the source's, scaled (x, z); with
+    # stance=False nothing else moves it (the stance correction is tested below)
     ps, pt = clip.world_positions(), out.world_positions()
     mid_s = ps[:, [src.index("LeftUpperLeg"), src.index("RightUpperLeg")]].mean(axis=1)
     mid_t = pt[:, [tgt.index("mixamorig:LeftUpLeg"), tgt.index("mixamorig:RightUpLeg")]].mean(axis=1)
     np.testing.assert_allclose(mid_t[:, [0, 2]], k * mid_s[:, [0, 2]], atol=1e-9)
     # root='hips': the hips joint does
-    hips = retarget(clip, tgt, verbose=False, root="hips").world_positions()[:, tgt.index("mixamorig:Hips")]
+    hips = retarget(clip, tgt, verbose=False, root="hips", stance=False).world_positions()
+    hips = hips[:, tgt.index("mixamorig:Hips")]
     np.testing.assert_allclose(hips[:, [0, 2]], k * ps[:, 0, [0, 2]], atol=1e-9)
     with pytest.raises(QuatrigError, match="root must be"):
         retarget(clip, tgt, verbose=False, root="feet")
@@ -152,6 +154,44 @@ def test_root_scaled_by_leg_length_and_feet_kept_on_the_ground():
                                                           "mixamorig:LeftToeBase", "mixamorig:RightToeBase")],
                                1].min(axis=1)  # fmt: skip
     assert np.percentile(ft, 2) == pytest.approx(k * np.percentile(fs, 2), abs=1e-6)
+
+
+def test_stance_correction_moves_each_planted_foot_as_the_source_foot_scaled():
+    from quatrig.anim.contacts import _detect
+
+    src = humanoid()
+    tgt = scheme_skeleton("mixamo", units=100, proportions={"upper_leg": 1.25, "lower_leg": 1.25, "hip": 1.6})
+    clip = _random_clip(src, amount=0.2)  # hip widths differ from the legs' ratio: planted feet would slide
+    out, plain = retarget(clip, tgt, verbose=False), retarget(clip, tgt, verbose=False, stance=False)
+    meta = out.metadata["retarget"]
+    k = meta["scale"]
+    assert meta["stance"] and meta["stance_shift"] > 0 and not plain.metadata["retarget"]["stance"]
+    ankles_s = [src.index(n) for n in ("LeftFoot", "RightFoot")]
+    ankles_t = [tgt.index(n) for n in ("mixamorig:LeftFoot", "mixamorig:RightFoot")]
+    ps, pt, p0 = clip.world_positions()[:, ankles_s], out.world_positions()[:, ankles_t], plain.world_positions()
+    np.testing.assert_array_equal(out.rotations, plain.rotations)  # only the root's horizontal path changes
+    np.testing.assert_allclose(out.world_positions()[..., 1], p0[..., 1], atol=1e-9)
+    rp = quatrig.retarget.plan(src, tgt, verbose=False)  # its contacts: as the plan detects them
+    c = _detect(("LeftFoot", "RightFoot"), clip.frame_times, ps, rp._source_figure_height, 0.06 * rp.source_height,
+                0.35 * rp.source_height, None, 0.5, 0.05)  # fmt: skip
+    both = c.mask[1:] & c.mask[:-1]
+    one = both.sum(axis=1) == 1  # steps with exactly one ankle planted: it moves as the source's, scaled
+    assert one.sum() > 5
+    step_s, step_t = np.diff(ps[..., [0, 2]], axis=0), np.diff(pt[..., [0, 2]], axis=0)
+    planted = both[one]
+    np.testing.assert_allclose(step_t[one][planted], k * step_s[one][planted], atol=1e-9)
+    # without the correction the same planted steps slide
+    step_0 = np.diff(p0[:, ankles_t][..., [0, 2]], axis=0)
+    assert np.abs(step_0[one][planted] - k * step_s[one][planted]).max() > 1e-3
+
+
+def test_stance_correction_is_nothing_on_a_scaled_copy():
+    src = humanoid()
+    tgt = scheme_skeleton("humanoid", units=100)  # the same figure in centimetres: feet already move as k × source
+    clip = _random_clip(src, amount=0.2)
+    out, plain = retarget(clip, tgt, verbose=False), retarget(clip, tgt, verbose=False, stance=False)
+    assert out.metadata["retarget"]["stance"]
+    np.testing.assert_allclose(out.translations, plain.translations, atol=1e-9)
 
 
 def test_retarget_takes_files_and_names_the_result(tmp_path):

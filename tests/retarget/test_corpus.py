@@ -213,13 +213,15 @@ def test_every_corpus_skeleton_retargets_onto_the_humanoid(name):
 
 
 #: Walks: (file, bound on target skating / (source skating × leg ratio), on the source's contact frames).
-#: Measured 2026-12-17 (humanoid and Mixamo-style alike): CMU 131_01 0.95/0.98, PyMO 1.03/1.04, GAMES-105
-#: walk60 0.99/0.99, walk_forward 1.00/1.00, CMU 01_01 1.09/1.01, Bandai-Namco 1.13/1.08 and bvh-toolbox
-#: walk01 1.11/1.09 (their hip widths differ most from the targets'; with root='hips' CMU 01_01 was 1.35).
+#: Measured 2026-12-17 (left/right ankle, humanoid and Mixamo-style alike), with the stance correction
+#: (default): CMU 131_01 0.99/1.00, PyMO 1.00/1.00, GAMES-105 walk60 1.00/1.00, walk_forward 1.00/1.00,
+#: CMU 01_01 1.02/0.99, Bandai-Namco walk_elderly 1.02/1.01, bvh-toolbox walk01 1.02/1.01.  Without it
+#: (stance=False, the root placed by the scaled source alone) Bandai-Namco was 1.13 and walk01 1.11: their hip
+#: widths differ most from the targets', and a planted foot then turns with the pelvis about another hip joint.
 WALKS = [("bvh11_cmu_131_01.bvh", 1.10), ("pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh", 1.10),
          ("games105_lab1_walk60.bvh", 1.10), ("games105_lab2_walk_forward_100fps.bvh", 1.10),
-         ("fairmotion_cmu_01_01.bvh", 1.10), ("bandainamco_dataset-2_walk_elderly_004.bvh", 1.15),
-         ("bvhtoolbox_walk01.bvh", 1.15)]  # fmt: skip
+         ("fairmotion_cmu_01_01.bvh", 1.10), ("bandainamco_dataset-2_walk_elderly_004.bvh", 1.10),
+         ("bvhtoolbox_walk01.bvh", 1.10)]  # fmt: skip
 
 
 @pytest.mark.parametrize("name,bound,target", [w + ("humanoid",) for w in WALKS] + [WALKS[0] + ("mixamo",),

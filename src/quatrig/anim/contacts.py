@@ -205,6 +205,11 @@ def contacts(
     if not (height > 0 and speed > 0):
         raise QuatrigError(f"contacts: height and speed thresholds must be > 0, got {height} and {speed}")
     t, pos = _positions_at(clip, joints, times)
+    return _detect(joints, t, pos, h, height, speed, ground, hysteresis, min_duration)
+
+
+def _detect(joints, t, pos, h, height, speed, ground, hysteresis, min_duration) -> Contacts:
+    """:func:`contacts` on the joints' world positions ``pos`` (F, K, 3) at times ``t`` (F,), figure height h."""
     y = pos[..., 1]
     if ground is None:
         ground = float(np.percentile(y.min(axis=1), 2.0))

@@ -138,13 +138,13 @@ def retarget_rotations(S, mode, a, b, w, K, Pa, Pb, parents, rest, out) -> np.nd
 def _build_clip(nb, T):
     """The whole clip in one pass: source FK (rotations; positions only where asked), target rotations, root."""
     prange = nb.prange
-    sig = T["void"](T["R3"], T["R3"], T["I1"], T["I1"], T["I1"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"],
-                    T["R2"], T["R2"], T["I1"], T["R2"], T["R2"], T["I1"], T["R1"], T["I1"], T["I1"], T["I1"], T["I1"],
-                    T["W3"], T["W3"], T["W2"], T["W2"], nb.types.Array(nb.types.int64, 1, "A"), T["i8"])  # fmt: skip
+    sig = T["void"](T["R3"], T["R3"], T["I1"], T["I1"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"], T["R2"],
+                    T["R2"], T["I1"], T["R2"], T["R2"], T["I1"], T["R1"], T["I1"], T["I1"], T["I1"], T["W3"], T["W3"],
+                    T["W3"], T["W3"], nb.types.Array(nb.types.int64, 1, "A"), T["i8"])  # fmt: skip
 
     @nb.njit(sig, parallel=True, cache=True, nogil=True)
-    def retarget_clip_nb(R, Tr, sparents, need, need_sub, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf,
-                         sub, sfeet, tchain, tfeet, out, out_t, ys, yt, bad, chunk):  # fmt: skip
+    def retarget_clip_nb(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sfeet,
+                         tchain, tfeet, out, out_t, feet_s, feet_t, bad, chunk):  # fmt: skip
         nf = R.shape[0]
         ns = R.shape[1]
         nt = out.shape[1]
@@ -160,12 +160,9 @@ def _build_clip(nb, T):
             flag = 0
             for f in range(f0, f1):
                 # source FK, parents first: world rotations of the joints the target reads, positions of the
-                # few the root needs (need 1: rotation, 2: rotation and position); on the ground's subsample
-                # frames also the positions along the feet chains
-                si = sub[f]
-                nds = need if si < 0 else need_sub
+                # few the root and the feet need (need 1: rotation, 2: rotation and position)
                 for j in range(ns):
-                    nd = nds[j]
+                    nd = need[j]
                     if nd == 0:
                         continue
                     p = sparents[j]
@@ -281,24 +278,26 @@ def _build_clip(nb, T):
                         py = ty + uw * cy + (uz * cx - ux * cz)
                         pz = tz + uw * cz + (ux * cy - uy * cx)
                     out_t[f, root, 0], out_t[f, root, 1], out_t[f, root, 2] = px, py, pz
-                if si >= 0:  # the ground's subsample: heights of the source's and the target's feet
-                    for k in range(sfeet.shape[0]):
-                        ys[si, k] = P[sfeet[k], 1]
-                    for j in tchain:
-                        p = parents[j]
-                        tx, ty, tz = out_t[f, j, 0], out_t[f, j, 1], out_t[f, j, 2]
-                        if p < 0:
-                            PT[j, 0], PT[j, 1], PT[j, 2] = tx, ty, tz
-                            continue
-                        uw, ux, uy, uz = out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3]
-                        cx = 2.0 * (uy * tz - uz * ty)
-                        cy = 2.0 * (uz * tx - ux * tz)
-                        cz = 2.0 * (ux * ty - uy * tx)
-                        PT[j, 0] = PT[p, 0] + tx + uw * cx + (uy * cz - uz * cy)
-                        PT[j, 1] = PT[p, 1] + ty + uw * cy + (uz * cx - ux * cz)
-                        PT[j, 2] = PT[p, 2] + tz + uw * cz + (ux * cy - uy * cx)
-                    for k in range(tfeet.shape[0]):
-                        yt[si, k] = PT[tfeet[k], 1]
+                # the feet: the source's positions, and the target's along its feet chains
+                for k in range(sfeet.shape[0]):
+                    s = sfeet[k]
+                    feet_s[f, k, 0], feet_s[f, k, 1], feet_s[f, k, 2] = P[s, 0], P[s, 1], P[s, 2]
+                for j in tchain:
+                    p = parents[j]
+                    tx, ty, tz = out_t[f, j, 0], out_t[f, j, 1], out_t[f, j, 2]
+                    if p < 0:
+                        PT[j, 0], PT[j, 1], PT[j, 2] = tx, ty, tz
+                        continue
+                    uw, ux, uy, uz = out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3]
+                    cx = 2.0 * (uy * tz - uz * ty)
+                    cy = 2.0 * (uz * tx - ux * tz)
+                    cz = 2.0 * (ux * ty - uy * tx)
+                    PT[j, 0] = PT[p, 0] + tx + uw * cx + (uy * cz - uz * cy)
+                    PT[j, 1] = PT[p, 1] + ty + uw * cy + (uz * cx - ux * cz)
+                    PT[j, 2] = PT[p, 2] + tz + uw * cz + (ux * cy - uy * cx)
+                for k in range(tfeet.shape[0]):
+                    s = tfeet[k]
+                    feet_t[f, k, 0], feet_t[f, k, 1], feet_t[f, k, 2] = PT[s, 0], PT[s, 1], PT[s, 2]
                 # local = parent world⁻¹ · world, children first (in place); unit norms (to the clip
                 # constructor's 2e-12 on |q|²) and sign continuity with the previous frame of the chunk are
                 # checked on the way (flags 2 and 1: the caller normalizes or unrolls, which is rare)
@@ -332,10 +331,10 @@ def _build_clip(nb, T):
 CLIP_CHUNK = 64
 
 
-def retarget_clip(R, Tr, sparents, need, need_sub, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sub,
-                  sfeet, tchain, tfeet, out, out_t, ys, yt) -> tuple[bool, bool]:  # fmt: skip
+def retarget_clip(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sfeet, tchain,
+                  tfeet, out, out_t, feet_s, feet_t) -> tuple[bool, bool]:  # fmt: skip
     """Fused retargeting of a clip (numba): ``out`` (F, Jt, 4) local rotations, ``out_t`` (F, Jt, 3), and the
-    feet heights ``ys``, ``yt`` (S, K) on the frames where ``sub`` ≥ 0 (their row).
+    world positions of the source's feet ``feet_s`` (F, Ks, 3) and of the target's ``feet_t`` (F, Kt, 3).
 
     Returns (unit, continuous): whether every rotation's |q|² is within 2e-12 of 1, and whether they are
     sign-continuous along frames (else the caller normalizes or unrolls them).
@@ -346,8 +345,8 @@ def retarget_clip(R, Tr, sparents, need, need_sub, mode, a, b, w, K, Pa, Pb, par
         k = _state["clip"] = _build_clip(_base._state["numba"], _base._state["types"])
     nf = R.shape[0]
     bad = np.zeros(max(1, -(-nf // CLIP_CHUNK)), dtype=np.int64)
-    k(R, Tr, sparents, need, need_sub, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sub, sfeet, tchain,
-      tfeet, out, out_t, ys, yt, bad, CLIP_CHUNK)  # fmt: skip
+    k(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sfeet, tchain, tfeet, out,
+      out_t, feet_s, feet_t, bad, CLIP_CHUNK)  # fmt: skip
     flags = int(np.bitwise_or.reduce(bad))
     starts = np.arange(CLIP_CHUNK, nf, CLIP_CHUNK)
     continuous = not (flags & 1 or (len(starts) and np.any(np.einsum("fji,fji->fj", out[starts], out[starts - 1]) < 0)))

@@ -236,6 +236,17 @@ class RetargetPlan:
                 mid = Xt[[tgt.index(x) for x in tl]].mean(axis=0) - Xt[self.root_index]
                 self.legs_offset = rotate(conj(T0[self.root_index]), mid)
         self.target_ankles = _feet(tgt, ts, ("left_foot", "right_foot"))
+        self._stance = None  # the ankles (left, right) as columns of the feet arrays, when both figures have them
+        if ss is not None and ts is not None:
+            sa = [ss.joint(f"{s}_foot") for s in ("left", "right")]
+            ta = [ts.joint(f"{s}_foot") for s in ("left", "right")]
+            if all(sa) and all(ta):
+                sa, ta = [src.index(x) for x in sa], [tgt.index(x) for x in ta]
+                if all(x in self.source_feet for x in sa) and all(x in self.target_feet for x in ta):
+                    self._stance = ([self.source_feet.index(x) for x in sa], [self.target_feet.index(x) for x in ta])
+        from ..anim.contacts import figure_height
+
+        self._source_figure_height = figure_height(src)
         self._feet_chains = (_ancestors_of(src.parents, self.source_feet),
                              _ancestors_of(self.parents, self.target_feet))  # fmt: skip
         self._fused_cache: dict = {}
@@ -249,6 +260,8 @@ class RetargetPlan:
             "ground_shift": 0.0,
             "root": self.root,
             "root_mode": "legs",
+            "stance": False,
+            "stance_shift": 0.0,
             "source_slots": dict(ss.slots) if ss else None,
             "target_slots": dict(ts.slots) if ts else None,
         }
@@ -338,14 +351,13 @@ class RetargetPlan:
             if par >= 0:
                 rf[4:8] = conj(self.rest_world[par])
                 rf[8:11] = self.rest_positions[par]
-        need_sub = need.copy()  # on the ground's subsample frames: the feet chains' positions too
-        for j in self.source_feet:
-            mark(j, 2, need_sub)
+        for j in self.source_feet:  # the feet chains' positions (ground and stance)
+            mark(j, 2)
         feet = tuple(np.asarray(x, dtype=np.int64) for x in (self.source_feet, self._feet_chains[1], self.target_feet))
-        got = self._fused_cache[root] = (need, need_sub, ri, rf) + feet
+        got = self._fused_cache[root] = (need, ri, rf) + feet
         return got
 
-    def apply(self, clip, *, ground: bool = True, root: str = "legs", name: str | None = None):
+    def apply(self, clip, *, ground: bool = True, root: str = "legs", stance: bool = True, name: str | None = None):
         """The clip (on the plan's source skeleton) retargeted: what :func:`retarget` returns, the plan reused.
 
         Retargeting many clips between the same two skeletons builds the plan (slots, alignment) once;
@@ -354,13 +366,15 @@ class RetargetPlan:
         sk = clip.skeleton
         if sk is not self.source and _skeleton_key(sk) != _skeleton_key(self.source) and sk != self.source:
             raise QuatrigError("apply: the clip is not on this plan's source skeleton")
-        return self._apply(clip, self.target, ground=ground, root=root, name=name)
+        return self._apply(clip, self.target, ground=ground, root=root, stance=stance, name=name)
 
     __call__ = apply
 
-    def _apply(self, clip, target, *, ground: bool, root: str, name: str | None, use_numba: bool | None = None):
-        """One pass over the frames: source FK (world rotations; positions only on the root's chain), the
-        target's local rotations and translations, then the ground from ≤ 240 frames along the feet chains."""
+    def _apply(self, clip, target, *, ground: bool, root: str, stance: bool = True, name: str | None,
+               use_numba: bool | None = None):  # fmt: skip
+        """One pass over the frames (source FK: world rotations, positions only on the root's and the feet's
+        chains; the target's local rotations and translations; both figures' feet), then the root's ground
+        height from ≤ 240 frames and its stance correction from the source's foot contacts."""
         from ..anim.clip import FrameClip
 
         if root not in ("legs", "hips"):
@@ -370,41 +384,42 @@ class RetargetPlan:
         R = np.ascontiguousarray(clip.rotations, dtype=np.float64)
         Tr = np.ascontiguousarray(clip.translations, dtype=np.float64)
         f, nt = R.shape[0], len(self.target)
-        need, need_sub, ri, rf, sfeet, tchain, tfeet = self._fused(root)
+        need, ri, rf, sfeet, tchain, tfeet = self._fused(root)
         if use_numba is None:
             work = f * (nt + int(np.count_nonzero(need)))
             use_numba = _kernels.numba_worth(work, _kernels.NUMBA_THRESHOLD, _kernels.FIRST_USE["fk"], "retarget")
         rot, trans = np.empty((f, nt, 4)), np.empty((f, nt, 3))
-        grounded = ground and self.root is not None and len(sfeet) > 0 and len(tfeet) > 0
-        shift = 0.0
+        feet_s, feet_t = np.empty((f, len(sfeet), 3)), np.empty((f, len(tfeet), 3))
         if use_numba:
             from ._kernels import retarget_clip
 
-            idx = _ground_frames(f) if grounded else np.empty(0, dtype=np.int64)
-            sub = np.full(f, -1, dtype=np.int64)
-            sub[idx] = np.arange(len(idx))
-            ys, yt = np.empty((len(idx), len(sfeet))), np.empty((len(idx), len(tfeet)))
-            unit, continuous = retarget_clip(R, Tr, self.source.parents, need, need_sub, self.mode, self.a, self.b,
-                                             self.w, self.K, self.Pa, self.Pb, self.parents, self.rest,
-                                             self.target.offsets, ri, rf, sub, sfeet, tchain, tfeet, rot, trans, ys,
-                                             yt)  # fmt: skip
-            if grounded:
-                shift = _ground_level(self, ys, yt)
+            unit, continuous = retarget_clip(R, Tr, self.source.parents, need, self.mode, self.a, self.b, self.w,
+                                             self.K, self.Pa, self.Pb, self.parents, self.rest, self.target.offsets,
+                                             ri, rf, sfeet, tchain, tfeet, rot, trans, feet_s, feet_t)  # fmt: skip
         else:
-            unit, continuous = _clip_np(self, R, Tr, need, ri, rf, rot, trans)
-            if grounded:
-                shift = _ground_shift(self, R, Tr, rot, trans)
+            unit, continuous = _clip_np(self, R, Tr, need, ri, rf, sfeet, tchain, tfeet, rot, trans, feet_s, feet_t)
         if not unit:
             rot /= np.sqrt(np.einsum("fji,fji->fj", rot, rot))[..., None]
         if not continuous:
             rot = np.ascontiguousarray(unroll(rot, axis=0))
-        if shift:
+        shift, moved = 0.0, None
+        if self.root is not None:
             j, par = self.root_index, self.parents[self.root_index]
-            up = np.array([0.0, shift, 0.0])
-            trans[:, j] += up if par < 0 else rotate(conj(self.rest_world[par]), up)
+            if ground and len(sfeet) and len(tfeet):
+                idx = _ground_frames(f)
+                shift = _ground_level(self, feet_s[idx, :, 1], feet_t[idx, :, 1])
+            if stance and self._stance is not None:
+                moved = _stance_shift(self, feet_s, feet_t, clip.fps)
+            if shift or moved is not None:
+                d = np.zeros((f, 3)) if moved is not None else np.zeros((1, 3))
+                d[:, 1] = shift
+                if moved is not None:
+                    d[:, [0, 2]] = moved
+                trans[:, j] += d if par < 0 else rotate(conj(self.rest_world[par]), d)
         meta = dict(self._meta)
         meta.update(source=clip.name, mapping=dict(meta["mapping"]), drives=dict(meta["drives"]),
-                    ground_shift=shift, root_mode=root)  # fmt: skip
+                    ground_shift=shift, root_mode=root, stance=moved is not None,
+                    stance_shift=0.0 if moved is None else float(np.linalg.norm(moved[-1])))  # fmt: skip
         for k in ("source_slots", "target_slots"):
             if meta[k] is not None:
                 meta[k] = dict(meta[k])
@@ -630,7 +645,7 @@ def _source_fk_np(parents, need, R, Tr):
     return W, P
 
 
-def _clip_np(plan: RetargetPlan, R, Tr, need, ri, rf, rot, trans) -> tuple[bool, bool]:
+def _clip_np(plan: RetargetPlan, R, Tr, need, ri, rf, sfeet, tchain, tfeet, rot, trans, feet_s, feet_t):
     """The numpy path of the one-pass retargeting (same answers as the numba kernel, to rounding)."""
     W, P = _source_fk_np(plan.source.parents, need, R, Tr)
     _world_np(plan, W.swapaxes(0, 1), rot)
@@ -646,6 +661,9 @@ def _clip_np(plan: RetargetPlan, R, Tr, need, ri, rf, rot, trans) -> tuple[bool,
             p = _kernels.rotate_np(rf[4:8], p - rf[8:11], np.empty_like(p), unit=True)
         trans[:, j] = p
     _local_np(plan, rot)
+    feet_s[:] = P[sfeet].swapaxes(0, 1)
+    if len(tfeet):
+        feet_t[:] = _chain_positions(plan.parents, tchain, tfeet, rot, trans)
     n2 = np.einsum("fji,fji->fj", rot, rot)
     unit = bool(np.abs(n2 - 1.0).max() <= 2e-12)
     return unit, not (len(rot) > 1 and np.any(np.einsum("fji,fji->fj", rot[1:], rot[:-1]) < 0))
@@ -659,6 +677,7 @@ def retarget(
     scale="legs",
     ground: bool = True,
     root: str = "legs",
+    stance: bool = True,
     feet: str | None = None,
     verbose: bool | None = None,
     name: str | None = None,
@@ -684,6 +703,11 @@ def retarget(
         joints (upper legs) where the source's is, scaled, so pelvises of other shapes (CMU's hip joints sit
         low and forward of its hips) do not make the feet slide when the pelvis turns; 'hips': the hips
         joint follows the source's hips, scaled.
+    stance : bool
+        Correct the root's horizontal path while the source plants a foot, so the target's planted ankle
+        moves as the source's did (scaled): the target's feet then slide no more than the source's, whatever
+        its hip width or leg proportions (default).  False: the root is placed by the scaled source
+        position alone (exactly invertible, A → B → A).
     feet : None or 'lock'
         'lock': clean foot sliding with :func:`quatrig.ik.lock_feet` (needs the IK module).
     verbose : bool, optional
@@ -716,7 +740,7 @@ def retarget(
         except ImportError:
             raise QuatrigError("feet='lock' needs quatrig.ik (the IK module), which is not installed here") from None
     rp = _cached_plan(src, tgt, mapping, scale, verbose, clip.name or "source", tname)
-    out = rp._apply(clip, tgt, ground=ground, root=root, name=name)
+    out = rp._apply(clip, tgt, ground=ground, root=root, stance=stance, name=name)
     if feet == "lock":
         meta = out.metadata["retarget"]
         out = lock_feet(out)
@@ -724,8 +748,8 @@ def retarget(
     return out
 
 
-def _chain_heights(parents, chain, joints, R, Tr) -> np.ndarray:
-    """(n, K) heights (world Y) of ``joints`` from local rotations R (n, J, 4) and translations Tr (n, J, 3),
+def _chain_positions(parents, chain, joints, R, Tr) -> np.ndarray:
+    """(n, K, 3) world positions of ``joints`` from local rotations R (n, J, 4) and translations Tr (n, J, 3),
     computing only ``chain`` (the joints and their ancestors, parents first)."""
     mul_np, rotate_np = _kernels.mul_np, _kernels.rotate_np
     n = R.shape[0]
@@ -737,7 +761,7 @@ def _chain_heights(parents, chain, joints, R, Tr) -> np.ndarray:
         else:
             W[j] = mul_np(W[p], R[:, j], np.empty((n, 4)))
             P[j] = P[p] + rotate_np(W[p], Tr[:, j], np.empty((n, 3)), unit=True)
-    return np.stack([P[j][:, 1] for j in joints], axis=1)
+    return np.stack([P[j] for j in joints], axis=1)
 
 
 def _ancestors_of(parents, joints) -> list[int]:
@@ -771,9 +795,33 @@ def _ground_level(plan: RetargetPlan, ys: np.ndarray, yt: np.ndarray) -> float:
     return plan.scale * _percentile_2(ys.min(axis=1)) - _percentile_2(yt.min(axis=1))
 
 
-def _ground_shift(plan: RetargetPlan, R, Tr, rot: np.ndarray, trans: np.ndarray) -> float:
-    """:func:`_ground_level` of the subsample, the feet chains computed with numpy (the numpy path)."""
-    idx = _ground_frames(rot.shape[0])
-    ys = _chain_heights(plan.source.parents, plan._feet_chains[0], plan.source_feet, R[idx], Tr[idx])
-    yt = _chain_heights(plan.parents, plan._feet_chains[1], plan.target_feet, rot[idx], trans[idx])
-    return _ground_level(plan, ys, yt)
+def _stance_shift(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: float) -> np.ndarray | None:
+    """(F, 2) horizontal (x, z) root correction that makes each planted foot move as the source's, scaled.
+
+    The source's ankles' contacts are detected as :func:`quatrig.anim.contacts.contacts` does (thresholds
+    6 % and 35 %/s of the figure's height from its legs); between two frames where an ankle is planted in
+    both, the target root moves by the difference between the source ankle's step (scaled) and the target
+    ankle's (equal weights when both feet are planted).  The sum of these steps is the correction: it
+    changes only during contacts and is carried through the swing.  None when the source never plants a
+    foot (nothing to correct).
+    """
+    from ..anim.contacts import _detect
+
+    ks, kt = plan._stance
+    ps, pt = feet_s[:, ks], feet_t[:, kt]
+    f = len(ps)
+    if f < 3:
+        return None
+    h = plan.source_height
+    names = tuple(plan.source.names[plan.source_feet[k]] for k in ks)
+    c = _detect(names, np.arange(f) / fps, ps, plan._source_figure_height, 0.06 * h, 0.35 * h, None, 0.5, 0.05)
+    both = c.mask[1:] & c.mask[:-1]
+    n = both.sum(axis=1)
+    if not n.any():
+        return None
+    w = np.divide(both, n[:, None], out=np.zeros(both.shape), where=n[:, None] > 0)
+    step = plan.scale * np.diff(ps[..., [0, 2]], axis=0) - np.diff(pt[..., [0, 2]], axis=0)
+    out = np.empty((f, 2))
+    out[0] = 0.0
+    np.cumsum(np.einsum("fk,fkc->fc", w, step), axis=0, out=out[1:])
+    return out
