@@ -9,9 +9,10 @@ Frames per second of
   clips under ~2 M joint-frames);
 - ``plan(clip)``, the reusable plan (``quatrig.retarget.plan(source_skeleton, target)``);
 - the retarget kernel alone on precomputed source world rotations (``RetargetPlan.target_rotations``);
-- a plain numpy per-frame implementation of the same whole job (source FK, the target's rotations, the
-  root), a loop over frames with numpy on each frame's (J, ·) arrays, the way a script would write it;
-  timed on 300 frames and checked against ``retarget`` on them.
+- a plain numpy per-frame implementation of the per-frame job (source FK, the target's rotations, the
+  root placed from the source's), a loop over frames with numpy on each frame's (J, ·) arrays, the way a
+  script would write it; timed on 300 frames and checked against ``retarget(..., ground=False,
+  stance=False)`` on them (it does neither the ground nor the stance correction, which ``retarget`` does).
 
 Ratios are against the plain per-frame version.  Target: ≥ 1 M frames/s of 31 joints.  Best of several
 runs (the machine is shared: the load average is printed).  Run alone: ``python benchmarks/bench_retarget.py``
@@ -112,7 +113,7 @@ def _rows(tname, tgt, clip, n_frames, repeat):
     head = clip.frames(slice(0, k))
     t_plain = _best(lambda: plain_per_frame(rp, head.rotations, head.translations), 1) / k * n_frames
     ref_r, ref_t = plain_per_frame(rp, head.rotations, head.translations)
-    ours = retarget(head, tgt, verbose=False, ground=False)
+    ours = retarget(head, tgt, verbose=False, ground=False, stance=False)  # the peer has neither
     assert np.allclose(np.abs(np.sum(ours.rotations * ref_r, axis=-1)), 1, atol=1e-12)
     assert np.allclose(ours.translations, ref_t, atol=1e-9 * np.abs(ref_t).max())
 

@@ -156,18 +156,20 @@ def test_root_scaled_by_leg_length_and_feet_kept_on_the_ground():
     assert np.percentile(ft, 2) == pytest.approx(k * np.percentile(fs, 2), abs=1e-6)
 
 
-def test_stance_correction_moves_each_planted_foot_as_the_source_foot_scaled():
+@pytest.mark.parametrize("scheme", ["mixamo", "unreal"])  # Unreal's pelvis has a parent (root), rest-rotated
+def test_stance_correction_moves_each_planted_foot_as_the_source_foot_scaled(scheme):
     from quatrig.anim.contacts import _detect
 
     src = humanoid()
-    tgt = scheme_skeleton("mixamo", units=100, proportions={"upper_leg": 1.25, "lower_leg": 1.25, "hip": 1.6})
+    tgt = scheme_skeleton(scheme, units=100, proportions={"upper_leg": 1.25, "lower_leg": 1.25, "hip": 1.6},
+                          rest_rotations=scheme == "unreal", seed=4)  # fmt: skip
     clip = _random_clip(src, amount=0.2)  # hip widths differ from the legs' ratio: planted feet would slide
     out, plain = retarget(clip, tgt, verbose=False), retarget(clip, tgt, verbose=False, stance=False)
     meta = out.metadata["retarget"]
     k = meta["scale"]
     assert meta["stance"] and meta["stance_shift"] > 0 and not plain.metadata["retarget"]["stance"]
     ankles_s = [src.index(n) for n in ("LeftFoot", "RightFoot")]
-    ankles_t = [tgt.index(n) for n in ("mixamorig:LeftFoot", "mixamorig:RightFoot")]
+    ankles_t = [tgt.index(auto_slots(tgt).joint(f"{side}_foot")) for side in ("left", "right")]
     ps, pt, p0 = clip.world_positions()[:, ankles_s], out.world_positions()[:, ankles_t], plain.world_positions()
     np.testing.assert_array_equal(out.rotations, plain.rotations)  # only the root's horizontal path changes
     np.testing.assert_allclose(out.world_positions()[..., 1], p0[..., 1], atol=1e-9)

@@ -55,6 +55,19 @@ def test_numba_kernel_and_numpy_path_give_the_same_clip(root, ground):
     assert (fast.metadata["retarget"]["ground_shift"] != 0) == ground
 
 
+@needs_numba
+def test_numba_and_numpy_paths_give_the_same_stance_correction():
+    src = humanoid()
+    tgt = scheme_skeleton("unreal", units=100, proportions={"hip": 1.6, "lower_leg": 1.2}, rest_rotations=True)
+    clip = _clip(src, frames=400, amount=0.2)
+    rp = plan(src, tgt, verbose=False)
+    fast = rp._apply(clip, tgt, ground=True, root="legs", name=None, use_numba=True)
+    slow = rp._apply(clip, tgt, ground=True, root="legs", name=None, use_numba=False)
+    assert fast.metadata["retarget"]["stance_shift"] > 0.1  # cm: the correction is at work
+    assert fast.metadata["retarget"]["stance_shift"] == pytest.approx(slow.metadata["retarget"]["stance_shift"])
+    np.testing.assert_allclose(fast.translations, slow.translations, rtol=0, atol=1e-10)
+
+
 @pytest.mark.parametrize("jump", [False, True], ids=["every frame", "at a chunk start"])
 @pytest.mark.parametrize("use_numba", [pytest.param(True, marks=needs_numba), False])
 def test_result_is_what_the_checked_constructor_gives_even_for_wild_motion(use_numba, jump):
