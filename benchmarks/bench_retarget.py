@@ -5,7 +5,9 @@ Frames per second of
 - ``quatrig.retarget(clip, target)``, the whole call a user makes: *first call on the pair* (the slots, the
   mapping and the plan are built; the kernel is already loaded, as after any earlier call in the process)
   and *warm* (the plan of the pair is cached: only the frames are paid for), on every core and on one
-  thread, and on the numpy path (``QUATRIG_NUMBA=0``, what a process that has not imported numba runs for
+  thread, with every result kept (so each call writes fresh memory and pays its page faults, as a script
+  that keeps all its clips does; the other rows drop each result, as a loop that saves and moves on), and
+  on the numpy path (``QUATRIG_NUMBA=0``, what a process that has not imported numba runs for
   clips under ~2 M joint-frames);
 - ``plan(clip)``, the reusable plan (``quatrig.retarget.plan(source_skeleton, target)``);
 - the retarget kernel alone on precomputed source world rotations (``RetargetPlan.target_rotations``);
@@ -36,6 +38,16 @@ def _best(fn, repeat: int = 5) -> float:
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _best_kept(fn, repeat: int = 5) -> float:
+    """Best time of ``fn`` when every result is kept (each call writes fresh memory: its page faults count)."""
+    kept, best = [], np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        kept.append(fn())
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -131,6 +143,8 @@ def _rows(tname, tgt, clip, n_frames, repeat):
     t_first = _best(first_call, max(2, repeat // 2))
     t_warm = _best(lambda: retarget(clip, tgt, verbose=False), 2 * repeat)
     t_plan = _best(lambda: rp(clip), 2 * repeat)
+    t_kept = _best_kept(lambda: retarget(clip, tgt, verbose=False), 2 * repeat)
+    t_nostance = _best(lambda: retarget(clip, tgt, verbose=False, stance=False), 2 * repeat)
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
@@ -144,6 +158,8 @@ def _rows(tname, tgt, clip, n_frames, repeat):
         ("retarget(), first call on the pair", t_first),
         (f"retarget(), warm ({threads} threads)", t_warm),
         ("retarget(), warm, 1 thread", t_warm1),
+        ("retarget(), warm, every result kept", t_kept),
+        ("retarget(), warm, stance=False", t_nostance),
         ("plan(clip) (plan reused)", t_plan),
         ("retarget(), numpy path", t_np),
         ("kernel alone, numba", t_nb),

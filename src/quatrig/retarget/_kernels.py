@@ -1,9 +1,17 @@
-"""numba kernel of retargeting (the numpy path in :mod:`quatrig.retarget.core` gives the same answers).
+"""numba kernels of retargeting (the numpy paths in :mod:`quatrig.retarget.core` give the same answers).
 
-One kernel, one float64 signature, ``cache=True``; numba is imported through :mod:`quatrig._kernels` (its
-threading-layer choice) on the first large call, never when ``quatrig`` is imported.  Frames run in
-parallel (``prange``, dynamic chunks of 64 frames); each frame walks the target joints parents first
-(world rotations into ``out``), then children first (local = parent world⁻¹ · world, in place): no scratch.
+Two kernels, one float64 signature each, ``cache=True``; numba is imported through :mod:`quatrig._kernels`
+(its threading-layer choice) on the first large call, never when ``quatrig`` is imported.
+
+- ``retarget_rotations``: target local rotations from source world rotations.  Frames run in parallel
+  (``prange``, dynamic chunks of 64 frames); each frame walks the target joints parents first (world
+  rotations into ``out``), then children first (local = parent world⁻¹ · world, in place): no scratch.
+- ``retarget_clip``: the whole clip in one pass, from the source's *local* rotations and translations:
+  per frame the source's world rotations of the joints the target reads (positions only along the root's
+  and the feet's chains), the target's rotations as above, its translations (rest offsets, the root
+  from the source's scaled position) and both figures' feet positions; unit norms and sign continuity are
+  checked on the way, so the result can be a clip without the constructor's passes over the frames.
+  Tasks of :data:`CLIP_CHUNK` frames, each with its source pose in a small scratch.
 """
 
 from __future__ import annotations

@@ -13,7 +13,12 @@ drives a T-pose target and the bones' local axes do not matter.  A mapped bone's
 target is then the source's at every frame.  Unmapped target joints keep their rest local rotation (they
 follow their parent); distributed chains slerp Δ between two source joints.  The root (hips) follows the
 source's hips position scaled by the ratio of leg lengths, and is moved up or down once so the feet's
-ground level is the source's (scaled).
+ground level is the source's (scaled).  While the source plants an ankle, the root's horizontal path is
+corrected so the target's ankle moves as the source's did, scaled (``stance=True``, the default).
+
+Everything that depends only on the two skeletons and the mapping is a :class:`RetargetPlan`, built once
+per pair and cached (:func:`plan`); a call then makes one pass over the frames (the fused kernel of
+:mod:`quatrig.retarget._kernels`, or its numpy path) and a few whole-clip numpy steps (ground, stance).
 """
 
 from __future__ import annotations
@@ -819,9 +824,15 @@ def _stance_shift(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fp
     n = both.sum(axis=1)
     if not n.any():
         return None
+    # in place, few temporaries (a process that keeps its results pays a page fault per fresh 4 kB)
     w = np.divide(both, n[:, None], out=np.zeros(both.shape), where=n[:, None] > 0)
-    step = plan.scale * np.diff(ps[..., [0, 2]], axis=0) - np.diff(pt[..., [0, 2]], axis=0)
+    hs, ht = ps[..., ::2], pt[..., ::2]  # (x, z) views
+    step = np.subtract(hs[1:], hs[:-1])
+    step *= plan.scale
+    step -= ht[1:]
+    step += ht[:-1]
+    step *= w[..., None]
     out = np.empty((f, 2))
     out[0] = 0.0
-    np.cumsum(np.einsum("fk,fkc->fc", w, step), axis=0, out=out[1:])
-    return out
+    step.sum(axis=1, out=out[1:])
+    return np.cumsum(out, axis=0, out=out)
