@@ -160,3 +160,32 @@ def test_plan_applies_to_many_clips_as_retarget_does():
     assert rp.apply(clip, root="hips", name="hips").name == "hips"
     with pytest.raises(QuatrigError, match="not on this plan's source skeleton"):
         rp(_clip(humanoid(), frames=5))
+
+
+@needs_numba
+@pytest.mark.parametrize("name", [None, "fairmotion_cmu_01_01.bvh", "bandainamco_dataset-2_walk_elderly_004.bvh"])
+def test_stance_kernel_finds_the_contacts_the_shared_detector_finds(name):
+    from quatrig.anim.contacts import _detect
+    from support import CORPUS
+
+    if name is None:
+        clip = _clip(humanoid(), frames=400, amount=0.2)
+    else:
+        if not (CORPUS / "bvh" / name).exists():
+            pytest.skip(f"corpus file {name} not found")
+        clip = quatrig.load(CORPUS / "bvh" / name)
+    tgt = scheme_skeleton("unreal", units=100, proportions={"hip": 1.6, "lower_leg": 1.1})
+    rp = plan(clip.skeleton, tgt, verbose=False)
+    plain = rp._apply(clip, tgt, ground=True, root="legs", stance=False, name=None, use_numba=False)
+    ks, kt = rp._stance
+    feet_s = clip.world_positions()[:, rp.source_feet]
+    feet_t = plain.world_positions()[:, rp.target_feet]  # the target's feet before the correction
+    fast = core._stance_shift(rp, feet_s, feet_t, clip.fps, use_numba=True)
+    slow = core._stance_shift(rp, feet_s, feet_t, clip.fps, use_numba=False)
+    np.testing.assert_array_equal(fast, slow)
+    h = rp.source_height
+    ref = _detect(("l", "r"), np.arange(len(clip)) / clip.fps, feet_s[:, ks], rp._source_figure_height, 0.06 * h,
+                  0.35 * h, None, 0.5, 0.05)  # fmt: skip
+    _, mask, pairs = core._stance_nb(rp, feet_s, feet_t, clip.fps)
+    assert ref.mask.any() and ref.count().sum() >= 3 and pairs > 0
+    np.testing.assert_array_equal(mask, ref.mask)

@@ -359,3 +359,101 @@ def retarget_clip(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest
     starts = np.arange(CLIP_CHUNK, nf, CLIP_CHUNK)
     continuous = not (flags & 1 or (len(starts) and np.any(np.einsum("fji,fji->fj", out[starts], out[starts - 1]) < 0)))
     return not flags & 2, continuous
+
+
+def _build_stance(nb, T):
+    """Contacts of the source's ankles and the stance correction, serial over frames, no temporaries."""
+    sig = T["i8"](T["R3"], T["R3"], T["I1"], T["I1"], T["R1"], T["f8"], T["R1"], T["f8"], T["f8"], T["f8"],
+                  T["i8"], T["f8"], T["W2"], nb.types.Array(nb.types.boolean, 2, "A"))  # fmt: skip
+
+    @nb.njit(sig, cache=True, nogil=True)
+    def stance_nb(feet_s, feet_t, ks, kt, t, dx, level, height, speed, hyst, min_frames, scale, out, mask):
+        nf = feet_s.shape[0]
+        nk = ks.shape[0]
+        # contacts as quatrig.anim.contacts detects them: low and slow (3-D speed by np.gradient's formulas on
+        # the frame times: uniform spacing dx when dx > 0), with hysteresis, runs shorter than min_frames dropped
+        for k in range(nk):
+            s = ks[k]
+            state = False
+            run = 0
+            for f in range(nf):
+                if nf < 2:
+                    v = 0.0
+                else:
+                    if dx > 0 and 0 < f < nf - 1:
+                        d2 = 2.0 * dx
+                        vx = (feet_s[f + 1, s, 0] - feet_s[f - 1, s, 0]) / d2
+                        vy = (feet_s[f + 1, s, 1] - feet_s[f - 1, s, 1]) / d2
+                        vz = (feet_s[f + 1, s, 2] - feet_s[f - 1, s, 2]) / d2
+                    elif f == 0:
+                        d0 = dx if dx > 0 else t[1] - t[0]
+                        vx = (feet_s[1, s, 0] - feet_s[0, s, 0]) / d0
+                        vy = (feet_s[1, s, 1] - feet_s[0, s, 1]) / d0
+                        vz = (feet_s[1, s, 2] - feet_s[0, s, 2]) / d0
+                    elif f == nf - 1:
+                        d0 = dx if dx > 0 else t[f] - t[f - 1]
+                        vx = (feet_s[f, s, 0] - feet_s[f - 1, s, 0]) / d0
+                        vy = (feet_s[f, s, 1] - feet_s[f - 1, s, 1]) / d0
+                        vz = (feet_s[f, s, 2] - feet_s[f - 1, s, 2]) / d0
+                    else:
+                        dx1 = t[f] - t[f - 1]
+                        dx2 = t[f + 1] - t[f]
+                        a = -dx2 / (dx1 * (dx1 + dx2))
+                        b = (dx2 - dx1) / (dx1 * dx2)
+                        c = dx1 / (dx2 * (dx1 + dx2))
+                        vx = a * feet_s[f - 1, s, 0] + b * feet_s[f, s, 0] + c * feet_s[f + 1, s, 0]
+                        vy = a * feet_s[f - 1, s, 1] + b * feet_s[f, s, 1] + c * feet_s[f + 1, s, 1]
+                        vz = a * feet_s[f - 1, s, 2] + b * feet_s[f, s, 2] + c * feet_s[f + 1, s, 2]
+                    v = math.sqrt(vx * vx + vy * vy + vz * vz)
+                above = feet_s[f, s, 1] - level[k]
+                if above < height and v < speed:
+                    state = True
+                elif above > height * (1 + hyst) or v > speed * (1 + hyst):
+                    state = False
+                mask[f, k] = state
+                if state:
+                    run += 1
+                else:
+                    if 0 < run < min_frames:
+                        for g in range(f - run, f):
+                            mask[g, k] = False
+                    run = 0
+            if 0 < run < min_frames:
+                for g in range(nf - run, nf):
+                    mask[g, k] = False
+        # the correction: between two frames where ankles are planted in both, the root moves by the mean of
+        # (scaled source step − target step) over those ankles; summed over frames
+        out[0, 0] = 0.0
+        out[0, 1] = 0.0
+        pairs = 0
+        for f in range(1, nf):
+            n = 0
+            for k in range(nk):
+                if mask[f - 1, k] and mask[f, k]:
+                    n += 1
+            sx, sz = 0.0, 0.0
+            if n:
+                pairs += 1
+                w = 1.0 / n
+                for k in range(nk):
+                    if mask[f - 1, k] and mask[f, k]:
+                        s, r = ks[k], kt[k]
+                        ex = (feet_s[f, s, 0] - feet_s[f - 1, s, 0]) * scale - feet_t[f, r, 0] + feet_t[f - 1, r, 0]
+                        ez = (feet_s[f, s, 2] - feet_s[f - 1, s, 2]) * scale - feet_t[f, r, 2] + feet_t[f - 1, r, 2]
+                        sx += ex * w
+                        sz += ez * w
+            out[f, 0] = out[f - 1, 0] + sx
+            out[f, 1] = out[f - 1, 1] + sz
+        return pairs
+
+    return stance_nb
+
+
+def stance(feet_s, feet_t, ks, kt, t, dx, level, height, speed, hyst, min_frames, scale, out, mask) -> int:
+    """The stance correction ``out`` (F, 2) and the ankles' contacts ``mask`` (F, K) (numba, one thread);
+    returns the number of frame pairs with a planted ankle."""
+    k = _state.get("stance")
+    if k is None:
+        _base.kernel("mul")
+        k = _state["stance"] = _build_stance(_base._state["numba"], _base._state["types"])
+    return k(feet_s, feet_t, ks, kt, t, dx, level, height, speed, hyst, min_frames, scale, out, mask)

@@ -414,7 +414,7 @@ class RetargetPlan:
                 idx = _ground_frames(f)
                 shift = _ground_level(self, feet_s[idx, :, 1], feet_t[idx, :, 1])
             if stance and self._stance is not None:
-                moved = _stance_shift(self, feet_s, feet_t, clip.fps)
+                moved = _stance_shift(self, feet_s, feet_t, clip.fps, use_numba)
             if shift or moved is not None:
                 d = np.zeros((f, 3)) if moved is not None else np.zeros((1, 3))
                 d[:, 1] = shift
@@ -800,7 +800,29 @@ def _ground_level(plan: RetargetPlan, ys: np.ndarray, yt: np.ndarray) -> float:
     return plan.scale * _percentile_2(ys.min(axis=1)) - _percentile_2(yt.min(axis=1))
 
 
-def _stance_shift(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: float) -> np.ndarray | None:
+def _stance_nb(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: float):
+    """The numba kernel of :func:`_stance_shift`: (correction (F, 2), ankles' contacts (F, 2), planted pairs)."""
+    from ._kernels import stance
+
+    ks, kt = plan._stance
+    f, h = len(feet_s), plan.source_height
+    t = np.arange(f) / fps
+    y = feet_s[:, ks, 1]
+    ground = float(np.percentile(y.min(axis=1), 2.0))  # the ground and levels as contacts() finds them
+    own = np.percentile(y, 2.0, axis=0)
+    level = np.where(own - ground <= 0.15 * plan._source_figure_height, np.maximum(own, ground), ground)
+    diffx = np.diff(t)
+    dx = float(diffx[0]) if (diffx == diffx[0]).all() else 0.0  # np.gradient's uniform spacing, else 0
+    dt = float(np.median(diffx))
+    min_frames = int(np.ceil(0.05 / dt - 1e-9)) if dt > 0 else 1
+    out, mask = np.empty((f, 2)), np.empty((f, len(ks)), dtype=bool)
+    pairs = stance(feet_s, feet_t, np.asarray(ks, dtype=np.int64), np.asarray(kt, dtype=np.int64), t, dx, level,
+                   0.06 * h, 0.35 * h, 0.5, min_frames, plan.scale, out, mask)  # fmt: skip
+    return out, mask, pairs
+
+
+def _stance_shift(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: float,
+                  use_numba: bool = False) -> np.ndarray | None:  # fmt: skip
     """(F, 2) horizontal (x, z) root correction that makes each planted foot move as the source's, scaled.
 
     The source's ankles' contacts are detected as :func:`quatrig.anim.contacts.contacts` does (thresholds
@@ -808,16 +830,19 @@ def _stance_shift(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fp
     both, the target root moves by the difference between the source ankle's step (scaled) and the target
     ankle's (equal weights when both feet are planted).  The sum of these steps is the correction: it
     changes only during contacts and is carried through the swing.  None when the source never plants a
-    foot (nothing to correct).
+    foot (nothing to correct).  The numba kernel (``use_numba``) gives the same contacts and correction.
     """
     from ..anim.contacts import _detect
 
     ks, kt = plan._stance
-    ps, pt = feet_s[:, ks], feet_t[:, kt]
-    f = len(ps)
+    f = len(feet_s)
     if f < 3:
         return None
     h = plan.source_height
+    if use_numba:
+        out, _, pairs = _stance_nb(plan, feet_s, feet_t, fps)
+        return out if pairs else None
+    ps, pt = feet_s[:, ks], feet_t[:, kt]
     names = tuple(plan.source.names[plan.source_feet[k]] for k in ks)
     c = _detect(names, np.arange(f) / fps, ps, plan._source_figure_height, 0.06 * h, 0.35 * h, None, 0.5, 0.05)
     both = c.mask[1:] & c.mask[:-1]
