@@ -189,3 +189,22 @@ def test_stance_kernel_finds_the_contacts_the_shared_detector_finds(name):
     _, mask, pairs = core._stance_nb(rp, feet_s, feet_t, clip.fps)
     assert ref.mask.any() and ref.count().sum() >= 3 and pairs > 0
     np.testing.assert_array_equal(mask, ref.mask)
+
+
+@needs_numba
+def test_unmapped_joints_between_mapped_ones_follow_their_parent_on_both_paths():
+    # a mapping with holes: LowerArm and Spine1 unmapped, their children mapped (the kernel must still
+    # compute the holes' world rotations), the fingers unmapped leaves (the kernel skips theirs)
+    src, tgt = humanoid(), scheme_skeleton("humanoid", units=100, rest_rotations=True, seed=8)
+    names = [n for n in src.names if not src.end_sites[src.index(n)] and n not in ("LeftLowerArm", "Spine1")]
+    names = [n for n in names if "Finger" not in n and "Thumb" not in n]
+    clip = _clip(src, frames=300)
+    rp = plan(src, tgt, mapping={n: n for n in names}, verbose=False)
+    kmode = rp._fused("legs")[-1]
+    assert kmode[tgt.index("LeftLowerArm")] == 0 and (kmode == -1).any()
+    fast = rp._apply(clip, tgt, ground=True, root="legs", name=None, use_numba=True)
+    slow = rp._apply(clip, tgt, ground=True, root="legs", name=None, use_numba=False)
+    np.testing.assert_allclose(fast.rotations, slow.rotations, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(fast.translations, slow.translations, rtol=0, atol=1e-10)
+    j = tgt.index("LeftLowerArm")
+    np.testing.assert_allclose(fast.rotations[:, j], np.broadcast_to(tgt.rest_rotations[j], (300, 4)), atol=0)

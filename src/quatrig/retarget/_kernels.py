@@ -193,10 +193,13 @@ def _build_clip(nb, T):
                         P[j, 0] = P[p, 0] + tx + uw * cx + (uy * cz - uz * cy)
                         P[j, 1] = P[p, 1] + ty + uw * cy + (uz * cx - ux * cz)
                         P[j, 2] = P[p, 2] + tz + uw * cz + (ux * cy - uy * cx)
-                # target world rotations, parents first, into out[f]
+                # target world rotations, parents first, into out[f] (mode −1: an unmapped joint whose world
+                # rotation nothing reads, skipped)
                 for j in range(nt):
                     p = parents[j]
                     m = mode[j]
+                    if m < 0:
+                        continue
                     if m == 0:
                         tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
                         if p >= 0:
@@ -311,7 +314,7 @@ def _build_clip(nb, T):
                 # checked on the way (flags 2 and 1: the caller normalizes or unrolls, which is rare)
                 for j in range(nt - 1, -1, -1):
                     p = parents[j]
-                    if mode[j] == 0:
+                    if mode[j] <= 0:
                         kw, kx, ky, kz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
                     else:
                         kw, kx, ky, kz = out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3]

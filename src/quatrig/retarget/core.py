@@ -359,7 +359,19 @@ class RetargetPlan:
         for j in self.source_feet:  # the feet chains' positions (ground and stance)
             mark(j, 2)
         feet = tuple(np.asarray(x, dtype=np.int64) for x in (self.source_feet, self._feet_chains[1], self.target_feet))
-        got = self._fused_cache[root] = (need, ri, rf) + feet
+        # the kernel's modes: −1 for an unmapped joint whose world rotation nothing reads (no mapped joint or
+        # feet chain below it, not the root): it only gets its rest rotation
+        mode = self.mode.copy()
+        read = np.zeros(len(mode), dtype=bool)
+        read[feet[1]] = True
+        if self.root is not None:
+            read[self.root_index] = True
+        for j in range(len(mode) - 1, -1, -1):
+            p = self.parents[j]
+            if p >= 0 and (mode[j] != 0 or read[j]):
+                read[p] = True  # a mapped child's local rotation, or a read child's world, reads the parent's
+        mode[(mode == 0) & ~read] = -1
+        got = self._fused_cache[root] = (need, ri, rf) + feet + (mode,)
         return got
 
     def apply(self, clip, *, ground: bool = True, root: str = "legs", stance: bool = True, name: str | None = None):
@@ -389,7 +401,7 @@ class RetargetPlan:
         R = np.ascontiguousarray(clip.rotations, dtype=np.float64)
         Tr = np.ascontiguousarray(clip.translations, dtype=np.float64)
         f, nt = R.shape[0], len(self.target)
-        need, ri, rf, sfeet, tchain, tfeet = self._fused(root)
+        need, ri, rf, sfeet, tchain, tfeet, kmode = self._fused(root)
         if use_numba is None:
             work = f * (nt + int(np.count_nonzero(need)))
             use_numba = _kernels.numba_worth(work, _kernels.NUMBA_THRESHOLD, _kernels.FIRST_USE["fk"], "retarget")
@@ -398,7 +410,7 @@ class RetargetPlan:
         if use_numba:
             from ._kernels import retarget_clip
 
-            unit, continuous = retarget_clip(R, Tr, self.source.parents, need, self.mode, self.a, self.b, self.w,
+            unit, continuous = retarget_clip(R, Tr, self.source.parents, need, kmode, self.a, self.b, self.w,
                                              self.K, self.Pa, self.Pb, self.parents, self.rest, self.target.offsets,
                                              ri, rf, sfeet, tchain, tfeet, rot, trans, feet_s, feet_t)  # fmt: skip
         else:
