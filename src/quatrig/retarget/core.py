@@ -167,6 +167,7 @@ class RetargetPlan:
 
         children = [tgt.children(j) for j in range(nt)]
         self.align: dict[str, np.ndarray] = {}
+        mats = []
         for j in np.flatnonzero(driven):
             c = self._primary_child(j, children, driven, t_slot)
             if c is not None:
@@ -189,14 +190,17 @@ class RetargetPlan:
                     break
             if A is None:  # no bone to align (or a degenerate one): align the body frames
                 A = fb_s.T @ fb_t
-            qa = from_matrix(A, orthogonalize=False)
-            self.align[tgt.names[j]] = qa
-            C = mul(qa, T0[j])
-            Pa, Pb = conj(S0[self.a[j]]), conj(S0[self.b[j]])
-            if self.mode[j] == 1:
-                self.K[j] = mul(Pa, C)
-            else:
-                self.K[j], self.Pa[j], self.Pb[j] = C, Pa, Pb
+            mats.append(A)
+        js = np.flatnonzero(driven)
+        if len(js):  # every joint's alignment at once: A_j, C = A_j·T0, K = S0⁻¹·C (direct) or the blend's parts
+            qa = from_matrix(np.stack(mats), orthogonalize=False)
+            C = mul(qa, T0[js])
+            Pa, Pb = conj(S0[self.a[js]]), conj(S0[self.b[js]])
+            direct = self.mode[js] == 1
+            self.K[js] = np.where(direct[:, None], mul(Pa, C), C)
+            self.Pa[js[~direct]], self.Pb[js[~direct]] = Pa[~direct], Pb[~direct]
+            for k, j in enumerate(js):
+                self.align[tgt.names[j]] = qa[k]
         # root motion: the target hips (else the topmost mapped joint) follows its source joint's position
         root = ts.joint("hips") if ts is not None else None
         if root is None or not driven[tgt.index(root)]:
