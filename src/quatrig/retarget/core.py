@@ -581,13 +581,13 @@ def plan(source, target, mapping="auto", *, scale="legs", verbose: bool | None =
     Returns
     -------
     RetargetPlan
-        ``plan(clip, ground=True, root='legs', name=None)`` (or ``plan.apply``) retargets a clip on the
-        source skeleton; the result is what :func:`retarget` gives.
+        ``plan(clip, ground=True, root='legs', stance=True, name=None)`` (or ``plan.apply``) retargets a
+        clip on the source skeleton; the result is what :func:`retarget` gives.  Its arrays are shared
+        with the cache: treat them as read only.
 
     Examples
     --------
     >>> from quatrig.anim import demos
-    >>> from quatrig.figures import humanoid
     >>> from quatrig.retarget.figures import scheme_skeleton
     >>> wave = demos.wave()
     >>> p = plan(wave.skeleton, scheme_skeleton("mixamo", a_pose=45, units=100), verbose=False)
@@ -600,9 +600,7 @@ def plan(source, target, mapping="auto", *, scale="legs", verbose: bool | None =
     src, sname = _as_skeleton(source, "source")
     tgt, tname = _as_skeleton(target)
     rp = _cached_plan(src, tgt, mapping, scale, verbose, sname, tname)
-    if rp.source is src and rp.target is tgt:
-        return rp
-    out = object.__new__(RetargetPlan)  # the cached plan's arrays, with the caller's skeletons
+    out = object.__new__(RetargetPlan)  # the cached plan's arrays (shared, read only), the caller's skeletons
     out.__dict__.update(rp.__dict__)
     out.source, out.target = src, tgt
     return out
