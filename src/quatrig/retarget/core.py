@@ -801,11 +801,12 @@ def _ground_frames(f: int) -> np.ndarray:
 
 def _percentile_2(x: np.ndarray) -> float:
     """``np.percentile(x, 2.0)`` (linear interpolation between the sorted values), without its overhead."""
-    v = np.sort(x)
-    h = 0.02 * (len(v) - 1)
+    h = 0.02 * (len(x) - 1)
     lo = int(h)
-    hi = min(lo + 1, len(v) - 1)
-    return float(v[lo] + (h - lo) * (v[hi] - v[lo]))
+    hi = min(lo + 1, len(x) - 1)
+    v = np.partition(x, (lo, hi))
+    a, b, t = v[lo], v[hi], h - lo
+    return float(a + (b - a) * t if t < 0.5 else b - (b - a) * (1 - t))  # numpy's _lerp, to the last bit
 
 
 def _ground_level(plan: RetargetPlan, ys: np.ndarray, yt: np.ndarray) -> float:
@@ -827,7 +828,7 @@ def _stance_nb(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: 
     level = np.where(own - ground <= 0.15 * plan._source_figure_height, np.maximum(own, ground), ground)
     diffx = np.diff(t)
     dx = float(diffx[0]) if (diffx == diffx[0]).all() else 0.0  # np.gradient's uniform spacing, else 0
-    dt = float(np.median(diffx))
+    dt = dx if dx > 0 else float(np.median(diffx))
     min_frames = int(np.ceil(0.05 / dt - 1e-9)) if dt > 0 else 1
     out, mask = np.empty((f, 2)), np.empty((f, len(ks)), dtype=bool)
     pairs = stance(feet_s, feet_t, np.asarray(ks, dtype=np.int64), np.asarray(kt, dtype=np.int64), t, dx, level,
