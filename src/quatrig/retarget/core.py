@@ -823,8 +823,8 @@ def _stance_nb(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: 
     f, h = len(feet_s), plan.source_height
     t = np.arange(f) / fps
     y = feet_s[:, ks, 1]
-    ground = float(np.percentile(y.min(axis=1), 2.0))  # the ground and levels as contacts() finds them
-    own = np.percentile(y, 2.0, axis=0)
+    ground = _percentile_2(y.min(axis=1))  # the ground and levels as contacts() finds them (np.percentile's)
+    own = np.array([_percentile_2(y[:, k]) for k in range(y.shape[1])])
     level = np.where(own - ground <= 0.15 * plan._source_figure_height, np.maximum(own, ground), ground)
     diffx = np.diff(t)
     dx = float(diffx[0]) if (diffx == diffx[0]).all() else 0.0  # np.gradient's uniform spacing, else 0
