@@ -208,3 +208,22 @@ def test_unmapped_joints_between_mapped_ones_follow_their_parent_on_both_paths()
     np.testing.assert_allclose(fast.translations, slow.translations, rtol=0, atol=1e-10)
     j = tgt.index("LeftLowerArm")
     np.testing.assert_allclose(fast.rotations[:, j], np.broadcast_to(tgt.rest_rotations[j], (300, 4)), atol=0)
+
+
+def test_a_quiet_first_call_does_not_silence_a_later_verbose_one(monkeypatch, capsys):
+    built = []
+    init = core.RetargetPlan.__init__
+
+    def counting(self, *a, **k):
+        built.append(1)
+        init(self, *a, **k)
+
+    monkeypatch.setattr(core.RetargetPlan, "__init__", counting)
+    clear_plans()
+    clip = _clip(scheme_skeleton("smpl"), frames=10)
+    retarget(clip, humanoid(), verbose=False)
+    assert capsys.readouterr().err == ""
+    retarget(clip, humanoid())  # verbose by default for mapping='auto': says what it matched, plan reused
+    retarget(clip, humanoid())
+    err = capsys.readouterr().err
+    assert err.count("target slots matched (smpl → humanoid)") == 2 and len(built) == 1

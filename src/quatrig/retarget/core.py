@@ -530,26 +530,33 @@ def _cached_plan(src, tgt, mapping, scale, verbose, source_name, target_name) ->
     mkey = _mapping_key(mapping)
     skey = scale if isinstance(scale, str) else ("num", float(scale)) if np.isscalar(scale) else None
     key = None if mkey is None or skey is None else (_skeleton_key(src), _skeleton_key(tgt), mkey, skey)
+    hit = None
     if key is not None:
         with _plans_lock:
             hit = _plans.get(key)
             if hit is not None:
                 _plans.move_to_end(key)
-        if hit is not None and (mkey[0] != "mapping" or hit[2] is mapping):
-            if verbose and hit[1]:
+        if hit is not None and mkey[0] == "mapping" and hit[2] is not mapping:
+            hit = None  # another Mapping object that got the same id
+        if hit is not None and (not verbose or hit[1] is not None):
+            if verbose:
                 sys.stderr.write(hit[1])
             return hit[0]
-    said = io.StringIO()
-    with redirect_stderr(said):
-        m = resolve_mapping(src, tgt, mapping, source_name=source_name, target_name=target_name, verbose=verbose)
-    if verbose:
-        sys.stderr.write(said.getvalue())
+    said = None
+    if verbose:  # what it prints is kept, to say it again when the cached plan is used
+        buf = io.StringIO()
+        with redirect_stderr(buf):
+            m = resolve_mapping(src, tgt, mapping, source_name=source_name, target_name=target_name, verbose=True)
+        said = buf.getvalue()
+        sys.stderr.write(said)
+    else:
+        m = resolve_mapping(src, tgt, mapping, source_name=source_name, target_name=target_name, verbose=False)
     if not m.drives:
         raise QuatrigError("the mapping maps no joint: nothing to retarget (check the names, or give a mapping)")
-    rp = RetargetPlan(src, tgt, m, scale=scale)
+    rp = hit[0] if hit is not None else RetargetPlan(src, tgt, m, scale=scale)  # a hit only lacked the text
     if key is not None:
         with _plans_lock:
-            _plans[key] = (rp, said.getvalue(), mapping if mkey[0] == "mapping" else None)
+            _plans[key] = (rp, said, mapping if mkey[0] == "mapping" else None)
             while len(_plans) > PLAN_CACHE_SIZE:
                 _plans.popitem(last=False)
     return rp
