@@ -161,3 +161,31 @@ def test_twist_scene_renders_side_by_side_with_volume_labels(renderer):
     orange = (img[..., 0] > img[..., 2] + 40).mean()
     blue = (img[..., 2] > img[..., 0] + 40).mean()
     assert orange > 0.005 and blue > 0.005
+
+
+def test_characters_in_their_own_poses_drawn_instanced_match_the_transform_feedback_path(renderer):
+    """Six bodies, each in its own pose: one instanced call skinning in the drawing shader (the default for
+    poses drawn once) gives the picture of six transform-feedback passes drawn one by one."""
+    from quatrig.anim.demos import wave
+
+    clip = wave(fps=10)
+    frames = clip.to_frames(10.0)
+    clips = [FrameClip(frames.skeleton, np.roll(frames.rotations, 7 * k, axis=0), frames.translations, fps=10.0)
+             for k in range(6)]  # fmt: skip
+    body = Character(clip, body=True).meshes
+    scene = Scene([Character(c, meshes=body, offset=(1.2 * k, 0.0, 0.0)) for k, c in enumerate(clips)],
+                  show_grid=False, show_shadows=False)  # fmt: skip
+    cam = scene.camera_for(W / H, times=[1.0])
+    instanced = renderer.render(scene, 1.0, cam).astype(int)
+    drawer = renderer.renderer.skinned  # made by the first render, in its context
+    drawer.share_min = 1  # every pose skinned by transform feedback first
+    try:
+        passes = renderer.render(scene, 1.0, cam).astype(int)
+    finally:
+        drawer.share_min = 2
+    shared = Scene([Character(clips[0], meshes=body, offset=(1.2 * k, 0.0, 0.0)) for k in range(6)],
+                   show_grid=False, show_shadows=False)  # fmt: skip
+    same_pose = renderer.render(shared, 1.0, cam).astype(int)
+    differ = np.mean(np.any(np.abs(instanced - passes) > 24, -1))
+    assert differ < 0.002, differ  # float rounding moves a few edge pixels, no more
+    assert np.mean(np.any(np.abs(instanced - same_pose) > 24, -1)) > 20 * max(differ, 1e-4)  # the poses show

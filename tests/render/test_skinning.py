@@ -204,3 +204,48 @@ def test_influence_sets_keep_every_weighted_joint():
     # the pivot (influence 0) is the first largest weight, as mesh.pivots
     first_max = np.argmax(np.where(weights.sum(1, keepdims=True) > 0, weights, np.eye(11)[0]), axis=1)
     assert np.array_equal(j[:, 0], joints[np.arange(200), first_max])
+
+
+# ------------------------------------------------------------------ instanced: one draw call, each in its own pose
+def _placements(n: int, seed: int = 4) -> np.ndarray:
+    """(n, 4, 4) offsets and uniform scales, as the scene places its characters."""
+    rng = np.random.default_rng(seed)
+    m = np.tile(np.eye(4), (n, 1, 1))
+    m[:, :3, :3] *= rng.uniform(0.5, 2.0, n)[:, None, None]
+    m[:, :3, 3] = rng.normal(scale=3.0, size=(n, 3))
+    return m
+
+
+def _check_instances(drawer, mesh, wp: WorldPose, models: np.ndarray) -> None:
+    """Every instance of one instanced call equals the CPU ``deform`` of its own pose, then its placement."""
+    m = skinning.mesh_skin_matrices(mesh, wp)
+    pal = skinning.palette_texels(m, skinning.mesh_skin_dualquats(mesh, wp, m))
+    extent = float(np.ptp(np.asarray(mesh.positions), axis=0).max()) * float(np.max(models[:, 0, 0]))
+    for method in ("lbs", "dqs"):
+        gp, gn = drawer.capture_instances(mesh, pal, dqs=method == "dqs", models=models)
+        cp, cn = mesh.deform(wp, method=method, normals=True)
+        want = np.einsum("nab,nvb->nva", models[:, :3, :3], cp) + models[:, None, :3, 3]
+        assert gp.shape == want.shape
+        err = np.abs(gp - want).max(axis=(1, 2)) / extent
+        assert np.all(err < 2 * REL), (method, err)
+        assert np.abs(gn - cn).max() < 2e-4, method  # uniform scales: the unit normals are the CPU's
+        # and the poses really differ: an instance with another's palette would fail
+        assert np.abs(want[0] - want[1] + models[1, :3, 3] - models[0, :3, 3]).max() / extent > 100 * REL
+
+
+def test_instances_in_their_own_poses_equal_the_cpu_deform(drawer):
+    """Two influence sets, unnormalised weights; 50 instances: more than one call (MAX_INSTANCES = 48)."""
+    sk = _chain()
+    mesh = _cylinder_mesh(sk)
+    n = skinning.MAX_INSTANCES + 2
+    _check_instances(drawer, mesh, _random_pose(sk, n, seed=5), _placements(n))
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "RiggedFigure.glb"])
+def test_corpus_instances_in_their_own_poses_equal_the_cpu_deform(drawer, name):
+    if name not in CORPUS:
+        pytest.skip(f"{name} is not in the corpus")
+    clip = quatrig.load(CORPUS[name])
+    wp = clip.fk(np.linspace(clip.start, clip.end, 20))
+    for mesh in clip.meshes:
+        _check_instances(drawer, mesh, wp, _placements(20))

@@ -614,24 +614,29 @@ class Scene:
             self._layout_cache = (key, _Layout(self.characters))
         return self._layout_cache[1]
 
-    def _world(self, time: float) -> tuple[np.ndarray, np.ndarray]:
-        """Concatenated world rotations (ΣJ, 4) and positions (ΣJ, 3) of all characters at ``time``."""
+    def _raw(self, time: float) -> list:
+        """Per character: (clip time, raw world rotations (J, 4), positions (J, 3)) at scene ``time`` — one FK
+        look-up per character and frame, shared by the bones and the skinned meshes (and by the characters
+        showing the same clip at the same time)."""
         seen: dict = {}
-        rots, poss = [], []
+        out = []
         for ch in self.characters:
             t = float(ch.wrap(time)[0])
             key = (id(ch.clip), t)
             if key not in seen:
                 r, p = ch.raw_at([t])
-                seen[key] = (r[0], p[0])
-            r, p = seen[key]
-            rots.append(r)
-            poss.append(p)
-        if not rots:
+                seen[key] = (t, r[0], p[0])
+            out.append(seen[key])
+        return out
+
+    def _world(self, time: float, raw: list | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Concatenated world rotations (ΣJ, 4) and positions (ΣJ, 3) of all characters at ``time``."""
+        raw = self._raw(time) if raw is None else raw
+        if not raw:
             return np.zeros((0, 4)), np.zeros((0, 3))
         lay = self._layout()
         offsets = np.repeat(np.array([ch.offset for ch in self.characters]), lay.counts, axis=0)
-        return np.concatenate(rots), np.concatenate(poss) * lay.scale + offsets
+        return np.concatenate([r for _, r, _ in raw]), np.concatenate([p for *_, p in raw]) * lay.scale + offsets
 
     def frame(self, time: float, pixel_size: float | None = None) -> Frame:
         """World-space instances of everything at ``time`` (seconds).
@@ -649,8 +654,9 @@ class Scene:
         bone_front = joint_front = np.zeros(0, bool)
         if self.characters:
             lay = self._layout()
-            rot, pos = self._world(time)
-            skins, mesh_pts, skinned = self._skins(time)
+            raw = self._raw(time)
+            rot, pos = self._world(time, raw)
+            skins, mesh_pts, skinned = self._skins(time, raw)
             # per character: 0 bones hidden (mesh shown), 1 bones as usual, 2 bones drawn over the mesh
             mode = np.where(skinned, 2 if self.show_bones else 0, 1)
             head, tail = pos[lay.bone_parent], pos[lay.bone_child]
@@ -727,7 +733,7 @@ class Scene:
         return Frame(bm.astype(f32), bc.astype(f32), jm.astype(f32), jc.astype(f32), tmodels, tcolors,
                      sh.astype(f32), names, labels, boxes, skins, mesh_pts, bone_front, joint_front)  # fmt: skip
 
-    def _skins(self, time: float) -> tuple[list, np.ndarray, np.ndarray]:
+    def _skins(self, time: float, raw: list | None = None) -> tuple[list, np.ndarray, np.ndarray]:
         """The skinned meshes to draw at ``time``: palettes, sample points, and which characters have them."""
         from ..skeleton.skeleton import WorldPose
         from .skinning import lbs_points, mesh_skin_dualquats, mesh_skin_matrices, palette_texels
@@ -735,25 +741,23 @@ class Scene:
         skinned = np.zeros(len(self.characters), bool)
         if not self.show_meshes:
             return [], np.zeros((0, 3)), skinned
+        raw = self._raw(time) if raw is None else raw
         specs, seen, todo = [], {}, {}
         for c, ch in enumerate(self.characters):
             if not ch.meshes:
                 continue
             skinned[c] = True
-            t = float(ch.wrap(time)[0])
+            t, r, p = raw[c]
             model = ch.model_matrix()
             dqs = (ch.skin or self.skin) == "dqs"
-            r = p = None
             for mesh, smp in zip(ch.meshes, ch._samples, strict=True):
                 key = (id(mesh), id(ch.clip), t)  # characters sharing a clip and a mesh share the palette
                 if key not in seen:
                     seen[key] = None
-                    if r is None:
-                        r, p = ch.raw_at([t])
                     job = todo.setdefault(id(mesh), {"mesh": mesh, "samples": smp, "keys": [], "r": [], "p": []})
                     job["keys"].append(key)
-                    job["r"].append(r[0])
-                    job["p"].append(p[0])
+                    job["r"].append(r)
+                    job["p"].append(p)
                 specs.append((mesh, key, model, ch._mesh_colour(mesh), dqs, ch.scale, ch.offset))
         # one batched evaluation per mesh: the palettes and framing points of all its poses at once
         for job in todo.values():

@@ -12,10 +12,13 @@ import numpy as np
 
 from ..errors import RenderError
 from .skinning import (
+    INSTANCE_VEC4,
+    MAX_INSTANCES,
     PALETTE_WIDTH,
     SKINNED_DRAW_VS,
     TEXELS_PER_JOINT,
     influence_sets,
+    instance_rows,
     skinned_fragment_shader,
     skinned_vertex_shader,
 )
@@ -177,6 +180,14 @@ class GpuMesh:
             self._vaos[key] = ctx.vertex_array(program, self.attributes(program, dqs))
         return self._vaos[key]
 
+    def skin_vao(self, ctx, program, dqs: bool):
+        """The indexed vertex array drawing this mesh with the skinning shader ``program`` (instanced)."""
+        key = ("draw", id(program), dqs and "dqs_pos" in self.buffers)
+        if key not in self._vaos:
+            self._vaos[key] = ctx.vertex_array(program, self.attributes(program, dqs), index_buffer=self.index,
+                                               index_element_size=4)  # fmt: skip
+        return self._vaos[key]
+
     def slot(self, ctx, k: int, draw_program) -> dict:
         """Output buffer ``k`` of this mesh's skinned vertices (one per distinct pose in a frame), with its
         instance buffer and the vertex array drawing it."""
@@ -218,6 +229,9 @@ class SkinnedMeshDrawer:
         renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
         #: a software renderer (llvmpipe): sRGB textures are decoded in the shader, after filtering
         self.software = any(k in renderer for k in ("llvmpipe", "softpipe", "swrast", "software"))
+        #: a pose drawn by at least this many characters is skinned once by transform feedback, then drawn
+        #: instanced; poses drawn fewer times are skinned in the drawing shader (one instanced call per mesh)
+        self.share_min = 2
 
     def draw_program(self, mask: bool = False):
         """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
@@ -264,21 +278,33 @@ class SkinnedMeshDrawer:
         self.palette.write(data.tobytes(), viewport=(0, 0, PALETTE_WIDTH, rows))
         return bases
 
-    def _set_common(self, prog, base: int, dqs: bool, model) -> None:
+    def skin_program(self, n_sets: int, mask: bool = False):
+        """The program skinning and drawing ``n_sets``-set meshes in one instanced call (each instance in its
+        own pose); ``mask``: the variant with the alpha-cutoff discard."""
+        key = ("skin", n_sets, bool(mask))
+        if key not in self._programs:
+            self._programs[key] = self.ctx.program(vertex_shader=skinned_vertex_shader(n_sets),
+                                                   fragment_shader=skinned_fragment_shader(mask))  # fmt: skip
+        return self._programs[key]
+
+    def _set_skinning(self, prog, dqs: bool, rows: np.ndarray) -> None:
+        """Bind the palette and write the per-instance ``rows`` (n ≤ MAX_INSTANCES, INSTANCE_VEC4, 4)."""
         self.palette.use(1)
         prog["palette"].value = 1
-        prog["palette_base"].value = int(base)
         prog["skin_dqs"].value = 1 if dqs else 0
-        prog["model"].write(np.ascontiguousarray(np.asarray(model, np.float32).T).tobytes())
+        full = np.zeros((MAX_INSTANCES * INSTANCE_VEC4, 4), np.float32)
+        full[: len(rows) * INSTANCE_VEC4] = rows.reshape(-1, 4)
+        prog["instances"].write(full.tobytes())
 
     def draw(self, items, view_proj: np.ndarray, eye, light_dir, opacity: float = 1.0) -> None:
-        """Draw ``items``: (mesh, palette (J, 5, 4), model (4, 4), colour (4,) linear or None, dqs bool).
+        """Draw ``items``: (mesh, palette (J, 5, 4), model (4, 4) affine, colour (4,) linear or None, dqs bool).
 
-        Two passes.  Skinning: each distinct (mesh, palette, method) is skinned once by transform feedback —
-        the vertex shader runs exactly once per vertex (an indexed draw on llvmpipe shades shared vertices
-        several times), and characters in the same pose share the result.  Drawing: the skinned vertices
-        are drawn instanced, one model matrix and colour per character.  Opaque and masked meshes first,
-        then blended ones (no depth writes).  Single-sided materials cull back faces; the colour replaces the
+        All palettes go up in one texture upload.  A pose drawn once (each character in its own pose) is
+        skinned in the drawing vertex shader: all such characters of one mesh are one instanced draw call,
+        ``gl_InstanceID`` picking each one's palette and placement.  A pose shared by several characters is
+        skinned once by transform feedback and its skinned vertices are drawn instanced (the vertex shader
+        does the blending once, not once per character).  Opaque and masked meshes first, near to far, then
+        blended ones (no depth writes).  Single-sided materials cull back faces; the colour replaces the
         material's base colour factor when given (the generated body).
         """
         import moderngl
@@ -286,57 +312,63 @@ class SkinnedMeshDrawer:
         ctx = self.ctx
         if not items:
             return
-        jobs: dict = {}
+        poses: dict = {}  # (mesh, palette, method) -> the characters drawn in that pose
         for mesh, palette, model, colour, dqs in items:
             key = (id(mesh), id(palette), bool(dqs))
-            if key not in jobs:
-                jobs[key] = (mesh, palette, bool(dqs), [])
-            jobs[key][3].append((model, colour))
-        bases = self.upload_palettes([j[1] for j in jobs.values()])
-        # pass 1: skin each job into its own output buffer
+            if key not in poses:
+                poses[key] = (mesh, palette, bool(dqs), [])
+            poses[key][3].append((model, colour))
+        bases = self.upload_palettes([j[1] for j in poses.values()])
+        eye_pos = np.asarray(eye, dtype=np.float64)
+        # draw calls: ("skin", gpu mesh, dqs, [(model, colour, palette base)]) — skinned while drawn — and
+        # ("pass", gpu mesh, slot, [(model, colour)]) — skinned beforehand by transform feedback into ``slot``
+        calls: list = []
+        direct: dict = {}
         used: dict[int, int] = {}
-        skinned = []
-        for (mesh, _, dqs, inst), base in zip(jobs.values(), bases, strict=True):
+        for (mesh, _, dqs, inst), base in zip(poses.values(), bases, strict=True):
             g = self.gpu(mesh)
+            if len(inst) < self.share_min:
+                key = (id(g), dqs)
+                if key not in direct:
+                    direct[key] = ("skin", g, dqs, [])
+                    calls.append(direct[key])
+                direct[key][3].extend((m, c, base) for m, c in inst)
+                continue
             k = used.get(id(g), 0)
             used[id(g)] = k + 1
             slot = g.slot(ctx, k, self.draw_program(g.alpha_mode == 1))
             prog = self.capture_program(g.n_sets)
-            self._set_common(prog, base, dqs, np.eye(4))
+            self._set_skinning(prog, dqs, instance_rows(np.eye(4)[None], [g.base_color], [base]))
             g.tf_vao(ctx, prog, dqs).transform(slot["out"], mode=moderngl.POINTS, vertices=g.n_vertices)
-            skinned.append((g, slot, inst))
-        # pass 2: draw the skinned vertices, instanced
+            calls.append(("pass", g, slot, inst))
+
+        def distance(entry) -> float:
+            return float(np.sum((np.asarray(entry[0], dtype=np.float64)[:3, 3] - eye_pos) ** 2))
+
+        # near to far, the calls and the instances in each: hidden fragments fail the early depth test
+        calls = [(kind, g, x, sorted(inst, key=distance)) for kind, g, x, inst in calls]
+        calls.sort(key=lambda c: distance(c[3][0]))
         vp = np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes()
-        for mask in {g.alpha_mode == 1 for g, _, _ in skinned}:
-            prog = self.draw_program(mask)
-            prog["view_proj"].write(vp)
-            prog["eye"].value = tuple(float(x) for x in eye)
-            prog["light_dir"].value = tuple(float(x) for x in light_dir)
-            prog["opacity"].value = float(opacity)
-            if prog.get("base_texture", None) is not None:
-                prog["base_texture"].value = 2
-        eye_pos = np.asarray(eye, dtype=np.float64)
-        skinned.sort(key=lambda job: min(float(np.sum((np.asarray(m)[:3, 3] - eye_pos) ** 2)) for m, _ in job[2]))
+        ready: set = set()
         ctx.enable(moderngl.DEPTH_TEST)
         fbo = ctx.fbo
         see_through = opacity < 1.0
         for blend_pass in (False, True):
-            for g, slot, inst in skinned:
+            for kind, g, x, inst in calls:
                 blended = g.alpha_mode == 2 or see_through
                 if blended != blend_pass:
                     continue
-                prog = self.draw_program(g.alpha_mode == 1)
-                # near to far: hidden fragments fail the early depth test instead of being shaded
-                inst = sorted(inst, key=lambda mc: float(np.sum((np.asarray(mc[0])[:3, 3] - eye_pos) ** 2)))
-                data = np.empty((len(inst), 20), dtype=np.float32)
-                for r, (model, colour) in enumerate(inst):
-                    data[r, :16] = np.asarray(model, dtype=np.float64).T.reshape(16)
-                    data[r, 16:] = colour if colour is not None else g.base_color
-                raw = data.tobytes()
-                if len(raw) > slot["inst"].size:
-                    slot["inst"].orphan(max(len(raw), 2 * slot["inst"].size))
-                slot["inst"].write(raw)
-                if g.alpha_mode == 1:
+                mask = g.alpha_mode == 1
+                prog = self.skin_program(g.n_sets, mask) if kind == "skin" else self.draw_program(mask)
+                if id(prog) not in ready:
+                    ready.add(id(prog))
+                    prog["view_proj"].write(vp)
+                    prog["eye"].value = tuple(float(v) for v in eye)
+                    prog["light_dir"].value = tuple(float(v) for v in light_dir)
+                    prog["opacity"].value = float(opacity)
+                    if prog.get("base_texture", None) is not None:
+                        prog["base_texture"].value = 2
+                if mask:
                     prog["alpha_cutoff"].value = g.alpha_cutoff
                 prog["alpha_mode"].value = g.alpha_mode
                 (g.texture if g.texture is not None else self._white).use(2)
@@ -351,7 +383,23 @@ class SkinnedMeshDrawer:
                     ctx.enable(moderngl.BLEND)
                     ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
                     fbo.depth_mask = False
-                slot["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(inst))
+                colours = [c if c is not None else g.base_color for _, c, *_ in inst]
+                if kind == "skin":
+                    rows = instance_rows([m for m, *_ in inst], colours, [b for *_, b in inst])
+                    vao = g.skin_vao(ctx, prog, x)
+                    for k in range(0, len(rows), MAX_INSTANCES):
+                        chunk = rows[k : k + MAX_INSTANCES]
+                        self._set_skinning(prog, x, chunk)
+                        vao.render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(chunk))
+                else:
+                    data = np.empty((len(inst), 20), dtype=np.float32)
+                    data[:, :16] = np.asarray([m for m, _ in inst], dtype=np.float64).transpose(0, 2, 1).reshape(-1, 16)
+                    data[:, 16:] = colours
+                    raw = data.tobytes()
+                    if len(raw) > x["inst"].size:
+                        x["inst"].orphan(max(len(raw), 2 * x["inst"].size))
+                    x["inst"].write(raw)
+                    x["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(inst))
                 if blended:
                     fbo.depth_mask = True
                     ctx.disable(moderngl.BLEND)
@@ -360,33 +408,50 @@ class SkinnedMeshDrawer:
     def capture(self, mesh, palette: np.ndarray, dqs: bool, model=None) -> tuple[np.ndarray, np.ndarray]:
         """GPU-skinned world positions (V, 3) and unit normals (V, 3), read back by transform feedback.
 
-        Runs the skinning pass of :meth:`draw` (the same program and vertex array) with ``palette``.
+        Runs the skinning vertex shader of :meth:`draw` with ``palette`` (J, 5, 4) and placement ``model``.
+        """
+        p, n = self.capture_instances(mesh, np.asarray(palette)[None], dqs, None if model is None else [model])
+        return p[0], n[0]
+
+    def capture_instances(self, mesh, palettes, dqs: bool, models=None) -> tuple[np.ndarray, np.ndarray]:
+        """(N, V, 3) GPU-skinned positions and unit normals of N instances, each in its own pose: ``palettes``
+        (N, J, 5, 4), placements ``models`` (N, 4, 4) (default identity).  One instanced transform-feedback
+        call per :data:`MAX_INSTANCES` — the very shader, uniforms and instance rows :meth:`draw` uses.
         """
         import moderngl
 
         g = self.gpu(mesh)
         prog = self.capture_program(g.n_sets)
-        bases = self.upload_palettes([np.asarray(palette, np.float32)])
-        self._set_common(prog, bases[0], dqs, np.eye(4) if model is None else model)
-        if "view_proj" in prog:
-            prog["view_proj"].write(np.eye(4, dtype=np.float32).tobytes())
-        out = self.ctx.buffer(reserve=g.n_vertices * 6 * 4)
+        pals = [np.asarray(p, np.float32) for p in palettes]
+        n = len(pals)
+        bases = self.upload_palettes(pals)
+        models = np.broadcast_to(np.eye(4), (n, 4, 4)) if models is None else np.asarray(models, np.float64)
+        rows = instance_rows(models, np.ones((n, 4)), bases)
         vao = g.tf_vao(self.ctx, prog, dqs)
         # a standalone context has no default framebuffer, and drawing (even rasteriser-discarded) needs one
         previous = self.ctx.fbo
         fbo = self.ctx.simple_framebuffer((1, 1))
+        chunks = []
         try:
             fbo.use()
-            vao.transform(out, mode=moderngl.POINTS, vertices=g.n_vertices)
-            data = np.frombuffer(out.read(), dtype=np.float32).reshape(g.n_vertices, 6).astype(np.float64)
+            out = self.ctx.buffer(reserve=max(min(n, MAX_INSTANCES), 1) * g.n_vertices * 6 * 4)
+            try:
+                for k in range(0, n, MAX_INSTANCES):
+                    chunk = rows[k : k + MAX_INSTANCES]
+                    self._set_skinning(prog, dqs, chunk)
+                    vao.transform(out, mode=moderngl.POINTS, vertices=g.n_vertices, instances=len(chunk))
+                    raw = out.read(size=len(chunk) * g.n_vertices * 24)
+                    chunks.append(np.frombuffer(raw, dtype=np.float32).reshape(len(chunk), g.n_vertices, 6))
+            finally:
+                out.release()
         finally:
-            out.release()
             fbo.release()
             if previous is not None and type(previous.mglo).__name__ != "InvalidObject":
                 previous.use()
-        n = data[:, 3:]
-        n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
-        return data[:, :3], n
+        data = np.concatenate(chunks).astype(np.float64) if chunks else np.zeros((0, g.n_vertices, 6))
+        nrm = data[..., 3:]
+        nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=-1, keepdims=True), 1e-30)
+        return data[..., :3], nrm
 
     def release(self) -> None:
         for _, g in self._meshes.values():

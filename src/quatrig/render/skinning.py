@@ -19,9 +19,11 @@ on every vertex, renormalises the weights to sum 1 and gives a vertex whose weig
 on its first joint (three.js does the same), then pads to whole sets of 4 — one ``ivec4`` + ``vec4``
 attribute pair per set (a body of ≤ 4 influences uses 1 set, 8 influences 2).
 
-Per frame each distinct (mesh, pose, method) is skinned once by transform feedback of that shader, and the
-skinned vertices are drawn instanced (:data:`SKINNED_DRAW_VS`, a model matrix and colour per character).
-numpy only here; the GL objects live in :mod:`quatrig.render.skinned`.
+The shader is instanced: ``gl_InstanceID`` picks the instance's rows of the uniform array ``instances``
+(:func:`instance_rows`: placement, colour, first palette texel of its pose), so N characters of one mesh, each
+in its own pose, are one draw call.  A pose several characters share is skinned once by transform feedback of
+the same shader and its vertices are drawn instanced by :data:`SKINNED_DRAW_VS` (a model matrix and a colour
+per character).  numpy only here; the GL objects live in :mod:`quatrig.render.skinned`.
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ import numpy as np
 from ..errors import RenderError
 
 __all__ = [
-    "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "influence_sets", "mesh_skin_matrices",
+    "TEXELS_PER_JOINT", "PALETTE_WIDTH", "MAX_SETS", "INSTANCE_VEC4", "MAX_INSTANCES", "instance_rows",
+    "influence_sets", "mesh_skin_matrices",
     "mesh_skin_dualquats", "matrices_to_dualquats", "palette_texels", "lbs_points", "body_of",
     "skinned_vertex_shader", "SKINNED_DRAW_VS", "SKINNED_FS", "skinned_fragment_shader",
 ]  # fmt: skip
@@ -40,6 +43,12 @@ __all__ = [
 TEXELS_PER_JOINT = 5
 #: Width of the palette texture in texels (texel i is at (i mod width, i div width)).
 PALETTE_WIDTH = 1024
+#: vec4s of per-instance data the skinning shader reads at ``instances[gl_InstanceID * INSTANCE_VEC4]``: rows 0–2
+#: of the placement (model) matrix, the linear base colour, then (first palette texel of the pose, 0, 0, 0).
+INSTANCE_VEC4 = 5
+#: Instances one draw call skins (a uniform array of MAX_INSTANCES × INSTANCE_VEC4 vec4s: 240 of the 256 a
+#: GL 3.3 vertex shader is guaranteed); more characters of one mesh are drawn in several calls of this many.
+MAX_INSTANCES = 48
 #: Most influence sets (of 4) one vertex may use: 3 attributes (position, normal, UV) + 2 per set ≤ 16.
 MAX_SETS = 6
 _SHIFT = PALETTE_WIDTH.bit_length() - 1  # i >> _SHIFT == i // PALETTE_WIDTH
@@ -162,6 +171,24 @@ def palette_texels(matrices, dualquats) -> np.ndarray:
     return out
 
 
+def instance_rows(models, colours, bases) -> np.ndarray:
+    """(N, INSTANCE_VEC4, 4) float32 per-instance data of the skinning shader: rows 0–2 of each placement
+    (N, 4, 4) (an affine matrix: its last row is not read), the linear RGBA colour (N, 4), and the first
+    palette texel of the instance's pose (N,).
+
+    Examples
+    --------
+    >>> instance_rows(np.eye(4)[None], [[1.0, 0.5, 0.25, 1.0]], [40])[0].tolist()[3:]
+    [[1.0, 0.5, 0.25, 1.0], [40.0, 0.0, 0.0, 0.0]]
+    """
+    m = np.asarray(models, dtype=np.float64).reshape(-1, 4, 4)
+    out = np.zeros((len(m), INSTANCE_VEC4, 4), dtype=np.float32)
+    out[:, :3] = m[:, :3]
+    out[:, 3] = np.asarray(colours, dtype=np.float64).reshape(len(m), 4)
+    out[:, 4, 0] = np.asarray(bases, dtype=np.float64).reshape(len(m))
+    return out
+
+
 def lbs_points(matrices: np.ndarray, positions: np.ndarray, joints: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """(..., P, 3) linear-blend-skinned ``positions`` (P, 3) with influences (P, K) under (..., J, 4, 4) matrices.
 
@@ -180,10 +207,13 @@ def body_of(skeleton):
 
 
 def skinned_vertex_shader(n_sets: int) -> str:
-    """GLSL 3.30 vertex shader skinning with ``n_sets`` influence sets of 4 (LBS or DQS by ``skin_dqs``).
+    """GLSL 3.30 vertex shader skinning with ``n_sets`` influence sets of 4 (LBS or DQS by ``skin_dqs``),
+    instanced: instance ``gl_InstanceID`` reads its pose's palette and its placement from ``instances``
+    (:func:`instance_rows`), so one draw call skins and draws up to :data:`MAX_INSTANCES` characters of a mesh,
+    each in its own pose.
 
-    Outputs ``v_world`` and ``v_normal`` (world space, after ``model``) — the varyings a transform-feedback
-    capture of the same shader reads back — and ``v_uv``.
+    Outputs ``v_world`` and ``v_normal`` (world space, after the placement) — the varyings a
+    transform-feedback capture of the same shader reads back — ``v_uv`` and the flat colour ``v_color``.
     """
     if not 1 <= n_sets <= MAX_SETS:
         raise RenderError(f"expected 1 to {MAX_SETS} influence sets, got {n_sets}")
@@ -197,13 +227,15 @@ in vec3 in_normal;
 in vec2 in_uv;
 {ins}
 uniform sampler2D palette;   // RGBA32F, {TEXELS_PER_JOINT} texels per joint: S rows 0-2, dq real, dq dual (w,x,y,z)
-uniform int palette_base;    // first texel of this mesh's palette
 uniform int skin_dqs;        // 0: linear blend skinning, 1: dual-quaternion skinning
-uniform mat4 model;          // placement of the character (offset, uniform scale)
+// per instance (gl_InstanceID), {INSTANCE_VEC4} vec4: the placement's rows 0-2 (affine: offset, uniform scale),
+// the linear base colour, then (first palette texel of the instance's pose, 0, 0, 0)
+uniform vec4 instances[{MAX_INSTANCES * INSTANCE_VEC4}];
 uniform mat4 view_proj;
 out vec3 v_world;
 out vec3 v_normal;
 out vec2 v_uv;
+flat out vec4 v_color;
 
 vec4 texel(int i) {{ return texelFetch(palette, ivec2(i & {PALETTE_WIDTH - 1}, i >> {_SHIFT}), 0); }}
 
@@ -211,6 +243,8 @@ vec4 texel(int i) {{ return texelFetch(palette, ivec2(i & {PALETTE_WIDTH - 1}, i
 vec3 qrot(vec4 q, vec3 v) {{ return v + 2.0 * cross(q.yzw, cross(q.yzw, v) + q.x * v); }}
 
 void main() {{
+    int h = gl_InstanceID * {INSTANCE_VEC4};
+    int palette_base = int(instances[h + 4].x + 0.5);
     ivec4 J[N_SETS] = ivec4[N_SETS]({js});
     vec4 W[N_SETS] = vec4[N_SETS]({ws});
     vec3 p;
@@ -255,11 +289,12 @@ void main() {{
         vec3 c2 = vec3(m0.z, m1.z, m2.z);
         n = mat3(c0, c1, c2) * in_normal;   // the blended linear part, as the CPU deform and three.js
     }}
-    vec4 w4 = model * vec4(p, 1.0);
-    v_world = w4.xyz;
-    v_normal = mat3(model) * n;
+    vec4 p4 = vec4(p, 1.0);
+    v_world = vec3(dot(instances[h], p4), dot(instances[h + 1], p4), dot(instances[h + 2], p4));
+    v_normal = vec3(dot(instances[h].xyz, n), dot(instances[h + 1].xyz, n), dot(instances[h + 2].xyz, n));
     v_uv = in_uv;
-    gl_Position = view_proj * w4;
+    v_color = instances[h + 3];
+    gl_Position = view_proj * vec4(v_world, 1.0);
 }}
 """
 
