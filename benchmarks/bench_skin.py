@@ -74,6 +74,7 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 7) -> lis
 
         nb = numba_module()
     threads = nb.get_num_threads() if nb else 1
+    jobs = {}
     for method in ("lbs", "dqs"):
         for dt in (np.float64, np.float32):
             out = np.empty((n_frames, n_vertices, 3), dt)
@@ -90,17 +91,26 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 7) -> lis
                 def kernel(q=q, out=out):
                     mk.dqs_nb(q, mesh.positions, None, mesh.joints, mesh.weights, mesh.pivots, out, None)
 
-            t_all = _best(kernel, repeat)
-            t_one = np.inf
-            if nb is not None and threads > 1:
+            def one_thread(kernel=kernel):
                 nb.set_num_threads(1)
                 try:
-                    t_one = _best(kernel, repeat)
+                    kernel()
                 finally:
                     nb.set_num_threads(threads)
-            t_call = _best(lambda m=method, d=dt, out=out: mesh.deform(wp, m, dtype=d, out=out), repeat)
-            ours[method, np.dtype(dt).name] = (vf / t_all, vf / t_one, vf / t_call)
-            outs[method, np.dtype(dt).name] = out.copy()
+
+            jobs[method, np.dtype(dt).name] = (kernel, one_thread if nb is not None and threads > 1 else None,
+                                               lambda m=method, d=dt, out=out: mesh.deform(wp, m, dtype=d, out=out),
+                                               out)  # fmt: skip
+    # the rows interleaved, run after run: a load swing on the shared machine hits every row alike
+    best = {key: [np.inf, np.inf, np.inf] for key in jobs}
+    for _ in range(repeat):
+        for key, fns in jobs.items():
+            for i, fn in enumerate(fns[:3]):
+                if fn is not None:
+                    best[key][i] = min(best[key][i], _best(fn, 1))
+    for key, (t_all, t_one, t_call) in best.items():
+        ours[key] = (vf / t_all, vf / t_one, vf / t_call)
+        outs[key] = jobs[key][3]
     # peers on a slice of the frames
     pf = min(n_frames, 20)
     sub = quatrig.WorldPose(wp.rotations[:pf], wp.positions[:pf])
@@ -138,9 +148,12 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 7) -> lis
     print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
     for r in lines:
         print("| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) + " |")
+    ratio = {m: ours[m, "float32"][2] / ours[m, "float64"][2] for m in ("lbs", "dqs")}
     print()
-    print(f"M vertex-frames/s, the best of {repeat} runs. kernel: the numba kernel alone on precomputed skinning "
-          f"transforms; deform(): the whole call (skin matrices / dual quaternions of the {n_frames} poses included). "
+    print(f"deform() float32 / float64: LBS {ratio['lbs']:.2f}, DQS {ratio['dqs']:.2f} (target ≥ 1)")
+    print(f"M vertex-frames/s, the best of {repeat} runs (rows interleaved). kernel: the numba kernel alone on "
+          f"precomputed skinning transforms; deform(): the whole call (skin matrices / dual quaternions of the "
+          f"{n_frames} poses included). "
           f"Peers on {pf} frames (same per-frame cost), checked equal to quatrig's.")  # fmt: skip
     return rows
 

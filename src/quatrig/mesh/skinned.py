@@ -435,6 +435,11 @@ class SkinnedMesh:
         return p, n
 
     @cached_property
+    def _affine_bind(self) -> bool:
+        """True when every inverse bind matrix has the last row [0 0 0 1] (exactly, as glTF requires)."""
+        return bool(np.all(self.inverse_bind[:, 3, :] == np.array([0.0, 0.0, 0.0, 1.0])))
+
+    @cached_property
     def pivots(self) -> np.ndarray:
         """(V,) int64: a slot of each vertex's heaviest joint, the DQS pivot.
 
@@ -483,8 +488,22 @@ class SkinnedMesh:
         >>> x.shape, bool(np.allclose(x, np.eye(4)))
         ((31, 4, 4), True)
         """
-        rot, _ = self._check_pose(world_pose)
-        return _rigid_matrices(world_pose) @ self._bind_full(rot.shape[-2])
+        rows = self._skin_rows(world_pose)
+        out = np.empty(rows.shape[:-2] + (4, 4))
+        out[..., :3, :] = rows
+        out[..., 3, :] = self._bind_full(rows.shape[-3])[:, 3, :]  # [0 0 0 1] · B_j
+        return out
+
+    def _skin_rows(self, world_pose) -> np.ndarray:
+        """(..., J, 3, 4) rows 0–2 of the skinning matrices, [R_j t_j] · B_j = R_j B_j[:3] + t_j ⊗ B_j[3]."""
+        rot, pos = self._check_pose(world_pose)
+        bind = self._bind_full(rot.shape[-2])
+        rows = np.matmul(to_matrix(rot), bind[:, :3, :])
+        if self._affine_bind:
+            rows[..., 3] += pos
+        else:
+            rows += pos[..., None] * bind[:, 3, None, :]
+        return rows
 
     def skin_dualquats(self, world_pose) -> np.ndarray:
         """Unit dual quaternions of the rigid part of the skinning transforms: q̂(M_j) q̂(rigid B_j).
@@ -569,7 +588,7 @@ class SkinnedMesh:
         shape = lead + (self.n_vertices, 3)
         outs = _outputs(out, shape, dtype, normals)
         if method == "lbs":
-            x = self.skin_matrices(world_pose)[..., :3, :]
+            x = self._skin_rows(world_pose)
             _kernels.lbs(x.reshape((-1,) + x.shape[-3:]), self.positions, self.normals if normals else None,
                          self.joints, self.weights, outs[0].reshape(-1, self.n_vertices, 3),
                          outs[1].reshape(-1, self.n_vertices, 3) if normals else None)  # fmt: skip
