@@ -80,12 +80,14 @@ def test_skinned_body_stays_on_the_bones(tmp_path, path):
         body = sorted({*body_bones, *(int(sk.parents[j]) for j in body_bones)})
         height = np.ptp(pos[body], axis=0).max()
         dist = _point_segment_distance(v, pos[sk.parents[body_bones]], pos[body_bones])
-        assert dist.max() <= 0.15 * height, (path.name, int(frames[k]), float(dist.max()), float(height))
+        # the trunk of a biped reaches 0.12 H from its spine (hips, chest): 0.2 of this pose's extent
+        assert dist.max() <= 0.2 * height, (path.name, int(frames[k]), float(dist.max()), float(height))
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.name for p in FILES])
 def test_body_thickness_follows_the_body_not_a_locator(path):
-    """Radii scale with the figure: in the rest pose every vertex lies within 0.06 × the body extent of a bone."""
+    """Radii scale with the figure: in the rest pose every vertex lies within 0.13 × the body extent of a bone
+    (a biped's trunk, 0.19 H wide at the hips, reaches 0.12 H from the spine; a capsule 0.045 H)."""
     src = quatrig.load(path)
     sk = src.skeleton
     static = _static_roots(src)
@@ -96,7 +98,7 @@ def test_body_thickness_follows_the_body_not_a_locator(path):
     extent = np.ptp(world[body], axis=0).max()
     m = body_mesh(sk)
     dist = _point_segment_distance(m.positions, world[sk.parents[bones]], world[bones])
-    assert dist.max() <= 0.06 * extent, (float(dist.max()), float(extent))
+    assert dist.max() <= 0.13 * extent, (float(dist.max()), float(extent))
     assert not np.isin(m.joints[m.weights > 0], list(static)).any()  # nothing is bound to the locator
 
 
