@@ -249,3 +249,23 @@ def test_corpus_instances_in_their_own_poses_equal_the_cpu_deform(drawer, name):
     wp = clip.fk(np.linspace(clip.start, clip.end, 20))
     for mesh in clip.meshes:
         _check_instances(drawer, mesh, wp, _placements(20))
+
+
+def test_body_of_a_rig_lying_in_its_rest_pose_is_bound_in_the_first_frame():
+    """Bandai-Namco's rest pose lies along X; the body is then built in the clip's first frame, where the rig
+    stands, and is human there (and its bind pose is that frame: deforming it by that frame moves nothing)."""
+    from quatrig.anim import FrameClip
+    from quatrig.figures import humanoid
+    from quatrig.mesh.anatomy import body_plan
+
+    up = humanoid()
+    lying = quatrig.quat.from_axis_angle([0, 0, 1], np.pi / 2)
+    sk = Skeleton(up.names, up.parents, up.offsets, rest_rotations=np.concatenate([lying[None], up.rest_rotations[1:]]))
+    assert body_plan(sk) is None and body_plan(up) is not None
+    clip = FrameClip(sk, np.tile(up.rest_rotations, (3, 1, 1)), fps=30)  # frames: standing
+    mesh = skinning.body_of(sk, clip)
+    wp = clip.fk([clip.start])
+    assert np.allclose(mesh.deform(WorldPose(wp.rotations[0], wp.positions[0])), mesh.positions, atol=1e-9)
+    head = up.index("Head")
+    assert np.sum((mesh.joints[:, 0] == head) & (mesh.weights[:, 0] == 1)) > 100  # the head ellipsoid
+    assert skinning.body_of(sk).n_vertices != mesh.n_vertices  # without the clip: capsules on the lying rig

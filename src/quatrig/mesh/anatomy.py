@@ -91,7 +91,7 @@ def _limb(children: list[list[int]], world: np.ndarray, start: int, first: int, 
     return Limb(root=chain[:k], upper=chain[k], lower=chain[k + 1], end=end, extremity=list(sub[end]))
 
 
-def body_plan(skeleton, skip=()) -> BodyPlan | None:
+def body_plan(skeleton, skip=(), world=None) -> BodyPlan | None:
     """The body parts of ``skeleton`` in its rest pose, or None when it is not a biped standing up Y.
 
     Parameters
@@ -99,6 +99,8 @@ def body_plan(skeleton, skip=()) -> BodyPlan | None:
     skeleton : Skeleton
     skip : iterable of int
         Joints that are no body part (the locator roots).
+    world : (J, 3) array_like, optional
+        Joint world positions of another pose to read the parts in (default: the rest pose).
 
     Returns
     -------
@@ -114,7 +116,7 @@ def body_plan(skeleton, skip=()) -> BodyPlan | None:
     >>> [(sk.names[g.upper], sk.names[g.end]) for g in plan.legs]
     [('LeftUpperLeg', 'LeftFoot'), ('RightUpperLeg', 'RightFoot')]
     """
-    world = skeleton.fk().positions
+    world = skeleton.fk().positions if world is None else np.asarray(world, dtype=np.float64)
     parents = np.asarray(skeleton.parents)
     nj = len(parents)
     skip = set(skip)

@@ -427,7 +427,7 @@ def _foot(b: _Builder, leg, world, parents, plan, H: float, sides: int) -> set[i
     return set(ext)
 
 
-def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float = 0.25) -> SkinnedMesh:
+def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float = 0.25, pose=None) -> SkinnedMesh:
     """A skinned body for ``skeleton`` in its rest pose: human proportions for a biped, capsules otherwise.
 
     Parameters
@@ -442,6 +442,9 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
     blend : float
         Fraction of a limb bone (0 < blend ≤ 0.5) over which it blends with the neighbouring joints; at the
         joint itself the two are weighted 1/2 each (the trunk blends over half of each spine bone).
+    pose : WorldPose, optional
+        One pose (rotations (J, 4), positions (J, 3), e.g. ``clip.fk([t])[0]``) to build and bind the body in
+        instead of the rest pose — for rigs whose rest pose is no stance (Bandai-Namco's lies along X).
 
     Returns
     -------
@@ -464,9 +467,13 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
         raise QuatrigError(f"blend must be in (0, 0.5], got {blend}")
     if not thickness > 0:
         raise QuatrigError(f"thickness must be positive, got {thickness}")
-    world = skeleton.fk().positions
-    parents = np.asarray(skeleton.parents)
     nj = len(skeleton)
+    bind = skeleton.fk() if pose is None else pose
+    world = np.asarray(bind.positions, dtype=np.float64)
+    if world.shape != (nj, 3) or np.asarray(bind.rotations).shape != (nj, 4):
+        raise QuatrigError(f"expected pose as one WorldPose of the skeleton ({nj} joints), got positions of shape "
+                           f"{world.shape}")  # fmt: skip
+    parents = np.asarray(skeleton.parents)
     locators = set(locator_joints(skeleton))
     body = [j for j in range(nj) if j not in locators]
     extent = float(np.max(np.ptp(world[body], axis=0))) if len(body) > 1 else 0.0
@@ -476,7 +483,7 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
     # a joint drives geometry when it starts a bone of the body (it has a child, it is no locator)
     driven = has_child & ~np.isin(np.arange(nj), list(locators))
     b = _Builder()
-    plan = body_plan(skeleton, locators)
+    plan = body_plan(skeleton, locators, world)
     covered = _human(b, skeleton, plan, world, parents, driven, sides, thickness, blend) if plan else set()
 
     for j in range(nj):
@@ -516,7 +523,7 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
         indices,
         joints,
         weights,
-        skeleton.fk(),
+        bind,
         name="body",
         material=BODY_MATERIAL,
     )

@@ -95,7 +95,7 @@ class Character:
         self.offset = np.asarray(self.offset, dtype=np.float64).reshape(3)
         sk = self.clip.skeleton
         if self.body:
-            self.meshes = (body_of(sk),)
+            self.meshes = (body_of(sk, self.clip),)
         elif isinstance(self.meshes, str) and self.meshes == "auto":
             self.meshes = tuple(self.clip.meshes)
         elif self.meshes is None:

@@ -199,10 +199,18 @@ def lbs_points(matrices: np.ndarray, positions: np.ndarray, joints: np.ndarray, 
     return np.einsum("...pij,pj->...pi", blended[..., :3], positions) + blended[..., 3]
 
 
-def body_of(skeleton):
-    """The generated capsule body of ``skeleton`` (:func:`quatrig.mesh.body_mesh`, bound in the rest pose)."""
-    from ..mesh import body_mesh
+def body_of(skeleton, clip=None):
+    """The generated body of ``skeleton`` (:func:`quatrig.mesh.body_mesh`), bound in the rest pose — or, when
+    the rest pose is no biped's stance and ``clip``'s first frame is, in that frame (Bandai-Namco's rigs)."""
+    from ..mesh import body_mesh, locator_joints
+    from ..mesh.anatomy import body_plan
+    from ..skeleton.skeleton import WorldPose
 
+    if clip is not None and body_plan(skeleton, locator_joints(skeleton)) is None:
+        wp = clip.fk([clip.start])
+        first = WorldPose(wp.rotations[0], wp.positions[0])
+        if body_plan(skeleton, locator_joints(skeleton), first.positions) is not None:
+            return body_mesh(skeleton, pose=first)
     return body_mesh(skeleton)
 
 
