@@ -87,7 +87,8 @@ def _check_human(sk: Skeleton, pelvis: str, head: str, wrist: str, ankle: str) -
     ring = trunk & (np.abs(m.positions @ UP - y_hip) < 0.02 * H)
     width = np.ptp(m.positions[ring] @ lateral)
     depth = np.ptp(m.positions[ring] @ np.cross(lateral, UP))
-    assert 0.16 * H < width < 0.22 * H and 0.1 * H < depth < 0.16 * H, (width / H, depth / H)
+    # (an adult's hips are 0.19–0.21 H; the pelvis widens to take a rig's wide-set hip joints and thighs)
+    assert 0.16 * H < width < 0.24 * H and 0.1 * H < depth < 0.16 * H, (width / H, depth / H)
     # limbs taper: the thigh is thicker at the hip than the shin at the ankle, the upper arm than the wrist
     for limb in plan.legs + plan.arms:
         near_top = _bound_to(m, [limb.upper]) & (np.linalg.norm(m.positions - world[limb.upper], axis=1) < 0.15 * H)

@@ -5,10 +5,10 @@ extent H (an adult's proportions: hips 0.19 H wide, chest 0.18 H, head 0.13 H ta
 
 - the **trunk** — pelvis, abdomen, chest, shoulders and neck — is one closed tube lofted along the spine with
   elliptical cross-sections, wide and deep at the hips and chest, narrower at the waist, narrowing to the
-  neck;
+  neck; the pelvis widens where a rig's hip joints are set wider (thighs flush with the hips);
 - the **head** an ellipsoid (0.13 H tall, 0.095 H wide, 0.11 H deep) above the head joint, along the head bone;
-- **arms** and **legs** tapered round tubes with the muscles' profile (thigh 0.056 H → 0.034 H at the knee,
-  calf bulge, upper arm 0.032 H → forearm → 0.017 H at the wrist), a clavicle for the shoulder;
+- **arms** and **legs** tapered round tubes with the muscles' profile (thigh 0.053 H → 0.034 H at the knee,
+  calf bulge, upper arm 0.032 H → forearm → 0.017 H at the wrist), a clavicle and a ball on the shoulder;
 - **hands** flat paddles (0.048 H wide) along the hand, finger bones thin tubes; **feet** flat-soled wedges along
   the foot (heel behind the ankle, toes ahead), sole under the lowest foot joint.
 
@@ -206,11 +206,12 @@ TRUNK = ((-0.36, 0.055, 0.045), (-0.27, 0.085, 0.063), (-0.12, 0.097, 0.070), (0
          (0.30, 0.080, 0.058), (0.50, 0.080, 0.060), (0.72, 0.090, 0.066), (0.88, 0.093, 0.064),
          (0.98, 0.078, 0.054), (1.06, 0.040, 0.038), (1.14, 0.030, 0.032))  # fmt: skip
 #: limbs: (fraction along the bone, radius in units of H)
-THIGH = ((0.0, 0.056), (0.25, 0.052), (0.8, 0.037), (1.0, 0.034))
+THIGH = ((0.0, 0.053), (0.25, 0.051), (0.8, 0.037), (1.0, 0.034))
 SHIN = ((0.0, 0.034), (0.25, 0.037), (0.75, 0.024), (1.0, 0.021))
 UPPER_ARM = ((0.0, 0.032), (0.35, 0.030), (1.0, 0.023))
 FOREARM = ((0.0, 0.024), (0.3, 0.025), (1.0, 0.017))
 CLAVICLE = 0.026
+SHOULDER = 0.036
 NECK = 0.03
 FINGER = 0.0075
 
@@ -281,6 +282,10 @@ def _human(b: _Builder, skeleton, plan, world, parents, driven: np.ndarray, side
     tang = np.gradient(centres, axis=0)
     tang[np.linalg.norm(tang, axis=1) < 1e-9 * plan.height] = UP
     sa, sb = _profile(hs, knots)
+    # the hips are as wide as the rig's hip joints and the thighs on them (flush, as the greater trochanter)
+    hip_half = max(abs((world[g.upper] - world[plan.pelvis]) @ plan.lateral) for g in plan.legs) / thick + 0.048 * H
+    widen = max(1.0, hip_half / (0.097 * H))
+    sa = sa * np.where(hs < 0.4, 1.0 + (widen - 1.0) * np.clip((0.4 - hs) / 0.25, 0.0, 1.0), 1.0)
     pos, idx, par = _loft(centres, tang, plan.lateral, sa * H, sb * H, 2 * sides)
     # weights: the spine bone each section is on (its driver), blended over half of each bone
     vy = np.interp(par, np.arange(len(heights)), heights)
@@ -342,6 +347,9 @@ def _human(b: _Builder, skeleton, plan, world, parents, driven: np.ndarray, side
             p, ix, al = _limb_tube(world[j0_], world[j1_], ((0.0, CLAVICLE * 0.8), (1.0, CLAVICLE)), H, sides, 3)
             jj, ww = _blend_weights(al, j0_, prev_driver(j0_), j1_, blend)
             b.add(p, ix, jj, ww)
+        if kind == "arm":  # the shoulder: a ball on the joint, bound to it (a sphere about a pivot stays put)
+            ball, _, ix, _ = capsule(world[limb.upper], world[limb.upper], SHOULDER * H, sides=sides)
+            b.add(ball, ix, np.tile([limb.upper, 0, 0], (len(ball), 1)), np.tile([1.0, 0.0, 0.0], (len(ball), 1)))
         profiles = (UPPER_ARM, FOREARM) if kind == "arm" else (THIGH, SHIN)
         for j0_, j1_, prof in ((limb.upper, limb.lower, profiles[0]), (limb.lower, limb.end, profiles[1])):
             covered.add(j1_)

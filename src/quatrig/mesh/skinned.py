@@ -571,7 +571,7 @@ class SkinnedMesh:
         True
         >>> p, n = body.deform(sk.fk(np.tile(sk.rest_rotations, (4, 1, 1))), "dqs", normals=True, dtype=np.float32)
         >>> p.shape, p.dtype, n.shape
-        ((4, 3672, 3), dtype('float32'), (4, 3672, 3))
+        ((4, 3796, 3), dtype('float32'), (4, 3796, 3))
         """
         from . import _kernels
 
