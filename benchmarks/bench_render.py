@@ -31,7 +31,8 @@ def _scene(n_chars: int):
 
 def _skinned_scene(n_chars: int, what: str, skin: str, distinct: bool = False):
     """``n_chars`` CesiumMan (the corpus file) or generated bodies on the wave demo, side by side; all in the
-    same pose (skinned once, drawn instanced), or each in its own (``distinct``: one skinning pass each)."""
+    same pose (skinned once, drawn instanced), or each in its own (``distinct``: skinned in the drawing shader,
+    all 20 in one instanced call)."""
     import quatrig
     from quatrig.anim.demos import DEMOS
     from quatrig.render.scene import Character, Scene
@@ -142,7 +143,7 @@ def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"load average at the end: {load:.1f}; CPU ms = this process's CPU time per frame (all its threads); "
-        "20* = each figure in its own pose (20 skinning passes a frame), else one pose drawn 20 times"
+        "20* = each figure in its own pose (skinned while drawn, one instanced call), else one pose drawn 20 times"
     )
 
 
