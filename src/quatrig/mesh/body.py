@@ -396,29 +396,31 @@ def _hand(b: _Builder, arm, world, parents, plan, H: float, sides: int, blend: f
 
 
 def _foot(b: _Builder, leg, world, parents, plan, H: float, sides: int) -> set[int]:
-    """A flat-soled foot along the foot's horizontal direction: heel behind the ankle, the toes ahead."""
+    """A flat-soled foot along the foot: heel behind the ankle, the toes ahead, the sole 0.045 H under the
+    ankle and 0.012 H under the furthest foot joint (the toe) — level in a standing pose, along the foot in a
+    pointed one (a body bound in a running frame)."""
     from .anatomy import UP
 
     a = leg.end
     ext = [j for j in leg.extremity if j != a]
     pa = world[a]
-    far = max(ext, key=lambda j: np.linalg.norm((world[j] - pa) - ((world[j] - pa) @ UP) * UP)) if ext else None
-    f = np.zeros(3) if far is None else (world[far] - pa) - ((world[far] - pa) @ UP) * UP
-    if np.linalg.norm(f) < 0.02 * plan.height:  # no toes ahead: forward ⟂ the hips and up
-        f = np.cross(plan.lateral, UP)
+    far = max(ext, key=lambda j: np.linalg.norm(world[j] - pa)) if ext else None
+    if far is not None and np.linalg.norm(world[far] - pa) < 0.02 * plan.height:
         far = None
-    f = _unit(f)
-    ys = [world[j] @ UP for j in leg.extremity]
-    sole = min(ys) - 0.012 * H
-    sole = min(sole, pa @ UP - 0.035 * H)
-    toe = max(0.11 * H, (world[far] - pa) @ f + 0.015 * H) if far is not None else 0.11 * H
+    tip = world[far] if far is not None else pa + 0.1 * H * np.cross(plan.lateral, UP)
+    n = UP
+    for _ in range(3):  # the sole line under the ankle and the toe, and its normal in the plane of the foot
+        f = _unit(tip - 0.012 * H * n - (pa - 0.045 * H * n))
+        m = UP - (UP @ f) * f
+        n = _unit(m) if np.linalg.norm(m) > 1e-6 else np.cross(f, plan.lateral)
+    toe = max(0.11 * H, (tip - pa) @ f + 0.015 * H)
     heel = 0.04 * H
     x = np.linspace(-heel, toe, 10)
     u = (x + heel) / (heel + toe)
     ha, hb = _profile(u, ((0.0, 0.021, 0.02), (0.25, 0.024, 0.03), (0.6, 0.03, 0.019), (1.0, 0.024, 0.009)))
-    ground = pa - ((pa @ UP) - sole) * UP
-    centres = ground + np.outer(x, f) + np.outer(hb * H, UP)
-    pos, idx, _ = _loft(centres, np.broadcast_to(f, centres.shape), UP, hb * H, ha * H, sides)
+    ground = pa - 0.045 * H * n - ((-0.045 * H * n) @ f) * f
+    centres = ground + np.outer(x, f) + np.outer(hb * H, n)
+    pos, idx, _ = _loft(centres, np.broadcast_to(f, centres.shape), n, hb * H, ha * H, sides)
     # the ankle drives the foot; past the first foot joint ahead (the ball), its own joint, blended
     along = (pos - pa) @ f
     joints = np.tile([a, 0, 0], (len(pos), 1))
