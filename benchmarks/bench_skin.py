@@ -103,11 +103,15 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 7) -> lis
                                                out)  # fmt: skip
     # the rows interleaved, run after run: a load swing on the shared machine hits every row alike
     best = {key: [np.inf, np.inf, np.inf] for key in jobs}
+    cpu = {key: np.inf for key in jobs}  # deform(): process CPU seconds (all threads) of the cheapest run
     for _ in range(repeat):
         for key, fns in jobs.items():
             for i, fn in enumerate(fns[:3]):
                 if fn is not None:
+                    c0 = time.process_time()
                     best[key][i] = min(best[key][i], _best(fn, 1))
+                    if i == 2:
+                        cpu[key] = min(cpu[key], time.process_time() - c0)
     for key, (t_all, t_one, t_call) in best.items():
         ours[key] = (vf / t_all, vf / t_one, vf / t_call)
         outs[key] = jobs[key][3]
@@ -151,6 +155,13 @@ def main(n_vertices: int = 10_000, n_frames: int = 1000, repeat: int = 7) -> lis
     ratio = {m: ours[m, "float32"][2] / ours[m, "float64"][2] for m in ("lbs", "dqs")}
     print()
     print(f"deform() float32 / float64: LBS {ratio['lbs']:.2f}, DQS {ratio['dqs']:.2f} (target ≥ 1)")
+    per_cpu = {k: vf / c / 1e6 for k, c in cpu.items()}
+    print(
+        "deform() per CPU second (M vertex-frames; what the work costs however busy the machine is): "
+        + ", ".join(f"{m.upper()} {d} {per_cpu[m, d]:.1f}" for m, d in per_cpu)
+        + f"; float32 / float64: LBS {per_cpu['lbs', 'float32'] / per_cpu['lbs', 'float64']:.2f}, "
+        f"DQS {per_cpu['dqs', 'float32'] / per_cpu['dqs', 'float64']:.2f}"
+    )
     print(f"M vertex-frames/s, the best of {repeat} runs (rows interleaved). kernel: the numba kernel alone on "
           f"precomputed skinning transforms; deform(): the whole call (skin matrices / dual quaternions of the "
           f"{n_frames} poses included). "
