@@ -65,3 +65,24 @@ def test_save_map_writes_a_file_that_maps_the_same(tmp_path, capsys):
     auto = resolve_mapping(a, b, "auto").names()
     assert read_mapping(path, a, b).names() == auto
     assert main(["retarget", str(src), "--to", "bandai-namco", "--save-map", str(path)]) == 1  # exists
+
+
+def test_no_stance_keeps_the_scaled_source_path(tmp_path, capsys):
+    """--no-stance is retarget(stance=False); the default corrects the root while a foot is planted."""
+    import numpy as np
+    import pytest
+
+    from quatrig.figures import humanoid
+    from support import CORPUS
+
+    src = CORPUS / "bvh" / "games105_lab1_walk60.bvh"
+    if not src.exists():
+        pytest.skip(f"corpus file {src} absent")
+    clip = quatrig.load(src)
+    for flag, stance in (([], True), (["--no-stance"], False)):
+        out = tmp_path / f"walk_{stance}.bvh"
+        assert main(["retarget", str(src), "--to", "humanoid", "-o", str(out), *flag]) == 0
+        want = quatrig.retarget(clip, humanoid(), stance=stance, verbose=False).translations[:, 0]
+        np.testing.assert_allclose(quatrig.load(out).translations[:, 0], want, atol=1e-5)
+    a, b = (quatrig.load(tmp_path / f"walk_{s}.bvh").translations[:, 0] for s in (True, False))
+    assert np.abs(a - b).max() > 1e-3  # the correction is at work on a real walk

@@ -23,8 +23,8 @@ def register(sub) -> None:
         "humanoid, mixamo, unreal, smpl, unity, lafan1, bandai-namco, biped, rigify) with world-space rest "
         "alignment (A-pose and T-pose rests both work). Joints are matched automatically through canonical slots "
         "(hips, spine, neck, head, shoulders, arms, hands, legs, feet, toes); a TOML file (--map) overrides or "
-        "completes that. The root moves by the ratio of leg lengths, feet kept on the ground. OUT is never "
-        "replaced without --force.",
+        "completes that. The root moves by the ratio of leg lengths, feet kept on the ground, its path "
+        "corrected while a foot is planted (--no-stance: not). OUT is never replaced without --force.",
     )
     p.add_argument("source", metavar="SRC", help="motion file to read (.bvh, .glb, .gltf, timeline .toml)")
     p.add_argument("--to", dest="target", metavar="TARGET", required=True,
@@ -41,6 +41,9 @@ def register(sub) -> None:
                    help="what follows the scaled source position: the point between the hip joints (default) or "
                         "the hips joint")  # fmt: skip
     p.add_argument("--no-ground", action="store_true", help="do not move the root to keep the feet on the ground")
+    p.add_argument("--no-stance", action="store_true",
+                   help="do not correct the root's horizontal path while the source plants a foot (the scaled "
+                        "source path as it is; feet may slide more on figures of other proportions)")  # fmt: skip
     p.add_argument("--feet", choices=["lock"], help="clean foot sliding with the IK module (quatrig.ik)")
     p.add_argument("-f", "--force", action="store_true", help="replace OUT if it exists")
     p.set_defaults(func=run)
@@ -106,7 +109,7 @@ def run(args) -> int:
     if not args.out:
         return 0
     out = retarget(clip, tgt, m, scale="legs" if args.scale is None else args.scale, ground=not args.no_ground,
-                   root=args.root, feet=args.feet, verbose=False)  # fmt: skip
+                   root=args.root, stance=not args.no_stance, feet=args.feet, verbose=False)  # fmt: skip
     path = io.save(out, args.out, overwrite=args.force)
     print(f"wrote {path} ({len(out)} frames at {out.fps:g} fps, {len(tgt)} joints)", file=sys.stderr)
     return 0
