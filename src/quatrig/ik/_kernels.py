@@ -11,7 +11,16 @@ import numpy as np
 
 from .. import _kernels as K
 
-__all__ = ["fabrik_chain", "fabrik_chain_np", "fabrik_chain_rotations", "ccd_chain_rotations", "use_numba"]
+__all__ = [
+    "fabrik_chain",
+    "fabrik_chain_np",
+    "fabrik_chain_rotations",
+    "ccd_chain_rotations",
+    "two_bone_rows",
+    "two_bone_pose",
+    "norm2_range",
+    "use_numba",
+]
 
 _CHUNK = 256  # frames per scheduling chunk
 _built: dict = {}
@@ -74,6 +83,17 @@ def _py_between(ux, uy, uz, vx, vy, vz):
     return w / n, x / n, y / n, z / n
 
 
+def _py_between_unit(ux, uy, uz, vx, vy, vz):
+    """:func:`_py_between` of two unit vectors (no normalization of the inputs)."""
+    w = 1.0 + (ux * vx + uy * vy + uz * vz)
+    x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    if w < 1e-12:
+        x, y, z = _j_perp(ux, uy, uz)
+        w = 0.0
+    inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    return w * inv, x * inv, y * inv, z * inv
+
+
 def _py_wrap(x):
     return (x + math.pi) % (2 * math.pi) - math.pi
 
@@ -131,15 +151,208 @@ def _py_fabrik_frame(pos, f, lengths, bx, by, bz, tx, ty, tz, tol, max_iter):
     return k
 
 
+def _py_two_bone_core(pr, wr, pm, wm, rm, a, b, c, g, has_pole, pl, hinged, rest_m, axis_m, lo, hi, soft, twist):
+    """Two-bone IK of one pose from its world frames: the parent of the root (pr), the root (wr), the
+    parent of the mid (pm), the mid (m) world rotations, the mid's local rotation (rm), the root, mid and
+    end world positions (a, b, c), the target (g) and pole (pl); returns the new local rotations of the
+    root and the mid (8 floats), the steps of :func:`quatrig.ik.two_bone.solve_two_bone`'s numpy path."""
+    prw, prx, pry, prz = pr
+    wrw, wrx, wry, wrz = wr
+    pmw, pmx, pmy, pmz = pm
+    mw, mx, my, mz = wm
+    rmw, rmx, rmy, rmz = rm
+    ax_, ay_, az_ = a
+    bx_, by_, bz_ = b
+    cx_, cy_, cz_ = c
+    gx, gy, gz = g
+    plx, ply, plz = pl
+    theta = 0.0
+    hx, hy, hz = 0.0, 0.0, 0.0
+    if hinged:
+        # project the mid onto its hinge: d = rest⁻¹ r, twist angle about the axis, clamped
+        dw, dx, dy, dz = _j_qmul(rest_m[0], -rest_m[1], -rest_m[2], -rest_m[3], rmw, rmx,
+                              rmy, rmz)  # fmt: skip
+        if dw < 0:
+            dw, dx, dy, dz = -dw, -dx, -dy, -dz
+        tau = 2.0 * math.atan2(dx * axis_m[0] + dy * axis_m[1] + dz * axis_m[2], dw)
+        if hi - lo < 2 * math.pi - 1e-12:
+            if tau < lo - 1e-9 or tau > hi + 1e-9:
+                dlo = abs(_j_wrap(tau - lo))
+                dhi = abs(_j_wrap(tau - hi))
+                tau = lo if dlo <= dhi else hi
+            else:
+                tau = min(max(tau, lo), hi)
+        s, c = math.sin(0.5 * tau), math.cos(0.5 * tau)
+        rw, rx, ry, rz = _j_qmul(rest_m[0], rest_m[1], rest_m[2], rest_m[3], c, axis_m[0] * s, axis_m[1] * s,
+                              axis_m[2] * s)  # fmt: skip
+        m2w, m2x, m2y, m2z = _j_qmul(pmw, pmx, pmy, pmz, rw, rx, ry, rz)
+        lx, ly, lz = _j_qrot(mw, -mx, -my, -mz, cx_ - bx_, cy_ - by_, cz_ - bz_)
+        ex, ey, ez = _j_qrot(m2w, m2x, m2y, m2z, lx, ly, lz)
+        cx_, cy_, cz_ = bx_ + ex, by_ + ey, bz_ + ez
+        mw, mx, my, mz = m2w, m2x, m2y, m2z
+        fw, fx, fy, fz = _j_qmul(pmw, pmx, pmy, pmz, rest_m[0], rest_m[1], rest_m[2], rest_m[3])
+        hx, hy, hz = _j_qrot(fw, fx, fy, fz, axis_m[0], axis_m[1], axis_m[2])
+        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+        if hn < 1e-12:
+            hx, hy, hz = 0.0, 0.0, 0.0
+        else:
+            inv = 1.0 / hn
+            hx, hy, hz = hx * inv, hy * inv, hz * inv
+        theta = tau
+    xx, xy, xz = bx_ - ax_, by_ - ay_, bz_ - az_
+    yx, yy, yz = cx_ - bx_, cy_ - by_, cz_ - bz_
+    l1 = math.sqrt(xx * xx + xy * xy + xz * xz)
+    l2 = math.sqrt(yx * yx + yy * yy + yz * yz)
+    if not hinged:
+        hx, hy, hz = xy * yz - xz * yy, xz * yx - xx * yz, xx * yy - xy * yx
+        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+        if hn < 1e-12:
+            fx, fy, fz = 0.0, 0.0, 0.0
+            if has_pole:
+                qx, qy, qz = plx - ax_, ply - ay_, plz - az_
+                fx, fy, fz = xy * qz - xz * qy, xz * qx - xx * qz, xx * qy - xy * qx
+            fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+            if fn < 1e-12:
+                if l1 < 1e-12:
+                    fx, fy, fz = _j_perp(0.0, 1.0, 0.0)
+                else:
+                    fx, fy, fz = _j_perp(xx / l1, xy / l1, xz / l1)
+            else:
+                inv = 1.0 / fn
+                fx, fy, fz = fx * inv, fy * inv, fz * inv
+            hx, hy, hz = fx, fy, fz
+        else:
+            inv = 1.0 / hn
+            hx, hy, hz = hx * inv, hy * inv, hz * inv
+    tx, ty, tz = gx - ax_, gy - ay_, gz - az_
+    dist = math.sqrt(tx * tx + ty * ty + tz * tz)
+    tn = dist
+    length = l1 + l2
+    if soft > 0:
+        ds = soft * length
+        da = length - ds
+        if dist > da and ds > 0:
+            dist = da + ds * (1.0 - math.exp(-(dist - da) / ds))
+    d = min(max(dist, abs(l1 - l2)), length)
+    yh = yx * hx + yy * hy + yz * hz
+    px_, py_, pz_ = yx - yh * hx, yy - yh * hy, yz - yh * hz
+    k = (xx * hx + xy * hy + xz * hz) * yh
+    big_a = xx * px_ + xy * py_ + xz * pz_
+    cx2, cy2, cz2 = hy * pz_ - hz * py_, hz * px_ - hx * pz_, hx * py_ - hy * px_
+    big_b = xx * cx2 + xy * cy2 + xz * cz2
+    amp = math.sqrt(big_a * big_a + big_b * big_b)
+    g = 0.5 * (d * d - l1 * l1 - l2 * l2)
+    cosv = min(max((g - k) / (amp if amp > 1e-300 else 1.0), -1.0), 1.0)
+    bendable = amp > 1e-12 * max(l1 * l2, 1e-300)
+    if hinged:
+        phi0 = math.atan2(big_b, big_a)
+        spread = 0.0 if d >= length else math.acos(cosv)
+        c1 = min(max(theta + _j_wrap(phi0 + spread), lo), hi) - theta
+        c2 = min(max(theta + _j_wrap(phi0 - spread), lo), hi) - theta
+        r1 = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c1) + big_b * math.sin(c1))
+        r2_ = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c2) + big_b * math.sin(c2))
+        s1 = abs(math.sqrt(max(r1, 0.0)) - d) + 1e-9 * abs(c1)
+        s2 = abs(math.sqrt(max(r2_, 0.0)) - d) + 1e-9 * abs(c2)
+        phi = c1 if s1 <= s2 else c2
+        if not bendable:
+            phi = 0.0
+        sp, cp = math.sin(0.5 * phi), math.cos(0.5 * phi)
+        bw, bx, by, bz = cp, hx * sp, hy * sp, hz * sp
+    else:
+        inv = 1.0 / (amp if amp > 1e-300 else 1.0)
+        c0, s0 = big_a * inv, big_b * inv
+        if d >= length:
+            cs, ss = 1.0, 0.0
+        else:
+            cs, ss = cosv, math.sqrt(max(1.0 - cosv * cosv, 0.0))
+        cos1, sin1 = c0 * cs - s0 * ss, s0 * cs + c0 * ss
+        cos2, sin2 = c0 * cs + s0 * ss, s0 * cs - c0 * ss
+        if not bendable:
+            cphi, sphi = 1.0, 0.0
+        elif cos1 >= cos2:
+            cphi, sphi = cos1, sin1
+        else:
+            cphi, sphi = cos2, sin2
+        bw = 1.0 + cphi
+        if bw < 1e-12:
+            bw, bx, by, bz = 0.0, hx, hy, hz
+        else:
+            bx, by, bz = sphi * hx, sphi * hy, sphi * hz
+        bn = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
+        if bn < 1e-12:
+            bw, bx, by, bz = 1.0, 0.0, 0.0, 0.0
+        else:
+            inv = 1.0 / bn
+            bw, bx, by, bz = bw * inv, bx * inv, by * inv, bz * inv
+    nw, nx, ny, nz = _j_qmul(bw, bx, by, bz, mw, mx, my, mz)
+    nw, nx, ny, nz = _j_qmul(pmw, -pmx, -pmy, -pmz, nw, nx, ny, nz)
+    nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    inv = 1.0 / nn
+    mid_w, mid_x, mid_y, mid_z = nw * inv, nx * inv, ny * inv, nz * inv
+    ryx, ryy, ryz = _j_qrot(bw, bx, by, bz, yx, yy, yz)
+    ex, ey, ez = bx_ + ryx - ax_, by_ + ryy - ay_, bz_ + ryz - az_
+    en = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if en < 1e-12:
+        if l1 < 1e-12:
+            edx, edy, edz = 0.0, 1.0, 0.0
+        else:
+            edx, edy, edz = xx / l1, xy / l1, xz / l1
+    else:
+        inv = 1.0 / en
+        edx, edy, edz = ex * inv, ey * inv, ez * inv
+    if tn < 1e-12:
+        ux, uy, uz = edx, edy, edz
+    else:
+        inv = 1.0 / tn
+        ux, uy, uz = tx * inv, ty * inv, tz * inv
+    if en < 1e-12:
+        qw, qx, qy, qz = 1.0, 0.0, 0.0, 0.0
+    else:
+        qw, qx, qy, qz = _j_between_unit(edx, edy, edz, ux, uy, uz)
+    sw_w, sw_x, sw_y, sw_z = 1.0, 0.0, 0.0, 0.0
+    if has_pole:
+        b1x, b1y, b1z = _j_qrot(qw, qx, qy, qz, xx, xy, xz)
+        bd = b1x * ux + b1y * uy + b1z * uz
+        mpx, mpy, mpz = b1x - bd * ux, b1y - bd * uy, b1z - bd * uz
+        ppx, ppy, ppz = plx - ax_, ply - ay_, plz - az_
+        pd = ppx * ux + ppy * uy + ppz * uz
+        ppx, ppy, ppz = ppx - pd * ux, ppy - pd * uy, ppz - pd * uz
+        mpn = math.sqrt(mpx * mpx + mpy * mpy + mpz * mpz)
+        ppn = math.sqrt(ppx * ppx + ppy * ppy + ppz * ppz)
+        if mpn > 1e-9 * max(l1, 1e-300) and ppn > 1e-12:
+            crx, cry, crz = mpy * ppz - mpz * ppy, mpz * ppx - mpx * ppz, mpx * ppy - mpy * ppx
+            w = mpn * ppn + (mpx * ppx + mpy * ppy + mpz * ppz)
+            if w <= 1e-12 * max(mpn * ppn, 1e-300):
+                sw_w, ap = 0.0, 1.0
+            else:
+                sw_w, ap = w, ux * crx + uy * cry + uz * crz
+            sw_x, sw_y, sw_z = ap * ux, ap * uy, ap * uz
+            sn = math.sqrt(sw_w * sw_w + sw_x * sw_x + sw_y * sw_y + sw_z * sw_z)
+            if sn < 1e-12:
+                sw_w, sw_x, sw_y, sw_z = 1.0, 0.0, 0.0, 0.0
+            else:
+                inv = 1.0 / sn
+                sw_w, sw_x, sw_y, sw_z = sw_w * inv, sw_x * inv, sw_y * inv, sw_z * inv
+    if twist != 0.0:
+        sp, cp = math.sin(0.5 * twist), math.cos(0.5 * twist)
+        sw_w, sw_x, sw_y, sw_z = _j_qmul(cp, ux * sp, uy * sp, uz * sp, sw_w, sw_x, sw_y, sw_z)
+    big_w, big_x, big_y, big_z = _j_qmul(sw_w, sw_x, sw_y, sw_z, qw, qx, qy, qz)
+    nw, nx, ny, nz = _j_qmul(big_w, big_x, big_y, big_z, wrw, wrx, wry, wrz)
+    nw, nx, ny, nz = _j_qmul(prw, -prx, -pry, -prz, nw, nx, ny, nz)
+    nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    inv = 1.0 / nn
+    return nw * inv, nx * inv, ny * inv, nz * inv, mid_w, mid_x, mid_y, mid_z
+
+
 # the jitted helpers (set by _jit_helpers before any kernel compiles)
-_j_qmul = _j_qrot = _j_perp = _j_between = _j_wrap = _j_fabrik_frame = None
+_j_qmul = _j_qrot = _j_perp = _j_between = _j_between_unit = _j_wrap = _j_fabrik_frame = _j_two_bone_core = None
 
 
 def _jit_helpers(nb) -> None:
     g = globals()
     if g["_j_qmul"] is not None:
         return
-    for name in ("qmul", "qrot", "perp", "between", "wrap", "fabrik_frame"):
+    for name in ("qmul", "qrot", "perp", "between", "between_unit", "wrap", "fabrik_frame", "two_bone_core"):
         g["_j_" + name] = nb.njit(inline="always", cache=True)(g["_py_" + name])
 
 
@@ -320,178 +533,15 @@ def _build_two_bone(nb):
                     lo, hi, soft, twist, out_root, out_mid):  # fmt: skip
         n = out_root.shape[0]
         for f in nb.prange(n):
-            ax_, ay_, az_ = pa[f, 0], pa[f, 1], pa[f, 2]
-            bx_, by_, bz_ = pb[f, 0], pb[f, 1], pb[f, 2]
-            cx_, cy_, cz_ = pc[f, 0], pc[f, 1], pc[f, 2]
-            mw, mx, my, mz = w_m[f, 0], w_m[f, 1], w_m[f, 2], w_m[f, 3]
-            pmw, pmx, pmy, pmz = w_pm[f, 0], w_pm[f, 1], w_pm[f, 2], w_pm[f, 3]
-            theta = 0.0
-            hx, hy, hz = 0.0, 0.0, 0.0
-            if hinged:
-                # project the mid onto its hinge: d = rest⁻¹ r, twist angle about the axis, clamped
-                dw, dx, dy, dz = _j_qmul(rest_m[0], -rest_m[1], -rest_m[2], -rest_m[3], r_mid[f, 0], r_mid[f, 1],
-                                      r_mid[f, 2], r_mid[f, 3])  # fmt: skip
-                if dw < 0:
-                    dw, dx, dy, dz = -dw, -dx, -dy, -dz
-                tau = 2.0 * math.atan2(dx * axis_m[0] + dy * axis_m[1] + dz * axis_m[2], dw)
-                if hi - lo < 2 * math.pi - 1e-12:
-                    if tau < lo - 1e-9 or tau > hi + 1e-9:
-                        dlo = abs(_j_wrap(tau - lo))
-                        dhi = abs(_j_wrap(tau - hi))
-                        tau = lo if dlo <= dhi else hi
-                    else:
-                        tau = min(max(tau, lo), hi)
-                s, c = math.sin(0.5 * tau), math.cos(0.5 * tau)
-                rw, rx, ry, rz = _j_qmul(rest_m[0], rest_m[1], rest_m[2], rest_m[3], c, axis_m[0] * s, axis_m[1] * s,
-                                      axis_m[2] * s)  # fmt: skip
-                m2w, m2x, m2y, m2z = _j_qmul(pmw, pmx, pmy, pmz, rw, rx, ry, rz)
-                lx, ly, lz = _j_qrot(mw, -mx, -my, -mz, cx_ - bx_, cy_ - by_, cz_ - bz_)
-                ex, ey, ez = _j_qrot(m2w, m2x, m2y, m2z, lx, ly, lz)
-                cx_, cy_, cz_ = bx_ + ex, by_ + ey, bz_ + ez
-                mw, mx, my, mz = m2w, m2x, m2y, m2z
-                fw, fx, fy, fz = _j_qmul(pmw, pmx, pmy, pmz, rest_m[0], rest_m[1], rest_m[2], rest_m[3])
-                hx, hy, hz = _j_qrot(fw, fx, fy, fz, axis_m[0], axis_m[1], axis_m[2])
-                hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-                if hn < 1e-12:
-                    hx, hy, hz = 0.0, 0.0, 0.0
-                else:
-                    hx, hy, hz = hx / hn, hy / hn, hz / hn
-                theta = tau
-            xx, xy, xz = bx_ - ax_, by_ - ay_, bz_ - az_
-            yx, yy, yz = cx_ - bx_, cy_ - by_, cz_ - bz_
-            l1 = math.sqrt(xx * xx + xy * xy + xz * xz)
-            l2 = math.sqrt(yx * yx + yy * yy + yz * yz)
-            if not hinged:
-                hx, hy, hz = xy * yz - xz * yy, xz * yx - xx * yz, xx * yy - xy * yx
-                hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-                if hn < 1e-12:
-                    fx, fy, fz = 0.0, 0.0, 0.0
-                    if has_pole:
-                        qx, qy, qz = pole[f, 0] - ax_, pole[f, 1] - ay_, pole[f, 2] - az_
-                        fx, fy, fz = xy * qz - xz * qy, xz * qx - xx * qz, xx * qy - xy * qx
-                    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
-                    if fn < 1e-12:
-                        if l1 < 1e-12:
-                            fx, fy, fz = _j_perp(0.0, 1.0, 0.0)
-                        else:
-                            fx, fy, fz = _j_perp(xx / l1, xy / l1, xz / l1)
-                    else:
-                        fx, fy, fz = fx / fn, fy / fn, fz / fn
-                    hx, hy, hz = fx, fy, fz
-                else:
-                    hx, hy, hz = hx / hn, hy / hn, hz / hn
-            tx, ty, tz = tgt[f, 0] - ax_, tgt[f, 1] - ay_, tgt[f, 2] - az_
-            dist = math.sqrt(tx * tx + ty * ty + tz * tz)
-            length = l1 + l2
-            if soft > 0:
-                ds = soft * length
-                da = length - ds
-                if dist > da and ds > 0:
-                    dist = da + ds * (1.0 - math.exp(-(dist - da) / ds))
-            d = min(max(dist, abs(l1 - l2)), length)
-            yh = yx * hx + yy * hy + yz * hz
-            px_, py_, pz_ = yx - yh * hx, yy - yh * hy, yz - yh * hz
-            k = (xx * hx + xy * hy + xz * hz) * yh
-            big_a = xx * px_ + xy * py_ + xz * pz_
-            cx2, cy2, cz2 = hy * pz_ - hz * py_, hz * px_ - hx * pz_, hx * py_ - hy * px_
-            big_b = xx * cx2 + xy * cy2 + xz * cz2
-            amp = math.sqrt(big_a * big_a + big_b * big_b)
-            g = 0.5 * (d * d - l1 * l1 - l2 * l2)
-            cosv = min(max((g - k) / (amp if amp > 1e-300 else 1.0), -1.0), 1.0)
-            bendable = amp > 1e-12 * max(l1 * l2, 1e-300)
-            if hinged:
-                phi0 = math.atan2(big_b, big_a)
-                spread = 0.0 if d >= length else math.acos(cosv)
-                c1 = min(max(theta + _j_wrap(phi0 + spread), lo), hi) - theta
-                c2 = min(max(theta + _j_wrap(phi0 - spread), lo), hi) - theta
-                r1 = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c1) + big_b * math.sin(c1))
-                r2_ = l1 * l1 + l2 * l2 + 2 * (k + big_a * math.cos(c2) + big_b * math.sin(c2))
-                s1 = abs(math.sqrt(max(r1, 0.0)) - d) + 1e-9 * abs(c1)
-                s2 = abs(math.sqrt(max(r2_, 0.0)) - d) + 1e-9 * abs(c2)
-                phi = c1 if s1 <= s2 else c2
-                if not bendable:
-                    phi = 0.0
-                sp, cp = math.sin(0.5 * phi), math.cos(0.5 * phi)
-                bw, bx, by, bz = cp, hx * sp, hy * sp, hz * sp
-            else:
-                inv = 1.0 / (amp if amp > 1e-300 else 1.0)
-                c0, s0 = big_a * inv, big_b * inv
-                if d >= length:
-                    cs, ss = 1.0, 0.0
-                else:
-                    cs, ss = cosv, math.sqrt(max(1.0 - cosv * cosv, 0.0))
-                cos1, sin1 = c0 * cs - s0 * ss, s0 * cs + c0 * ss
-                cos2, sin2 = c0 * cs + s0 * ss, s0 * cs - c0 * ss
-                if not bendable:
-                    cphi, sphi = 1.0, 0.0
-                elif cos1 >= cos2:
-                    cphi, sphi = cos1, sin1
-                else:
-                    cphi, sphi = cos2, sin2
-                bw = 1.0 + cphi
-                if bw < 1e-12:
-                    bw, bx, by, bz = 0.0, hx, hy, hz
-                else:
-                    bx, by, bz = sphi * hx, sphi * hy, sphi * hz
-                bn = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
-                if bn < 1e-12:
-                    bw, bx, by, bz = 1.0, 0.0, 0.0, 0.0
-                else:
-                    bw, bx, by, bz = bw / bn, bx / bn, by / bn, bz / bn
-            nw, nx, ny, nz = _j_qmul(bw, bx, by, bz, mw, mx, my, mz)
-            nw, nx, ny, nz = _j_qmul(pmw, -pmx, -pmy, -pmz, nw, nx, ny, nz)
-            nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-            out_mid[f, 0], out_mid[f, 1], out_mid[f, 2], out_mid[f, 3] = nw / nn, nx / nn, ny / nn, nz / nn
-            ryx, ryy, ryz = _j_qrot(bw, bx, by, bz, yx, yy, yz)
-            ex, ey, ez = bx_ + ryx - ax_, by_ + ryy - ay_, bz_ + ryz - az_
-            en = math.sqrt(ex * ex + ey * ey + ez * ez)
-            if en < 1e-12:
-                if l1 < 1e-12:
-                    edx, edy, edz = 0.0, 1.0, 0.0
-                else:
-                    edx, edy, edz = xx / l1, xy / l1, xz / l1
-            else:
-                edx, edy, edz = ex / en, ey / en, ez / en
-            if dist < 1e-12 and math.sqrt(tx * tx + ty * ty + tz * tz) < 1e-12:
-                ux, uy, uz = edx, edy, edz
-            else:
-                tn = math.sqrt(tx * tx + ty * ty + tz * tz)
-                if tn < 1e-12:
-                    ux, uy, uz = edx, edy, edz
-                else:
-                    ux, uy, uz = tx / tn, ty / tn, tz / tn
-            qw, qx, qy, qz = _j_between(ex, ey, ez, ux, uy, uz)
-            sw_w, sw_x, sw_y, sw_z = 1.0, 0.0, 0.0, 0.0
-            if has_pole:
-                b1x, b1y, b1z = _j_qrot(qw, qx, qy, qz, xx, xy, xz)
-                bd = b1x * ux + b1y * uy + b1z * uz
-                mpx, mpy, mpz = b1x - bd * ux, b1y - bd * uy, b1z - bd * uz
-                ppx, ppy, ppz = pole[f, 0] - ax_, pole[f, 1] - ay_, pole[f, 2] - az_
-                pd = ppx * ux + ppy * uy + ppz * uz
-                ppx, ppy, ppz = ppx - pd * ux, ppy - pd * uy, ppz - pd * uz
-                mpn = math.sqrt(mpx * mpx + mpy * mpy + mpz * mpz)
-                ppn = math.sqrt(ppx * ppx + ppy * ppy + ppz * ppz)
-                if mpn > 1e-9 * max(l1, 1e-300) and ppn > 1e-12:
-                    crx, cry, crz = mpy * ppz - mpz * ppy, mpz * ppx - mpx * ppz, mpx * ppy - mpy * ppx
-                    w = mpn * ppn + (mpx * ppx + mpy * ppy + mpz * ppz)
-                    if w <= 1e-12 * max(mpn * ppn, 1e-300):
-                        sw_w, ap = 0.0, 1.0
-                    else:
-                        sw_w, ap = w, ux * crx + uy * cry + uz * crz
-                    sw_x, sw_y, sw_z = ap * ux, ap * uy, ap * uz
-                    sn = math.sqrt(sw_w * sw_w + sw_x * sw_x + sw_y * sw_y + sw_z * sw_z)
-                    if sn < 1e-12:
-                        sw_w, sw_x, sw_y, sw_z = 1.0, 0.0, 0.0, 0.0
-                    else:
-                        sw_w, sw_x, sw_y, sw_z = sw_w / sn, sw_x / sn, sw_y / sn, sw_z / sn
-            if twist != 0.0:
-                sp, cp = math.sin(0.5 * twist), math.cos(0.5 * twist)
-                sw_w, sw_x, sw_y, sw_z = _j_qmul(cp, ux * sp, uy * sp, uz * sp, sw_w, sw_x, sw_y, sw_z)
-            big_w, big_x, big_y, big_z = _j_qmul(sw_w, sw_x, sw_y, sw_z, qw, qx, qy, qz)
-            nw, nx, ny, nz = _j_qmul(big_w, big_x, big_y, big_z, w_r[f, 0], w_r[f, 1], w_r[f, 2], w_r[f, 3])
-            nw, nx, ny, nz = _j_qmul(w_pr[f, 0], -w_pr[f, 1], -w_pr[f, 2], -w_pr[f, 3], nw, nx, ny, nz)
-            nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-            out_root[f, 0], out_root[f, 1], out_root[f, 2], out_root[f, 3] = nw / nn, nx / nn, ny / nn, nz / nn
+            rw_, rx_, ry_, rz_, mw_, mx_, my_, mz_ = _j_two_bone_core(
+                (w_pr[f, 0], w_pr[f, 1], w_pr[f, 2], w_pr[f, 3]), (w_r[f, 0], w_r[f, 1], w_r[f, 2], w_r[f, 3]),
+                (w_pm[f, 0], w_pm[f, 1], w_pm[f, 2], w_pm[f, 3]), (w_m[f, 0], w_m[f, 1], w_m[f, 2], w_m[f, 3]),
+                (r_mid[f, 0], r_mid[f, 1], r_mid[f, 2], r_mid[f, 3]), (pa[f, 0], pa[f, 1], pa[f, 2]),
+                (pb[f, 0], pb[f, 1], pb[f, 2]), (pc[f, 0], pc[f, 1], pc[f, 2]), (tgt[f, 0], tgt[f, 1], tgt[f, 2]),
+                has_pole, (pole[f, 0], pole[f, 1], pole[f, 2]), hinged, rest_m, axis_m, lo, hi, soft, twist,
+            )  # fmt: skip
+            out_root[f, 0], out_root[f, 1], out_root[f, 2], out_root[f, 3] = rw_, rx_, ry_, rz_
+            out_mid[f, 0], out_mid[f, 1], out_mid[f, 2], out_mid[f, 3] = mw_, mx_, my_, mz_
 
     return two_bone_nb
 
@@ -520,6 +570,129 @@ def two_bone_rows(w_pr, w_r, w_pm, w_m, r_mid, a, b, c, tgt, pole, hinge, soft: 
     finally:
         nb.set_parallel_chunksize(old)
     return out_root, out_mid
+
+
+def _build_two_bone_fk(nb):
+    """Two-bone IK of whole poses: FK along the end joint's ancestor path, the two-bone step, and (optionally)
+    the copy of the pose into the output, in one pass per frame."""
+    t = nb.types
+    f8, b1, i8 = t.float64, t.boolean, t.int64
+    r1 = t.Array(f8, 1, "A", readonly=True)
+    r2 = t.Array(f8, 2, "A", readonly=True)
+    r3 = t.Array(f8, 3, "A", readonly=True)
+    ri = t.Array(i8, 1, "A", readonly=True)
+    w2 = t.Array(f8, 2, "A")
+    w3 = t.Array(f8, 3, "A")
+    sig = t.void(r3, r3, ri, i8, i8, r2, r2, b1, b1, r1, r1, f8, f8, f8, f8, b1, w3, w2, w2)
+    _jit_helpers(nb)
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def two_bone_fk_nb(rot, trans, path, ir, im, tgt, pole, has_pole, hinged, rest_m, axis_m, lo, hi, soft, twist,
+                       copy, out, out_root, out_mid):  # fmt: skip
+        n, nj, npath = rot.shape[0], rot.shape[1], path.shape[0]
+        for f in nb.prange(n):
+            # FK along the path (parents first; path[0] is a root): W_k = W_{k-1} r_k, P_k = P_{k-1} + W_{k-1} t_k
+            j = path[0]
+            ww, wx, wy, wz = rot[f, j, 0], rot[f, j, 1], rot[f, j, 2], rot[f, j, 3]
+            px, py, pz = trans[f, j, 0], trans[f, j, 1], trans[f, j, 2]
+            pr = (1.0, 0.0, 0.0, 0.0)
+            wr = pm = wm = rm = pr
+            a = b = (px, py, pz)
+            for k in range(npath):
+                j = path[k]
+                if k > 0:
+                    dx, dy, dz = _j_qrot(ww, wx, wy, wz, trans[f, j, 0], trans[f, j, 1], trans[f, j, 2])
+                    px, py, pz = px + dx, py + dy, pz + dz
+                    if k == ir:
+                        pr = (ww, wx, wy, wz)
+                    if k == im:
+                        pm = (ww, wx, wy, wz)
+                    ww, wx, wy, wz = _j_qmul(ww, wx, wy, wz, rot[f, j, 0], rot[f, j, 1], rot[f, j, 2], rot[f, j, 3])
+                if k == ir:
+                    wr, a = (ww, wx, wy, wz), (px, py, pz)
+                if k == im:
+                    wm, b = (ww, wx, wy, wz), (px, py, pz)
+                    rm = (rot[f, j, 0], rot[f, j, 1], rot[f, j, 2], rot[f, j, 3])
+            rw_, rx_, ry_, rz_, mw_, mx_, my_, mz_ = _j_two_bone_core(
+                pr, wr, pm, wm, rm, a, b, (px, py, pz), (tgt[f, 0], tgt[f, 1], tgt[f, 2]), has_pole,
+                (pole[f, 0], pole[f, 1], pole[f, 2]), hinged, rest_m, axis_m, lo, hi, soft, twist,
+            )  # fmt: skip
+            if copy:  # every input of this frame is read: the output may be the input itself
+                for j in range(nj):
+                    for c in range(4):
+                        out[f, j, c] = rot[f, j, c]
+            out_root[f, 0], out_root[f, 1], out_root[f, 2], out_root[f, 3] = rw_, rx_, ry_, rz_
+            out_mid[f, 0], out_mid[f, 1], out_mid[f, 2], out_mid[f, 3] = mw_, mx_, my_, mz_
+
+    return two_bone_fk_nb
+
+
+def two_bone_pose(rot, trans, path, ir: int, im: int, tgt, pole, hinge, soft: float, twist: float, copy: bool, out,
+                  out_root, out_mid) -> None:  # fmt: skip
+    """Two-bone IK of N whole poses through the numba kernel, in place.
+
+    ``rot`` (N, J, 4) and ``trans`` (N, J, 3) the local pose (any strides), ``path`` (P,) the joints from a root
+    down to the end joint, ``ir``/``im`` the positions of the root and mid joints in it, ``tgt``/``pole``
+    (N, 3) (pole None: none), ``hinge`` None or (rest, axis, lo, hi) of the mid's hinge.  Writes the new
+    root and mid local rotations into ``out_root``/``out_mid`` (N, 4) (views into ``out`` or separate
+    arrays) and, when ``copy``, the input pose into ``out`` (N, J, 4) first, frame by frame: ``out`` may be
+    ``rot`` itself (then ``copy`` is False)."""
+    k = _built.get("two_bone_fk")
+    if k is None:
+        k = _built["two_bone_fk"] = _build_two_bone_fk(_numba())
+    n = rot.shape[0]
+    has_pole = pole is not None
+    pole_ro = np.broadcast_to(pole if has_pole else np.zeros(3), (n, 3))
+    if hinge is None:
+        rest, axis, lo, hi = np.array([1.0, 0, 0, 0]), np.array([1.0, 0, 0]), -math.pi, math.pi
+    else:
+        rest, axis, lo, hi = hinge
+    ro = [np.broadcast_to(x, x.shape) for x in (rot, trans, np.asarray(path, dtype=np.int64), tgt)]
+    nb = _numba()
+    old = nb.set_parallel_chunksize(4096)
+    try:
+        k(ro[0], ro[1], ro[2], int(ir), int(im), ro[3], pole_ro, has_pole, hinge is not None,
+          np.broadcast_to(rest, (4,)), np.broadcast_to(axis, (3,)), float(lo), float(hi), float(soft), float(twist),
+          bool(copy), out, out_root, out_mid)  # fmt: skip
+    finally:
+        nb.set_parallel_chunksize(old)
+
+
+def _build_norm2(nb):
+    t = nb.types
+    f8 = t.float64
+    sig = t.UniTuple(f8, 3)(t.Array(f8, 2, "A", readonly=True))
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def norm2_nb(q):
+        lo, hi, total = math.inf, -math.inf, 0.0
+        for i in nb.prange(q.shape[0]):
+            v = q[i, 0] * q[i, 0] + q[i, 1] * q[i, 1] + q[i, 2] * q[i, 2] + q[i, 3] * q[i, 3]
+            lo = min(lo, v)
+            hi = max(hi, v)
+            total += v
+        return lo, hi, total
+
+    return norm2_nb
+
+
+def norm2_range(q: np.ndarray) -> tuple[float, float, float] | None:
+    """(min, max, sum) of the squared norms of the quaternions ``q`` (..., 4) in one parallel pass (the sum is
+    not finite when any value is NaN or infinite), or None below the size where numba pays off."""
+    n = q.size // 4
+    if n < 4096 or not K.numba_enabled():
+        return None
+    k = _built.get("norm2")
+    if k is None:
+        k = _built["norm2"] = _build_norm2(_numba())
+    rows = np.reshape(q, (n, 4))
+    nb = _numba()
+    old = nb.set_parallel_chunksize(8192)
+    try:
+        lo, hi, total = k(np.broadcast_to(rows, rows.shape))
+    finally:
+        nb.set_parallel_chunksize(old)
+    return float(lo), float(hi), float(total)
 
 
 def _build_ccd(nb):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import QuatrigError
+from . import _kernels
 
 
 def check_pose(skeleton, rotations, translations):
@@ -20,14 +21,7 @@ def check_pose(skeleton, rotations, translations):
         raise QuatrigError("expected rotations as numbers of shape (..., J, 4)") from None
     if rot.ndim < 2 or rot.shape[-2:] != (nj, 4):
         raise QuatrigError(f"expected rotations of shape (..., {nj}, 4) for {nj} joints, got {rot.shape}")
-    n2 = np.einsum("...i,...i->...", rot, rot)  # one pass: NaN/inf propagate, zeros show as 0
-    lo, hi = (float(n2.min()), float(n2.max())) if n2.size else (1.0, 1.0)
-    if not (np.isfinite(lo) and np.isfinite(hi)):
-        raise QuatrigError("rotations contain NaN or infinity")
-    if lo < 1e-24:
-        raise QuatrigError("rotations contain a zero quaternion")
-    if lo < 1.0 - 4e-12 or hi > 1.0 + 4e-12:  # unit input is kept bit for bit (untouched joints stay identical)
-        rot = rot / np.sqrt(n2)[..., None]
+    rot = _unit_rotations(rot)
     trans = None
     lead = rot.shape[:-2]
     if translations is not None:
@@ -43,6 +37,35 @@ def check_pose(skeleton, rotations, translations):
     return rot, trans, lead
 
 
+def distinct(a: np.ndarray) -> np.ndarray:
+    """The part of ``a`` that holds distinct values: index 0 (kept as a length-1 axis) along every axis of
+    stride 0, the axes ``np.broadcast_to`` adds.  One pose broadcast over 100,000 frames is checked once."""
+    if not any(s == 0 and k > 1 for s, k in zip(a.strides, a.shape, strict=True)):
+        return a
+    return a[tuple(slice(0, 1) if s == 0 and k > 1 else slice(None) for s, k in zip(a.strides, a.shape, strict=True))]
+
+
+def _unit_rotations(rot: np.ndarray) -> np.ndarray:
+    """``rot`` itself when every quaternion is unit to 4e-12 (kept bit for bit: untouched joints stay identical),
+    else normalized; raises on NaN, infinity or a zero quaternion.  One pass over the distinct values."""
+    d = distinct(rot)
+    n2 = _kernels.norm2_range(d)
+    if n2 is None:  # small input or no numba: one einsum pass, then min and max of the squared norms
+        sq = np.einsum("...i,...i->...", d, d)
+        n2 = (float(sq.min()), float(sq.max()), 1.0) if sq.size else (1.0, 1.0, 1.0)  # NaN propagates
+    lo, hi, total = n2
+    if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(total)):
+        if np.all(np.isfinite(d)):  # only the sum overflowed
+            total = 0.0
+        else:
+            raise QuatrigError("rotations contain NaN or infinity")
+    if lo < 1e-24:
+        raise QuatrigError("rotations contain a zero quaternion")
+    if lo < 1.0 - 4e-12 or hi > 1.0 + 4e-12:
+        return np.broadcast_to(d / np.sqrt(np.einsum("...i,...i->...", d, d))[..., None], rot.shape)
+    return rot
+
+
 def check_points(x, name: str, lead: tuple) -> np.ndarray:
     """A (..., 3) position broadcast against the poses' leading shape."""
     try:
@@ -51,8 +74,8 @@ def check_points(x, name: str, lead: tuple) -> np.ndarray:
         raise QuatrigError(f"expected {name} as numbers of shape (..., 3), got {type(x).__name__}") from None
     if a.ndim == 0 or a.shape[-1] != 3:
         raise QuatrigError(f"expected {name} of shape (..., 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise QuatrigError(f"{name} contains NaN or infinity")
+    if not np.isfinite(np.add.reduce(distinct(a), axis=None)) and not np.all(np.isfinite(a)):
+        raise QuatrigError(f"{name} contains NaN or infinity")  # one pass: a sum is finite iff every term is
     return a
 
 

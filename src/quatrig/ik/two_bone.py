@@ -15,10 +15,6 @@ from .limits import HINGE
 __all__ = ["two_bone"]
 
 
-def _is_ancestor(skeleton, a: int, b: int) -> bool:
-    return a in skeleton.ancestors(b)
-
-
 def two_bone(
     skeleton,
     rotations,
@@ -33,6 +29,7 @@ def two_bone(
     soft: float = 0.0,
     twist: float = 0.0,
     weight=1.0,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Place ``end`` at ``target`` by turning its grandparent (root) and parent (mid), analytically.
 
@@ -96,7 +93,8 @@ def two_bone(
     rj = int(sk.parents[mj]) if root is None else sk.index(root)
     if rj < 0:
         raise QuatrigError(f"two_bone: mid joint {sk.names[mj]!r} has no parent to turn")
-    if not _is_ancestor(sk, mj, e) or not _is_ancestor(sk, rj, mj):
+    path = sk.ancestors(e)[::-1] + [e]  # from the tree's root down to the end: all that FK needs
+    if mj not in path[:-1] or rj not in path[: path.index(mj)]:
         raise QuatrigError(
             f"two_bone: expected root {sk.names[rj]!r} above mid {sk.names[mj]!r} above end {sk.names[e]!r}"
         )
@@ -110,26 +108,99 @@ def two_bone(
     w = np.asarray(weight, dtype=np.float64)
     if not np.all(np.isfinite(w)) or np.any((w < 0) | (w > 1)):
         raise QuatrigError("two_bone: weight must be in [0, 1]")
+    lead = np.broadcast_shapes(lead, w.shape)
     lim = resolve_limits(sk, limits)
+    nj = len(sk)
+    out, in_place = _check_out(out, lead + (nj, 4), rot)
 
-    rot = np.broadcast_to(rot, lead + rot.shape[-2:])
-    out = np.array(rot, copy=True)
-    if trans is None:
-        trans = sk.offsets
-    world_rot, world_pos = sk.fk(rot, trans)
-    new_root, new_mid = solve_two_bone(
-        sk, rot, world_rot, world_pos, rj, mj, e, np.broadcast_to(tgt, lead + (3,)),
-        None if pl is None else np.broadcast_to(pl, lead + (3,)), lim, float(soft), float(twist),
-    )  # fmt: skip
-    if lim is not None:
-        both = np.stack([new_root, new_mid], axis=-2)
-        new_root, new_mid = _clamp_pair(lim, both, rj, mj)
-    if not np.all(w == 1.0):
+    n = math.prod(lead)
+    trans = sk.offsets if trans is None else trans
+    clamp = lim is not None and bool(np.any(lim.kind[[rj, mj]]))
+    blend = not np.all(w == 1.0)
+    hinged = lim is not None and lim.kind[mj] == HINGE
+    if _kernels.use_numba(n):
+        rot_n = np.broadcast_to(rot, lead + (nj, 4)).reshape(n, nj, 4)  # views for one broadcast pose
+        out_n = out.reshape(n, nj, 4, copy=False)
+        if clamp or blend:
+            new_root, new_mid = np.empty((n, 4)), np.empty((n, 4))
+        else:  # written straight into the output
+            new_root, new_mid = out_n[:, rj], out_n[:, mj]
+        hinge = (lim.rest[mj], lim.axis[mj], lim.twist[mj, 0], lim.twist[mj, 1]) if hinged else None
+        _kernels.two_bone_pose(
+            rot_n, np.broadcast_to(trans, lead + (nj, 3)).reshape(n, nj, 3), path, path.index(rj), path.index(mj),
+            np.broadcast_to(tgt, lead + (3,)).reshape(n, 3),
+            None if pl is None else np.broadcast_to(pl, lead + (3,)).reshape(n, 3), hinge, float(soft), float(twist),
+            not in_place, out_n, new_root, new_mid,
+        )  # fmt: skip
+        if not (clamp or blend):
+            return out
+        new_root, new_mid = new_root.reshape(lead + (4,)), new_mid.reshape(lead + (4,))
+        rot = np.broadcast_to(rot, lead + (nj, 4))
+    else:
+        rot = np.broadcast_to(rot, lead + (nj, 4))
+        frames = _path_fk(rot, np.broadcast_to(trans, lead + (nj, 3)), path, path.index(rj), path.index(mj))
+        new_root, new_mid = _solve_frames(
+            *frames, rot[..., mj, :], np.broadcast_to(tgt, lead + (3,)),
+            None if pl is None else np.broadcast_to(pl, lead + (3,)), lim, mj, float(soft), float(twist), False,
+        )  # fmt: skip
+        if not in_place:
+            out[...] = rot
+    if clamp:
+        new_root, new_mid = _clamp_pair(lim, np.stack([new_root, new_mid], axis=-2), rj, mj)
+    if blend:
         new_root = m.slerp(rot[..., rj, :], new_root, w)
         new_mid = m.slerp(rot[..., mj, :], new_mid, w)
     out[..., rj, :] = new_root
     out[..., mj, :] = new_mid
     return out
+
+
+def _check_out(out, shape: tuple, rot: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(the output array, whether it is ``rot`` itself): a new array when ``out`` is None."""
+    if out is None:
+        return np.empty(shape), False
+    if not isinstance(out, np.ndarray) or out.shape != shape:
+        found = f"shape {out.shape}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise QuatrigError(f"two_bone: expected out as an array of shape {shape}, got {found}")
+    if out.dtype != np.float64 or not out.flags.writeable:
+        state = "writable" if out.flags.writeable else "read-only"
+        raise QuatrigError(f"two_bone: expected out as a writable float64 array, got a {state} {out.dtype} one")
+    try:
+        out.reshape(math.prod(shape[:-2]), *shape[-2:], copy=False)
+    except ValueError:
+        raise QuatrigError("two_bone: out must be viewable as (N, J, 4) rows (e.g. C-contiguous)") from None
+    same = (
+        rot.shape == out.shape
+        and rot.strides == out.strides
+        and rot.__array_interface__["data"][0] == out.__array_interface__["data"][0]
+    )
+    if not same and np.may_share_memory(out, rot):
+        raise QuatrigError(
+            "two_bone: out overlaps the rotations without being them; pass out=rotations (in place) or a separate array"
+        )
+    return out, same
+
+
+def _path_fk(rot, trans, path, ir: int, im: int):
+    """World frames two-bone needs, by FK along ``path`` (a root down to the end joint) only: the world
+    rotations of the root's parent, the root, the mid's parent and the mid, the world positions of the root,
+    the mid and the end (the same steps as the numba kernel)."""
+    j = path[0]
+    wrot, pos = rot[..., j, :], trans[..., j, :]
+    pr = m.IDENTITY
+    for k, j in enumerate(path):
+        if k > 0:
+            pos = pos + m.rot(wrot, trans[..., j, :])
+            if k == ir:
+                pr = wrot
+            if k == im:
+                pm = wrot
+            wrot = m.qmul(wrot, rot[..., j, :])
+        if k == ir:
+            wr, a = wrot, pos
+        if k == im:
+            wm, b = wrot, pos
+    return pr, wr, pm, wm, a, b, pos
 
 
 def _clamp_pair(lim, both, rj, mj):
@@ -146,7 +217,10 @@ def solve_two_bone(sk, rot, world_rot, world_pos, rj, mj, e, tgt, pole, lim, sof
     w_r, w_m, w_pm = world_rot[..., rj, :], world_rot[..., mj, :], world_rot[..., pm, :]
     w_pr = world_rot[..., pr, :] if pr >= 0 else m.IDENTITY
     a, b, c = world_pos[..., rj, :], world_pos[..., mj, :], world_pos[..., e, :]
-    r_mid = rot[..., mj, :]
+    return _solve_frames(w_pr, w_r, w_pm, w_m, a, b, c, rot[..., mj, :], tgt, pole, lim, mj, soft, twist, numba)
+
+
+def _solve_frames(w_pr, w_r, w_pm, w_m, a, b, c, r_mid, tgt, pole, lim, mj, soft, twist, numba=None):
     hinged = lim is not None and lim.kind[mj] == HINGE
     lead = tgt.shape[:-1]
     n = math.prod(lead)
