@@ -170,3 +170,83 @@ def test_named_mid_and_root_with_a_twist_bone_between():
     assert np.array_equal(r[1], rot[1]) and np.array_equal(r[3], rot[3])
     with pytest.raises(QuatrigError, match="above"):
         ik.two_bone(sk, rot, "end", target, mid="root", root="mid")
+
+
+def _batch(n=600, seed=11):
+    sk = humanoid()
+    rng = np.random.default_rng(seed)
+    rot = ik._math.qnormalize(rng.normal(size=(n, len(sk), 4)) * [1, 0.3, 0.3, 0.3])
+    tg = rng.normal(size=(n, 3)) * 0.5 + [0.1, 0.3, 0]
+    pole = rng.normal(size=(n, 3))
+    return sk, rot, tg, pole
+
+
+@pytest.mark.parametrize("numba", [True, False])
+@pytest.mark.parametrize("kw", [{}, {"soft": 0.1, "twist": 0.2}, {"limits": False}, {"weight": 0.4}])
+def test_out_equals_the_allocating_call(monkeypatch, numba, kw):
+    monkeypatch.setenv("QUATRIG_NUMBA", "1" if numba else "0")
+    sk, rot, tg, pole = _batch()
+    want = ik.two_bone(sk, rot, "LeftFoot", tg, pole, **kw)
+    buf = np.full_like(rot, np.nan)
+    got = ik.two_bone(sk, rot, "LeftFoot", tg, pole, out=buf, **kw)
+    assert got is buf and np.array_equal(buf, want)
+    # one pose broadcast over the frames, into a reused buffer
+    one = np.broadcast_to(sk.rest_rotations, rot.shape)
+    assert np.array_equal(ik.two_bone(sk, one, "LeftFoot", tg, pole, out=buf, **kw),
+                          ik.two_bone(sk, one, "LeftFoot", tg, pole, **kw))  # fmt: skip
+
+
+@pytest.mark.parametrize("numba", [True, False])
+@pytest.mark.parametrize("kw", [{}, {"weight": 0.4}])
+def test_out_may_be_the_rotations_themselves(monkeypatch, numba, kw):
+    monkeypatch.setenv("QUATRIG_NUMBA", "1" if numba else "0")
+    sk, rot, tg, pole = _batch()
+    want = ik.two_bone(sk, rot, "LeftFoot", tg, pole, **kw)
+    assert not np.array_equal(want, rot)
+    work = rot.copy()
+    assert ik.two_bone(sk, work, "LeftFoot", tg, pole, out=work, **kw) is work
+    assert np.array_equal(work, want)
+
+
+def test_out_is_checked():
+    sk, rot, tg, pole = _batch(n=300)
+    for bad, msg in [
+        (np.empty((300, len(sk), 3)), "shape"),
+        (np.empty((300, len(sk), 4), np.float32), "float64"),
+        (np.broadcast_to(np.zeros(4), (300, len(sk), 4)), "writable"),
+        (np.empty((len(sk), 4, 300)).transpose(2, 0, 1)[::1], None),  # strided but viewable as rows: fine
+    ]:
+        if msg is None:
+            ik.two_bone(sk, rot, "LeftFoot", tg, out=bad)
+            continue
+        with pytest.raises(QuatrigError, match=msg):
+            ik.two_bone(sk, rot, "LeftFoot", tg, out=bad)
+    work = rot.copy()
+    shifted = np.concatenate([work, work[:1]])  # overlaps the rotations one frame off
+    with pytest.raises(QuatrigError, match="overlaps"):
+        ik.two_bone(sk, shifted[:-1], "LeftFoot", tg, out=shifted[1:])
+
+
+def test_numba_and_numpy_give_the_same_two_bone(monkeypatch):
+    sk, rot, tg, pole = _batch()
+    for kw in ({}, {"soft": 0.1, "twist": 0.3}, {"limits": False}):
+        monkeypatch.setenv("QUATRIG_NUMBA", "0")
+        b = ik.two_bone(sk, rot, "LeftFoot", tg, pole, **kw)
+        monkeypatch.setenv("QUATRIG_NUMBA", "1")
+        a = ik.two_bone(sk, rot, "LeftFoot", tg, pole, **kw)
+        assert np.allclose(np.abs(np.sum(a * b, axis=-1)), 1.0, atol=1e-12)
+
+
+def test_bad_rotations_in_a_big_batch_are_reported(monkeypatch):
+    sk, rot, tg, _ = _batch(n=2000)
+    bad = rot.copy()
+    bad[1234, 7, 2] = np.nan
+    with pytest.raises(QuatrigError, match="NaN"):
+        ik.two_bone(sk, bad, "LeftFoot", tg)
+    bad[1234, 7] = 0.0
+    with pytest.raises(QuatrigError, match="zero"):
+        ik.two_bone(sk, bad, "LeftFoot", tg)
+    scaled = rot.copy()
+    scaled[55, 3] *= 3.0  # non-unit: normalized, as if given unit
+    fixed = rot.copy()
+    assert np.allclose(ik.two_bone(sk, scaled, "LeftFoot", tg), ik.two_bone(sk, fixed, "LeftFoot", tg), atol=1e-12)

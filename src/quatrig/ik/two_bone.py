@@ -65,12 +65,16 @@ def two_bone(
         Extra turn (radians) of the limb about the root→target axis.
     weight : float or (...,) array_like in [0, 1]
         Blend (slerp) from the input rotations (0) to the solution (1).
+    out : (..., J, 4) float64 ndarray, optional
+        Written and returned instead of a new array (as ozz-animation's jobs take their output): a call
+        on a preallocated ``out`` allocates nothing per pose.  ``out`` may be ``rotations`` itself (the
+        same array: solved in place); an ``out`` that overlaps ``rotations`` otherwise is refused.
 
     Returns
     -------
     (..., J, 4) ndarray
-        New local rotations.  Unreachable targets give the limb straight toward the target; a target
-        on the root or a pole on the limb's axis give a defined pose, never NaN.
+        New local rotations (``out`` when given).  Unreachable targets give the limb straight toward the
+        target; a target on the root or a pole on the limb's axis give a defined pose, never NaN.
 
     Examples
     --------
@@ -83,6 +87,11 @@ def two_bone(
     >>> r = two_bone(sk, sk.rest_pose((5,)).rotations, "LeftFoot", np.tile(goal, (5, 1)))
     >>> r.shape
     (5, 31, 4)
+    >>> buf = np.empty((5, len(sk), 4))                  # preallocated once, reused every frame
+    >>> two_bone(sk, sk.rest_pose((5,)).rotations, "LeftFoot", np.tile(goal, (5, 1)), out=buf) is buf
+    True
+    >>> bool(np.array_equal(buf, r))
+    True
     """
     sk = skeleton
     rot, trans, lead = check_pose(sk, rotations, translations)
