@@ -89,6 +89,15 @@ def plain_fabrik(points: np.ndarray, lengths: np.ndarray, target: np.ndarray, to
     return p, max_iter
 
 
+def _ikpy_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("ikpy")
+    except Exception:
+        return ""
+
+
 def ikpy_chain(sk):
     from ikpy.chain import Chain
     from ikpy.link import OriginLink, URDFLink
@@ -127,15 +136,36 @@ def main(quick: bool = False) -> None:
     ok = (d <= 0.87) & (d >= 0.03)
     assert np.allclose(leg.world_positions(r)[ok, 2], tg[ok], atol=1e-9)
 
-    def two(numpy: bool = False):
-        run = lambda: ik.two_bone(leg, rot, "foot", tg, pole)  # noqa: E731
+    buf = np.empty((n2, 3, 4))
+
+    def two(numpy: bool = False, out=None):
+        run = lambda: ik.two_bone(leg, rot, "foot", tg, pole, out=out)  # noqa: E731
         if numpy:
             return _best(_numpy_only(run), 1)
         for _ in range(5):  # steady state: TBB's threads and the kernel's pages warm (16 ms a run)
             run()
         return _best(run, 10)
 
-    tb = [("two-bone, quatrig (numba)", n2, *two()), ("two-bone, quatrig (numpy path)", n2, *two(numpy=True))]
+    assert np.array_equal(ik.two_bone(leg, rot, "foot", tg, pole, out=buf), r)
+    tb = [
+        ("two-bone, quatrig (numba), a new array per call", n2, *two()),
+        ("two-bone, quatrig (numba), out= preallocated", n2, *two(out=buf)),
+        ("two-bone, quatrig (numpy path)", n2, *two(numpy=True)),
+    ]
+    try:
+        chain = ikpy_chain(leg)
+        k_ikpy = 5 if quick else 20
+        t0, c0 = time.perf_counter(), time.process_time()
+        errs = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for t in tg[ok][:k_ikpy]:
+                q = chain.inverse_kinematics(t)
+                errs.append(np.linalg.norm(chain.forward_kinematics(q)[:3, 3] - t))
+        tb.append((f"ikpy {_ikpy_version()} on the same leg, one target at a time (median error {np.median(errs):.0e})",
+                   k_ikpy, time.perf_counter() - t0, time.process_time() - c0))  # fmt: skip
+    except ImportError:
+        tb.append(("ikpy (not installed)", 0, float("nan"), float("nan")))
 
     # -------------------------------------------------------------- FABRIK / CCD on 10 joints
     sk = snake(10)
@@ -170,20 +200,21 @@ def main(quick: bool = False) -> None:
             for t in tg[:k_ikpy]:
                 q = chain.inverse_kinematics(t)
                 errs.append(np.linalg.norm(chain.forward_kinematics(q)[:3, 3] - t))
-        rows.append((f"ikpy {getattr(sys.modules.get('ikpy'), '__version__', '')} (median error {np.median(errs):.1e})",
+        rows.append((f"ikpy {_ikpy_version()} (median error {np.median(errs):.1e})",
                      k_ikpy, time.perf_counter() - t0, time.process_time() - c0))  # fmt: skip
     except ImportError:
         rows.append(("ikpy (not installed)", 0, float("nan"), float("nan")))
 
     def table(title, rows):
         ref = rows[0][1] / rows[0][2]
-        print(f"\n{title}")
-        print(f"{'solver':56s} {'targets':>8s} {'solves/s':>11s} {'per CPU-s':>11s} {'quatrig numba is':>17s}")
+        la = os.getloadavg()
+        print(f"\n{title}  [load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}]")
+        print(f"{'solver':78s} {'targets':>8s} {'solves/s':>11s} {'per CPU-s':>11s} {'quatrig numba is':>17s}")
         for name, n, wall, cpu in rows:
             rate, per_cpu = n / wall, n / cpu if cpu > 0 else float("nan")
-            print(f"{name:56s} {n:8d} {rate:11,.0f} {per_cpu:11,.0f} {ref / rate:15.1f}x")
+            print(f"{name:78s} {n:8d} {rate:11,.0f} {per_cpu:11,.0f} {ref / rate:15,.1f}x")
 
-    table("two-bone IK, 100,000 targets (a 2-bone leg with a pole)", tb)
+    table(f"two-bone IK, {n2:,} targets (a 2-bone leg with a pole; bar: ≥ 5 M solves/s on 2 cores)", tb)
     table(f"10-joint chain to 1e-4 of its length (FABRIK converged {conv:.1%} of random-pose targets)", rows)
     print("(per CPU-s: solves per second of CPU time, all threads: what one idle core would do)")
 
