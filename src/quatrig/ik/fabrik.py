@@ -78,18 +78,40 @@ def forward_pass(cs, want, local, offs, base_pos, base_pw, lim, lim_mask):
     return world, pos
 
 
-def backward_pass(cs, pos, offs, targets):
+def backward_pass(cs, pos, offs, targets, limited=None):
     """Positions (N, n, 3) the backward pass asks for: effectors on ``targets`` (N, K, 3), each other joint
-    on the line to its child(ren) at the bone length (centroid over a sub-base's branches)."""
+    on the line to its child(ren) at the bone length (centroid over a sub-base's branches).
+
+    ``limited`` = (world, base_pw, lim, lim_mask): joint limits inside the pass (constrained FABRIK,
+    Aristidou & Lasenby 2011, §5).  A limited joint with one child in the solve is placed so that its bone
+    points where its limit lets it: the rotation that would aim the bone at the direction FABRIK asks for
+    is built on the joint's current world rotation ``world`` (N, n, 4), expressed in its parent's current
+    frame (``base_pw`` (N, 4) for the base), clamped by the limit (cone or hinge swing and twist), and the
+    joint is put at the bone's length along the direction that clamped rotation gives.
+    """
     want = pos.copy()
     lengths = m.norm(offs)
     eff = {e: k for k, e in enumerate(cs.effectors)}
+    if limited is not None:
+        world, base_pw, lim, lim_mask = limited
     for i in range(cs.n - 1, 0, -1):
         if i in eff:
             want[:, i] = targets[:, eff[i]]
             continue
         kids = cs.kids[i]
         if not kids:
+            continue
+        if limited is not None and lim_mask[i] and len(kids) == 1:
+            c = kids[0]
+            p = cs.parent[i]
+            pw = base_pw if p < 0 else world[:, p]
+            wi = world[:, i]
+            # unconstrained, the bone would point from the joint's current position to its child's new one
+            aim = m.between(m.rot(wi, offs[:, c]), want[:, c] - pos[:, i])
+            li = m.qnormalize(m.qmul(m.qconj(pw), m.qmul(aim, wi)))
+            li = lim.clamp_joints(li[:, None, :], cs.joints[i : i + 1])[:, 0]
+            bone = m.unit(m.rot(m.qmul(pw, li), offs[:, c]))
+            want[:, i] = want[:, c] - lengths[:, c, None] * bone
             continue
         acc = np.zeros_like(pos[:, i])
         for c in kids:

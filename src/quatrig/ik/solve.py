@@ -16,6 +16,8 @@ from ._pose import check_points, check_pose, resolve_limits
 
 __all__ = ["solve", "IKResult"]
 
+_PATIENCE = 4  # limited FABRIK stops after this many iterations without a new best
+
 
 @dataclass(frozen=True)
 class IKResult:
@@ -67,6 +69,7 @@ def solve(
     tolerance: float | None = None,
     max_iterations: int = 64,
     translations=None,
+    fallback: str | None = "ccd",
 ) -> IKResult:
     """Move effectors onto world targets by turning the joints between them and a base (FABRIK or CCD).
 
@@ -88,6 +91,10 @@ def solve(
         solved.
     max_iterations : int
     translations : (..., J, 3) array_like, optional — local translations (root motion), as fk takes.
+    fallback : {'ccd', None}
+        With limits, FABRIK poses that stop short of their targets (no better pose for a few iterations)
+        are finished by CCD sweeps within the iterations left (``'ccd'``, the default); None leaves them as
+        FABRIK left them.
 
     Returns
     -------
@@ -95,11 +102,15 @@ def solve(
 
     Notes
     -----
-    FABRIK's backward pass knows no limits: with limits on, FABRIK runs at most half of ``max_iterations``
-    (an iteration that makes a pose worse is undone, and a pose stops when its error improves by less than
-    2 %), and the rest are CCD sweeps, which apply the limits joint by joint.  A single chain
-    whose target is out of reach is laid straight toward it (bone lengths never change); a target on the
-    base gives a defined pose.  Poses stop iterating when they converge or the error stops improving.
+    Limits are enforced inside every FABRIK iteration (constrained FABRIK, Aristidou & Lasenby 2011): in
+    the backward pass each limited joint is placed where its limit lets its bone point, relative to its
+    parent's current frame (swing clamped to the cone or hinge), and in the forward pass each joint's new
+    local rotation (swing and twist) is clamped before its children are placed, so every iterate is a pose
+    within the limits.  With limits, progress is not monotone: a pose keeps the best iterate and stops after
+    a few iterations without a better one; those that stopped short of the target are then finished by
+    CCD sweeps (``fallback='ccd'``), which also respect the limits.  A single chain whose target is out of
+    reach is laid straight toward it without limits (bone lengths never change); a target on the base gives
+    a defined pose.  Poses stop iterating when they converge or the error stops improving.
 
     Examples
     --------
@@ -117,6 +128,8 @@ def solve(
         raise QuatrigError(f"solve: method must be 'fabrik' or 'ccd', got {method!r}")
     if not isinstance(targets, Mapping) or not targets:
         raise QuatrigError("solve: expected targets as a non-empty mapping of joint name → position")
+    if fallback not in ("ccd", None):
+        raise QuatrigError(f"solve: fallback must be 'ccd' or None, got {fallback!r}")
     max_iterations = int(max_iterations)
     if max_iterations < 1:
         raise QuatrigError(f"solve: max_iterations must be ≥ 1, got {max_iterations}")
@@ -187,14 +200,14 @@ def solve(
     elif method == "fabrik":
         wr_s, pos_s, iters = _iterate_fabrik(cs, local, wr_s, offs, base_pos, base_pw, pos_s, tg, lim, lim_mask,
                                              tolerance, max_iterations)  # fmt: skip
-        # FABRIK's passes ignore limits: where they stall short of the target, finish with CCD sweeps
+        # limited FABRIK that stopped short of the target: finish with CCD sweeps (the documented fallback)
         err = np.max(m.norm(pos_s[:, cs.effectors] - tg), axis=1)
         rest_iter = max_iterations - iters
         redo = np.flatnonzero((err > tolerance) & (rest_iter > 0))
-        if lim_mask.any() and len(redo):
+        if fallback == "ccd" and lim_mask.any() and len(redo):
             loc = local[redo]
             w, p, it = _iterate_ccd(cs, loc, wr_s[redo], pos_s[redo], base_pw[redo], tg[redo], lim, lim_mask,
-                                    tolerance, int(rest_iter[redo].min()))  # fmt: skip
+                                    tolerance, rest_iter[redo])  # fmt: skip
             local[redo], wr_s[redo], pos_s[redo] = loc, w, p
             iters[redo] += it
     elif cs.single and not lim_mask[:-1].any() and all(q is None for q in trot) and _kernels.use_numba(n):
@@ -237,16 +250,19 @@ def _iterate_fabrik(cs, local, world, offs, base_pos, base_pw, pos, tg, lim, lim
     iters = np.zeros(n, dtype=np.int64)
     err = np.max(m.norm(pos[:, cs.effectors] - tg), axis=1)
     act = np.flatnonzero(err > tol)
-    if cs.single:
+    limited = bool(lim_mask.any())
+    straighten = cs.single and not limited  # with limits, out-of-reach targets pull the chain as far as allowed
+    if straighten:
         total = np.sum(m.norm(offs)[:, 1:], axis=1)
         far = m.norm(tg[:, 0] - base_pos) >= total
+    if limited:
+        best_err, best_local, best_world, best_pos = err.copy(), local.copy(), world.copy(), pos.copy()
+        since = np.zeros(n, dtype=np.int64)
     k = 0
-    limited = bool(lim_mask.any())
-    if limited:  # with limits FABRIK converges slowly or not at all: leave at least half to the CCD finish
-        max_iter = max(1, max_iter // 2)
     while len(act) and k < max_iter:
-        want = fabrik.backward_pass(cs, pos[act], offs[act], tg[act])
-        if cs.single:
+        lim_args = (world[act], base_pw[act], lim, lim_mask) if limited else None
+        want = fabrik.backward_pass(cs, pos[act], offs[act], tg[act], lim_args)
+        if straighten:
             f = far[act]
             if np.any(f):
                 want[f] = fabrik.straight(cs, base_pos[act][f], offs[act][f], tg[act][f, 0])
@@ -254,22 +270,24 @@ def _iterate_fabrik(cs, local, world, offs, base_pos, base_pw, pos, tg, lim, lim
         w, p = fabrik.forward_pass(cs, want, loc, offs[act], base_pos[act], base_pw[act], lim, lim_mask)
         k += 1
         new_err = np.max(m.norm(p[:, cs.effectors] - tg[act]), axis=1)
-        better = new_err <= err[act]
-        if limited:  # an iteration that made things worse is undone (the poses that stop keep their best)
+        local[act], world[act], pos[act] = loc, w, p
+        iters[act] = k
+        if limited:  # progress is not monotone: go on from each new pose, remember the best, stop after
+            better = new_err < best_err[act]  # _PATIENCE iterations without a new best
             sel = act[better]
-            local[sel], world[sel], pos[sel] = loc[better], w[better], p[better]
-            iters[act] = k
-            stalled = (err[act] - new_err) <= np.maximum(1e-6 * tol, 0.02 * new_err)
-            new_err = np.minimum(new_err, err[act])
+            best_err[sel], best_local[sel] = new_err[better], loc[better]
+            best_world[sel], best_pos[sel] = w[better], p[better]
+            since[act] = np.where(better, 0, since[act] + 1)
+            stalled = since[act] >= _PATIENCE
         else:
-            local[act], world[act], pos[act] = loc, w, p
-            iters[act] = k
             stalled = (err[act] - new_err) <= 1e-6 * tol
         err[act] = new_err
         keep = (new_err > tol) & ~stalled
-        if cs.single:
+        if straighten:
             keep &= ~far[act]
         act = act[keep]
+    if limited:
+        local[...], world[...], pos[...] = best_local, best_world, best_pos
     return world, pos, iters
 
 
@@ -286,9 +304,10 @@ def _iterate_ccd(cs, local, world, pos, base_pw, tg, lim, lim_mask, tol, max_ite
         inside[i] = False
         subtree.append(np.flatnonzero(inside))
     err = np.max(m.norm(pos[:, cs.effectors] - tg), axis=1)
-    act = np.flatnonzero(err > tol)
+    budget = np.broadcast_to(np.asarray(max_iter, dtype=np.int64), (n,))  # per pose (the fallback's rest)
+    act = np.flatnonzero((err > tol) & (budget > 0))
     k = 0
-    while len(act) and k < max_iter:
+    while len(act):
         loc, w, p = local[act], world[act], pos[act]
         ccd.sweep(cs, loc, w, p, tg[act], base_pw[act], lim, lim_mask, subtree)
         local[act], world[act], pos[act] = loc, w, p
@@ -297,5 +316,5 @@ def _iterate_ccd(cs, local, world, pos, base_pw, tg, lim, lim_mask, tol, max_ite
         new_err = np.max(m.norm(p[:, cs.effectors] - tg[act]), axis=1)
         stalled = (err[act] - new_err) <= 1e-6 * tol
         err[act] = new_err
-        act = act[(new_err > tol) & ~stalled]
+        act = act[(new_err > tol) & ~stalled & (budget[act] > k)]
     return world, pos, iters
