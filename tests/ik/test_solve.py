@@ -180,3 +180,66 @@ def test_numba_and_numpy_ccd_agree(monkeypatch):
     assert np.array_equal(a.iterations, b.iterations)
     assert np.allclose(np.abs(np.sum(a.rotations * b.rotations, axis=-1)), 1.0, atol=1e-9)
     assert np.allclose(a.error, b.error, atol=1e-9)
+
+
+def limited_snake():
+    """A 10-joint chain of random bone directions: circular cones with twist ranges, elliptical cones,
+    hinges about two different axes."""
+    sk = snake(10, seed=4)
+    specs = {}
+    for i, name in enumerate(sk.names[:-1]):
+        if i % 3 == 0:
+            specs[name] = ik.cone((0.5, 0.8), twist=(-0.3, 0.3))
+        elif i % 3 == 1:
+            specs[name] = ik.hinge([1, 0, 0] if i % 2 else [0, 0, 1], -1.2, 1.2)
+        else:
+            specs[name] = ik.cone(0.6, twist=(-0.4, 0.4))
+    lim = ik.Limits(sk, specs)
+    return sk, lim
+
+
+def limited_targets(sk, lim, k, seed):
+    """End positions of random poses within the limits: reachable without breaking them."""
+    return sk.world_positions(lim.clamp(quatrig.quat.random((k, len(sk)), rng=seed)))[:, -1]
+
+
+def test_limited_fabrik_every_iterate_within_the_limits():
+    sk, lim = limited_snake()
+    tg = limited_targets(sk, lim, 120, seed=21)
+    med = []
+    for k in (1, 2, 3, 5, 8):  # FABRIK stopped after k iterations, no CCD finish: each iterate is allowed
+        res = ik.solve(sk, None, {"j10": tg}, limits=lim, max_iterations=k, fallback=None)
+        assert lim.violations(res.rotations).max() < 1e-9, k
+        assert res.iterations.max() <= k
+        med.append(float(np.median(res.error)))
+    assert all(b < a for a, b in zip(med, med[1:], strict=False)), med  # and they get closer to the targets
+
+
+def test_limited_fabrik_alone_reaches_most_reachable_targets():
+    sk, lim = limited_snake()
+    tg = limited_targets(sk, lim, 200, seed=22)
+    alone = ik.solve(sk, None, {"j10": tg}, limits=lim, max_iterations=64, fallback=None)
+    # measured: 80-85 % within 1e-4 of the chain's length (before limits were inside the passes: 3 %)
+    assert alone.converged.mean() >= 0.7, alone.converged.mean()
+    assert np.median(alone.iterations[alone.converged]) <= 20
+    both = ik.solve(sk, None, {"j10": tg}, limits=lim, max_iterations=64)
+    assert both.converged.mean() >= 0.93, both.converged.mean()  # measured 95-99 %
+    assert np.all(both.error <= alone.error + 1e-12)  # the CCD finish only ever helps
+    assert np.array_equal(both.rotations[alone.converged], alone.rotations[alone.converged])
+    for res in (alone, both):
+        assert lim.violations(res.rotations).max() < 1e-9
+
+
+def test_limited_fabrik_out_of_reach_points_as_far_as_allowed():
+    sk, lim = limited_snake()
+    far = np.array([[30.0, 0.0, 0.0], [0.0, -25.0, 5.0]])
+    res = ik.solve(sk, None, {"j10": far}, limits=lim, fallback=None)
+    assert lim.violations(res.rotations).max() < 1e-9
+    start = np.linalg.norm(sk.world_positions()[-1] - far, axis=-1)
+    assert np.all(res.error[:, 0] < start) and not res.converged.any()
+
+
+def test_fallback_is_checked():
+    sk, lim = limited_snake()
+    with pytest.raises(QuatrigError, match="fallback"):
+        ik.solve(sk, None, {"j10": [1.0, 0, 0]}, limits=lim, fallback="jacobian")
