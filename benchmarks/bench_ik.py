@@ -54,6 +54,22 @@ def snake(n: int = 10, seed: int = 0):
     return Skeleton([f"j{i}" for i in range(n + 1)], [-1] + list(range(n)), offs)
 
 
+def snake_limits(sk):
+    """Limits on every joint of the snake but its tip: elliptical cones with a twist range, hinges about two
+    axes, circular cones (as tests/ik/test_solve.py's limited chain)."""
+    from quatrig import ik
+
+    specs = {}
+    for i, name in enumerate(sk.names[:-1]):
+        if i % 3 == 0:
+            specs[name] = ik.cone((0.5, 0.8), twist=(-0.3, 0.3))
+        elif i % 3 == 1:
+            specs[name] = ik.hinge([1, 0, 0] if i % 2 else [0, 0, 1], -1.2, 1.2)
+        else:
+            specs[name] = ik.cone(0.6, twist=(-0.4, 0.4))
+    return ik.Limits(sk, specs)
+
+
 def pose_targets(sk, k: int, seed: int) -> np.ndarray:
     import quatrig
 
@@ -117,6 +133,7 @@ def ikpy_chain(sk):
 def main(quick: bool = False) -> None:
     import warnings
 
+    import quatrig
     from quatrig import ik
     from quatrig.skeleton import Skeleton
 
@@ -220,20 +237,47 @@ def main(quick: bool = False) -> None:
 
     # -------------------------------------------------------------- iterations to tolerance
     print("\niterations to 1e-4 of the chain's length (10-joint chain, straight start, at most 100)")
-    print(f"{'targets':24s} {'method':7s} {'median':>7s} {'p90':>5s} {'max':>5s} {'fail':>6s}")
     k_it = 300 if quick else 1000
+
+    def it_row(label, method, timed_res):
+        res, wall = timed_res
+        it = res.iterations[res.converged]
+        fail = 1 - res.converged.mean()
+        med = np.median(it) if len(it) else float("nan")
+        p90 = np.percentile(it, 90) if len(it) else float("nan")
+        mx = it.max() if len(it) else 0
+        print(f"{label:24s} {method:36s} {med:7.0f} {p90:5.0f} {mx:5d} {fail:6.1%} {res.converged.size / wall:9,.0f}")
+
+    print(f"{'targets':24s} {'method':36s} {'median':>7s} {'p90':>5s} {'max':>5s} {'fail':>6s} {'solves/s':>9s}")
+
+    def timed(*a, **kw):
+        t0 = time.perf_counter()
+        res = ik.solve(*a, **kw)
+        return res, time.perf_counter() - t0
+
     for label, t in (
         ("from random poses", pose_targets(sk, k_it, 2)),
         ("uniform in reach ball", ball_targets(sk, k_it, 3)),
     ):
         for method in ("fabrik", "ccd"):
-            res = ik.solve(sk, None, {"j10": t}, method=method, max_iterations=100)
-            it = res.iterations[res.converged]
-            fail = 1 - res.converged.mean()
-            med = np.median(it) if len(it) else float("nan")
-            p90 = np.percentile(it, 90) if len(it) else float("nan")
-            mx = it.max() if len(it) else 0
-            print(f"{label:24s} {method:7s} {med:7.0f} {p90:5.0f} {mx:5d} {fail:6.1%}")
+            it_row(label, method, timed(sk, None, {"j10": t}, method=method, max_iterations=100))
+    # the same chain with limits on every joint (cones, elliptical cones, hinges), targets reachable within them
+    lim = snake_limits(sk)
+    k_lim = 150 if quick else 500
+    t = sk.world_positions(lim.clamp(quatrig.quat.random((k_lim, len(sk)), rng=4)))[:, -1]
+    label = "within limits (limited)"
+    for method, name, kw in (
+        ("fabrik", "fabrik, no limits", {"limits": False}),
+        ("ccd", "ccd, no limits", {"limits": False}),
+        ("fabrik", "fabrik + limits, FABRIK alone", {"limits": lim, "fallback": None}),
+        ("fabrik", "fabrik + limits, CCD finish (default)", {"limits": lim}),
+        ("ccd", "ccd + limits", {"limits": lim}),
+    ):
+        res = timed(sk, None, {"j10": t}, method=method, max_iterations=100, **kw)
+        if kw.get("limits") is not False:
+            assert lim.violations(res[0].rotations).max() < 1e-9
+        it_row(label, name, res)
+    print("(limited solves run the numpy path: FABRIK with limits inside both passes, no numba kernel)")
     load = os.getloadavg()
     print(f"\nload average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 
