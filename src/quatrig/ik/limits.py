@@ -420,13 +420,20 @@ class Limits:
 def _ellipse_project(pu, pv, eu, ev, iterations: int = 60):
     """Nearest point of the ellipse (x/eu)² + (y/ev)² ≤ 1 to (pu, pv); points inside come back unchanged.
 
-    Outside points solve Σ (eᵢ pᵢ / (t + eᵢ²))² = 1 for t ≥ 0 by Newton from t = 0 (monotone: the
+    Outside a circle the nearest point is radial (p · e / |p|); outside an ellipse, points solve
+    Σ (eᵢ pᵢ / (t + eᵢ²))² = 1 for t ≥ 0 by Newton from t = 0 (monotone: the
     function is convex and decreasing), x_i = eᵢ² pᵢ / (t + eᵢ²); then scaled onto the boundary.
     """
     pu, pv, eu, ev = np.broadcast_arrays(pu, pv, eu, ev)
     val = (pu / eu) ** 2 + (pv / ev) ** 2
     outside = val > 1.0 + _INSIDE_TOL
     qu, qv = pu.copy(), pv.copy()
+    circle = outside & (eu == ev)  # a circle (every circular cone, and the unused swings of hinges): radial
+    if np.any(circle):
+        x, y, a = pu[circle], pv[circle], eu[circle]
+        s = (1.0 - 1e-12) * a / np.sqrt(x * x + y * y)
+        qu[circle], qv[circle] = x * s, y * s
+        outside = outside & ~circle
     if np.any(outside):
         x, y, a, b = pu[outside], pv[outside], eu[outside], ev[outside]
         a2, b2 = a * a, b * b
