@@ -237,7 +237,17 @@ def test_numba_and_numpy_give_the_same_two_bone(monkeypatch):
         assert np.allclose(np.abs(np.sum(a * b, axis=-1)), 1.0, atol=1e-12)
 
 
-def test_bad_rotations_in_a_big_batch_are_reported(monkeypatch):
+@pytest.mark.parametrize("numba", [True, False])
+def test_bad_rotations_in_a_big_batch_are_reported(monkeypatch, numba):
+    import quatrig
+
+    monkeypatch.setenv("QUATRIG_NUMBA", "1" if numba else "0")
+    if numba and quatrig._kernels.numba_enabled():  # imported: validation takes the one-pass kernel
+        q = ik._math.qnormalize(np.random.default_rng(0).normal(size=(5000, 4)))
+        lo, hi, total = ik._kernels.norm2_range(q)
+        assert abs(lo - 1) < 1e-12 and abs(hi - 1) < 1e-12 and abs(total - 5000) < 1e-8
+        q[4321, 1] = np.inf
+        assert not np.isfinite(ik._kernels.norm2_range(q)[2])
     sk, rot, tg, _ = _batch(n=2000)
     bad = rot.copy()
     bad[1234, 7, 2] = np.nan

@@ -6,6 +6,7 @@ answers.  numba is reached only through :mod:`quatrig._kernels` (its threading-l
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -678,9 +679,10 @@ def _build_norm2(nb):
 
 def norm2_range(q: np.ndarray) -> tuple[float, float, float] | None:
     """(min, max, sum) of the squared norms of the quaternions ``q`` (..., 4) in one parallel pass (the sum is
-    not finite when any value is NaN or infinite), or None below the size where numba pays off."""
+    not finite when any value is NaN or infinite), or None below the size where numba pays off, or when numba
+    is not imported yet (validation alone never imports it)."""
     n = q.size // 4
-    if n < 4096 or not K.numba_enabled():
+    if n < 4096 or "numba" not in sys.modules or not K.numba_enabled():
         return None
     k = _built.get("norm2")
     if k is None:

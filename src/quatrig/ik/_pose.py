@@ -54,11 +54,9 @@ def _unit_rotations(rot: np.ndarray) -> np.ndarray:
         sq = np.einsum("...i,...i->...", d, d)
         n2 = (float(sq.min()), float(sq.max()), 1.0) if sq.size else (1.0, 1.0, 1.0)  # NaN propagates
     lo, hi, total = n2
-    if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(total)):
-        if np.all(np.isfinite(d)):  # only the sum overflowed
-            total = 0.0
-        else:
-            raise QuatrigError("rotations contain NaN or infinity")
+    finite = np.isfinite(lo) and np.isfinite(hi) and np.isfinite(total)
+    if not finite and not np.all(np.isfinite(d)):  # (an infinite sum of finite values is only an overflow)
+        raise QuatrigError("rotations contain NaN or infinity")
     if lo < 1e-24:
         raise QuatrigError("rotations contain a zero quaternion")
     if lo < 1.0 - 4e-12 or hi > 1.0 + 4e-12:
@@ -75,7 +73,8 @@ def check_points(x, name: str, lead: tuple) -> np.ndarray:
     if a.ndim == 0 or a.shape[-1] != 3:
         raise QuatrigError(f"expected {name} of shape (..., 3), got {a.shape}")
     if not np.isfinite(np.add.reduce(distinct(a), axis=None)) and not np.all(np.isfinite(a)):
-        raise QuatrigError(f"{name} contains NaN or infinity")  # one pass: a sum is finite iff every term is
+        # one pass: a finite sum has only finite terms; an infinite one may be an overflow, so look term by term
+        raise QuatrigError(f"{name} contains NaN or infinity")
     return a
 
 
