@@ -260,3 +260,35 @@ def test_bad_rotations_in_a_big_batch_are_reported(monkeypatch, numba):
     scaled[55, 3] *= 3.0  # non-unit: normalized, as if given unit
     fixed = rot.copy()
     assert np.allclose(ik.two_bone(sk, scaled, "LeftFoot", tg), ik.two_bone(sk, fixed, "LeftFoot", tg), atol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.sampled_from([1, 7, 300]),
+    nj=st.integers(3, 9),
+    pole=st.booleans(),
+)
+def test_out_and_in_place_on_random_trees(seed, n, nj, pole):
+    rng = np.random.default_rng(seed)
+    parents = [-1] + [int(rng.integers(0, j)) for j in range(1, nj)]
+    sk = Skeleton([f"j{j}" for j in range(nj)], parents, rng.normal(size=(nj, 3)))
+    deep = [j for j in range(nj) if len(sk.ancestors(j)) >= 2]
+    if not deep:
+        parents[2] = 1
+        parents[1] = 0
+        sk = Skeleton([f"j{j}" for j in range(nj)], parents, rng.normal(size=(nj, 3)))
+        deep = [2]
+    end = int(rng.choice(deep))
+    rot = ik._math.qnormalize(rng.normal(size=(n, nj, 4)))
+    tg = rng.normal(size=(n, 3)) * 2
+    pl = rng.normal(size=(n, 3)) if pole else None
+    want = ik.two_bone(sk, rot, end, tg, pl)
+    buf = np.full((n, nj, 4), np.nan)
+    assert ik.two_bone(sk, rot, end, tg, pl, out=buf) is buf and np.array_equal(buf, want)
+    work = rot.copy()
+    ik.two_bone(sk, work, end, tg, pl, out=work)
+    assert np.array_equal(work, want)
+    moved = [int(sk.parents[end]), int(sk.parents[sk.parents[end]])]
+    others = [j for j in range(nj) if j not in moved]
+    assert np.array_equal(want[:, others], rot[:, others])
