@@ -16,6 +16,7 @@ def test_reach_demo_data():
     hand = sk.index("LeftHand")
     err_on = np.linalg.norm(d.clip_limited.world_positions()[:, hand] - d.target, axis=1)
     assert np.median(err_on[d.times >= 1.0]) < 1e-3  # and the limited hand still follows the target
+    assert err_on[d.times >= 1.0].max() < 2e-3  # at every frame (near the chest too, where the elbow folds)
 
 
 def test_reach_demo_renders(tmp_path):

@@ -16,7 +16,8 @@ from ._pose import check_points, check_pose, resolve_limits
 
 __all__ = ["solve", "IKResult"]
 
-_PATIENCE = 4  # limited FABRIK stops after this many iterations without a new best
+_PATIENCE = 4  # limited FABRIK stops after this many iterations without a new best error...
+_PROGRESS = 0.1  # ...by this fraction below the last such best (creeping progress hands over to the CCD finish)
 
 
 @dataclass(frozen=True)
@@ -258,6 +259,7 @@ def _iterate_fabrik(cs, local, world, offs, base_pos, base_pw, pos, tg, lim, lim
     if limited:
         best_err, best_local, best_world, best_pos = err.copy(), local.copy(), world.copy(), pos.copy()
         since = np.zeros(n, dtype=np.int64)
+        mark = err.copy()
     k = 0
     while len(act) and k < max_iter:
         lim_args = (world[act], base_pw[act], lim, lim_mask) if limited else None
@@ -273,11 +275,13 @@ def _iterate_fabrik(cs, local, world, offs, base_pos, base_pw, pos, tg, lim, lim
         local[act], world[act], pos[act] = loc, w, p
         iters[act] = k
         if limited:  # progress is not monotone: go on from each new pose, remember the best, stop after
-            better = new_err < best_err[act]  # _PATIENCE iterations without a new best
+            better = new_err < best_err[act]  # _PATIENCE iterations without a new best by _PROGRESS or more
             sel = act[better]
             best_err[sel], best_local[sel] = new_err[better], loc[better]
             best_world[sel], best_pos[sel] = w[better], p[better]
-            since[act] = np.where(better, 0, since[act] + 1)
+            gain = new_err < (1.0 - _PROGRESS) * mark[act]
+            mark[act[gain]] = new_err[gain]
+            since[act] = np.where(gain, 0, since[act] + 1)
             stalled = since[act] >= _PATIENCE
         else:
             stalled = (err[act] - new_err) <= 1e-6 * tol
