@@ -219,7 +219,7 @@ def test_limited_fabrik_alone_reaches_most_reachable_targets():
     sk, lim = limited_snake()
     tg = limited_targets(sk, lim, 200, seed=22)
     alone = ik.solve(sk, None, {"j10": tg}, limits=lim, max_iterations=64, fallback=None)
-    # measured: 80-85 % within 1e-4 of the chain's length (before limits were inside the passes: 3 %)
+    # measured: ~80 % within 1e-4 of the chain's length (before limits were inside the passes: 3 %)
     assert alone.converged.mean() >= 0.7, alone.converged.mean()
     assert np.median(alone.iterations[alone.converged]) <= 20
     both = ik.solve(sk, None, {"j10": tg}, limits=lim, max_iterations=64)
