@@ -421,8 +421,9 @@ def _ellipse_project(pu, pv, eu, ev, iterations: int = 60):
     """Nearest point of the ellipse (x/eu)² + (y/ev)² ≤ 1 to (pu, pv); points inside come back unchanged.
 
     Outside a circle the nearest point is radial (p · e / |p|); outside an ellipse, points solve
-    Σ (eᵢ pᵢ / (t + eᵢ²))² = 1 for t ≥ 0 by Newton from t = 0 (monotone: the
-    function is convex and decreasing), x_i = eᵢ² pᵢ / (t + eᵢ²); then scaled onto the boundary.
+    F(t) = Σ (eᵢ pᵢ / (t + eᵢ²))² = 1 for t ≥ 0, x_i = eᵢ² pᵢ / (t + eᵢ²), by Newton on F^(-1/2) − 1 from
+    t = 0 (increasing, nearly linear and concave: monotone, a few steps even far outside); then scaled onto
+    the boundary.
     """
     pu, pv, eu, ev = np.broadcast_arrays(pu, pv, eu, ev)
     val = (pu / eu) ** 2 + (pv / ev) ** 2
@@ -438,14 +439,20 @@ def _ellipse_project(pu, pv, eu, ev, iterations: int = 60):
         x, y, a, b = pu[outside], pv[outside], eu[outside], ev[outside]
         a2, b2 = a * a, b * b
         t = np.zeros_like(x)
+        act = np.arange(len(x))  # the points still iterating
         for _ in range(iterations):
-            fu, fv = a * x / (t + a2), b * y / (t + b2)
-            f = fu * fu + fv * fv - 1.0
-            df = -2.0 * (fu * fu / (t + a2) + fv * fv / (t + b2))
-            step = np.where(df < 0, -f / np.where(df < 0, df, -1.0), 0.0)
-            t = t + np.maximum(step, 0.0)
-            if np.all(np.abs(f) < 1e-14):
+            ta, tb = t[act] + a2[act], t[act] + b2[act]
+            fu, fv = a[act] * x[act] / ta, b[act] * y[act] / tb
+            big_f = fu * fu + fv * fv
+            going = np.abs(big_f - 1.0) >= 1e-14
+            act, ta, tb, fu, fv, big_f = act[going], ta[going], tb[going], fu[going], fv[going], big_f[going]
+            if not len(act):
                 break
+            # Newton on φ(t) = F(t)^(-1/2) - 1 (nearly linear in t, concave: from the left it never overshoots)
+            d_f = -2.0 * (fu * fu / ta + fv * fv / tb)
+            phi = 1.0 / np.sqrt(big_f) - 1.0
+            d_phi = -0.5 * d_f / (big_f * np.sqrt(big_f))
+            t[act] = t[act] + np.maximum(-phi / np.where(d_phi > 0, d_phi, 1.0), 0.0)
         xu, xv = a2 * x / (t + a2), b2 * y / (t + b2)
         scale = (1.0 - 1e-12) / np.sqrt((xu / a) ** 2 + (xv / b) ** 2)
         qu[outside], qv[outside] = xu * scale, xv * scale
