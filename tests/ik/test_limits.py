@@ -202,3 +202,33 @@ def test_to_dict_round_trip(degrees):
     assert again == lim
     rot = quatrig.quat.random((20, len(sk)), rng=4)
     assert np.allclose(again.clamp(rot), lim.clamp(rot), atol=1e-12)
+
+
+def test_numba_clamp_equals_numpy(monkeypatch):
+    import quatrig
+
+    if not quatrig._kernels.numba_enabled():  # imports numba: large clamps then take the kernel
+        pytest.skip("numba not available")
+    sk = humanoid()
+    specs = {
+        "Spine": ik.cone((0.3, 0.6), twist=(-0.2, 0.5), center=(0.1, -0.05)),
+        "Chest": ik.cone(0.4, twist=(-0.3, 0.3)),
+        "Neck": ik.fixed(),
+        "LeftLowerArm": ik.hinge([0, -1, 0], 0.0, 2.6),
+        "RightLowerArm": ik.hinge([0, 1, 0], -2.0, 0.3),
+        "Head": ik.cone(np.pi, twist=(-3.0, -2.5)),
+    }
+    for lim in (ik.Limits(sk, specs), sk.limits):
+        r = quatrig.quat.random((1500, len(sk)), rng=5)
+        r[:50] = lim.rest  # at rest: kept
+        r[50:100] = lim.clamp(r[50:100])  # allowed: kept bit for bit
+        sub = np.ascontiguousarray(r[:, lim.limited])
+        assert sub.size // 4 >= 4096
+        monkeypatch.setenv("QUATRIG_NUMBA", "0")
+        want = lim.clamp_joints(sub, lim.limited)
+        monkeypatch.setenv("QUATRIG_NUMBA", "1")
+        got = lim.clamp_joints(sub, lim.limited)
+        assert np.allclose(np.abs(np.sum(got * want, axis=-1)), 1.0, atol=1e-12)
+        assert np.array_equal(got == sub, want == sub)  # the same rotations kept unchanged
+        assert np.array_equal(got[50:100], sub[50:100])
+        assert lim.violations(lim.clamp(r)).max() < 1e-9

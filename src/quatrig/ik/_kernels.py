@@ -20,6 +20,7 @@ __all__ = [
     "two_bone_rows",
     "two_bone_pose",
     "norm2_range",
+    "clamp_rows",
     "use_numba",
 ]
 
@@ -39,7 +40,7 @@ def _numba():
 
 
 # ----------------------------------------------------------------------------- per-element helpers
-# Plain functions, jitted (inline) once into module globals by _jit_helpers: kernels reach them as
+# Plain functions, jitted once into module globals by _jit_helpers: kernels reach them as
 # globals, which keeps numba's on-disk cache valid across processes (closures over dispatchers do not).
 def _py_qmul(aw, ax, ay, az, bw, bx, by, bz):
     return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
@@ -347,14 +348,27 @@ def _py_two_bone_core(pr, wr, pm, wm, rm, a, b, c, g, has_pole, pl, hinged, rest
 
 # the jitted helpers (set by _jit_helpers before any kernel compiles)
 _j_qmul = _j_qrot = _j_perp = _j_between = _j_between_unit = _j_wrap = _j_fabrik_frame = _j_two_bone_core = None
+_j_ellipse_project = _j_clamp_one = None
 
 
 def _jit_helpers(nb) -> None:
     g = globals()
     if g["_j_qmul"] is not None:
         return
-    for name in ("qmul", "qrot", "perp", "between", "between_unit", "wrap", "fabrik_frame", "two_bone_core"):
-        g["_j_" + name] = nb.njit(inline="always", cache=True)(g["_py_" + name])
+    for name in (
+        "qmul",
+        "qrot",
+        "perp",
+        "between",
+        "between_unit",
+        "wrap",
+        "fabrik_frame",
+        "two_bone_core",
+        "ellipse_project",
+        "clamp_one",
+    ):
+        g["_j_" + name] = nb.njit(cache=True)(g["_py_" + name])  # LLVM inlines them; numba's IR inlining
+        # (inline="always") made the two-bone kernel take 90 s to compile on a loaded machine, for no speed
 
 
 def _build_fabrik(nb):
@@ -695,6 +709,134 @@ def norm2_range(q: np.ndarray) -> tuple[float, float, float] | None:
     finally:
         nb.set_parallel_chunksize(old)
     return float(lo), float(hi), float(total)
+
+
+def _py_ellipse_project(pu, pv, eu, ev):
+    """Nearest point of the ellipse (x/eu)² + (y/ev)² ≤ 1 to (pu, pv), as :func:`quatrig.ik.limits._ellipse_project`."""
+    if (pu / eu) ** 2 + (pv / ev) ** 2 <= 1.0 + 1e-9:
+        return pu, pv
+    if eu == ev:
+        s = (1.0 - 1e-12) * eu / math.sqrt(pu * pu + pv * pv)
+        return pu * s, pv * s
+    a2, b2 = eu * eu, ev * ev
+    t = 0.0
+    for _ in range(60):
+        ta, tb = t + a2, t + b2
+        fu, fv = eu * pu / ta, ev * pv / tb
+        big_f = fu * fu + fv * fv
+        if abs(big_f - 1.0) < 1e-14:
+            break
+        d_f = -2.0 * (fu * fu / ta + fv * fv / tb)
+        phi = 1.0 / math.sqrt(big_f) - 1.0
+        d_phi = -0.5 * d_f / (big_f * math.sqrt(big_f))
+        t = t + max(-phi / (d_phi if d_phi > 0 else 1.0), 0.0)
+    xu, xv = a2 * pu / (t + a2), b2 * pv / (t + b2)
+    scale = (1.0 - 1e-12) / math.sqrt((xu / eu) ** 2 + (xv / ev) ** 2)
+    return xu * scale, xv * scale
+
+
+def _py_clamp_one(rw, rx, ry, rz, rest, a, u, v, kind, half, center, twist):
+    """:meth:`quatrig.ik.Limits.clamp_joints` of one rotation (kind 1 cone, 2 hinge, 3 fixed)."""
+    tol = 1e-9
+    dw, dx, dy, dz = _j_qmul(rest[0], -rest[1], -rest[2], -rest[3], rw, rx, ry, rz)
+    if dw < 0:
+        dw, dx, dy, dz = -dw, -dx, -dy, -dz
+    ta = dx * a[0] + dy * a[1] + dz * a[2]
+    tau = 2.0 * math.atan2(ta, dw)
+    tn = math.sqrt(dw * dw + (ta * a[0]) ** 2 + (ta * a[1]) ** 2 + (ta * a[2]) ** 2)
+    if tn < 1e-12:
+        tw, tx, ty, tz = 1.0, 0.0, 0.0, 0.0
+    else:
+        tw, tx, ty, tz = dw / tn, ta * a[0] / tn, ta * a[1] / tn, ta * a[2] / tn
+    sw, sx, sy, sz = _j_qmul(dw, dx, dy, dz, tw, -tx, -ty, -tz)
+    if sw < 0:
+        sw, sx, sy, sz = -sw, -sx, -sy, -sz
+    sn = math.sqrt(sx * sx + sy * sy + sz * sz)
+    theta = 2.0 * math.atan2(sn, sw)
+    k = 2.0 if sn < 1e-12 else theta / (sn if sn >= 1e-12 else 1.0)
+    s0, s1, s2 = sx * k, sy * k, sz * k
+    su = s0 * u[0] + s1 * u[1] + s2 * u[2]
+    sv = s0 * v[0] + s1 * v[1] + s2 * v[2]
+    is_cone = kind == 1
+    if is_cone:
+        pu, pv = su - center[0], sv - center[1]
+        qu, qv = _j_ellipse_project(pu, pv, half[0], half[1])
+        su2, sv2 = qu + center[0], qv + center[1]
+        swing_ok = qu == pu and qv == pv
+    else:
+        su2, sv2 = 0.0, 0.0
+        swing_ok = abs(su) + abs(sv) <= tol
+    lo, hi = twist[0], twist[1]
+    full = hi - lo >= 2 * math.pi - 1e-12
+    inside_t = full or (tau >= lo - tol and tau <= hi + tol)
+    if inside_t:
+        tau2 = min(max(tau, lo), hi)
+    else:
+        dlo = abs(math.atan2(math.sin(tau - lo), math.cos(tau - lo)))
+        dhi = abs(math.atan2(math.sin(tau - hi), math.cos(tau - hi)))
+        tau2 = lo if dlo <= dhi else hi
+    if kind == 3:
+        tau2 = 0.0
+        ok = 2.0 * math.atan2(math.sqrt(dx * dx + dy * dy + dz * dz), abs(dw)) <= tol
+    else:
+        ok = swing_ok and inside_t
+    if ok:
+        return rw, rx, ry, rz
+    e0, e1, e2 = su2 * u[0] + sv2 * v[0], su2 * u[1] + sv2 * v[1], su2 * u[2] + sv2 * v[2]
+    th = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    if th < 1e-8:
+        ke = 0.5 - th * th / 48.0
+    else:
+        ke = math.sin(0.5 * th) / th
+    h = 0.5 * tau2
+    ch, shh = math.cos(h), math.sin(h)
+    nw, nx, ny, nz = _j_qmul(math.cos(0.5 * th), e0 * ke, e1 * ke, e2 * ke, ch, a[0] * shh, a[1] * shh, a[2] * shh)
+    return _j_qmul(rest[0], rest[1], rest[2], rest[3], nw, nx, ny, nz)
+
+
+def _build_clamp(nb):
+    t = nb.types
+    f8, i8 = t.float64, t.int64
+    r1i = t.Array(i8, 1, "A", readonly=True)
+    r2 = t.Array(f8, 2, "A", readonly=True)
+    r3 = t.Array(f8, 3, "A", readonly=True)
+    w3 = t.Array(f8, 3, "A")
+    sig = t.void(r3, r2, r2, r2, r2, r1i, r2, r2, r2, w3)
+    _jit_helpers(nb)
+
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    def clamp_nb(r, rest, a, u, v, kind, half, center, twist, out):
+        n, k = r.shape[0], r.shape[1]
+        for f in nb.prange(n):
+            for j in range(k):
+                q = _j_clamp_one(r[f, j, 0], r[f, j, 1], r[f, j, 2], r[f, j, 3], rest[j], a[j], u[j], v[j], kind[j],
+                                 half[j], center[j], twist[j])  # fmt: skip
+                out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = q[0], q[1], q[2], q[3]
+
+    return clamp_nb
+
+
+def clamp_rows(r, rest, a, u, v, kind, half, center, twist) -> np.ndarray | None:
+    """:meth:`quatrig.ik.Limits.clamp_joints` of ``r`` (..., k, 4) through numba (per-joint parameters (k, ·)),
+    or None when the batch is small or numba is not imported yet."""
+    k = r.shape[-2]
+    n = r.size // 4
+    if n < 4096 or "numba" not in sys.modules or not K.numba_enabled():
+        return None
+    kern = _built.get("clamp")
+    if kern is None:
+        kern = _built["clamp"] = _build_clamp(_numba())
+    rows = np.reshape(r, (n // k, k, 4))
+    out = np.empty(rows.shape)
+    ro = [np.broadcast_to(x, x.shape) for x in (rows, rest, a, u, v, np.asarray(kind, dtype=np.int64), half, center,
+                                               twist)]  # fmt: skip
+    nb = _numba()
+    old = nb.set_parallel_chunksize(1024)
+    try:
+        kern(*ro, out)
+    finally:
+        nb.set_parallel_chunksize(old)
+    return out.reshape(r.shape)
 
 
 def _build_ccd(nb):

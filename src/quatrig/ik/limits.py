@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import QuatrigError
+from . import _kernels
 from . import _math as m
 
 __all__ = ["JointLimit", "Limits", "cone", "hinge", "fixed", "FREE", "CONE", "HINGE", "FIXED"]
@@ -385,6 +386,9 @@ class Limits:
         rest = self.rest[js]
         a, u, v = self.axis[js], self.u[js], self.v[js]
         kind = self.kind[js]
+        fast = _kernels.clamp_rows(r, rest, a, u, v, kind, self.half_angle[js], self.center[js], self.twist[js])
+        if fast is not None:  # numba, the same steps per rotation (large batches, numba already imported)
+            return fast
         d = m.qmul(m.qconj(rest), r)
         d = np.where(d[..., :1] < 0, -d, d)
         ta = m.dot(d[..., 1:], a)
