@@ -277,7 +277,7 @@ def main(quick: bool = False) -> None:
         if kw.get("limits") is not False:
             assert lim.violations(res[0].rotations).max() < 1e-9
         it_row(label, name, res)
-    print("(limited solves run the numpy path: FABRIK with limits inside both passes, no numba kernel)")
+    print("(limited solves run numpy over frames, limits inside both FABRIK passes; only large clamps use numba)")
     load = os.getloadavg()
     print(f"\nload average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 
