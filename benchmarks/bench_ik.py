@@ -54,6 +54,22 @@ def snake(n: int = 10, seed: int = 0):
     return Skeleton([f"j{i}" for i in range(n + 1)], [-1] + list(range(n)), offs)
 
 
+def snake_limits(sk):
+    """Limits on every joint of the snake but its tip: elliptical cones with a twist range, hinges about two
+    axes, circular cones (as tests/ik/test_solve.py's limited chain)."""
+    from quatrig import ik
+
+    specs = {}
+    for i, name in enumerate(sk.names[:-1]):
+        if i % 3 == 0:
+            specs[name] = ik.cone((0.5, 0.8), twist=(-0.3, 0.3))
+        elif i % 3 == 1:
+            specs[name] = ik.hinge([1, 0, 0] if i % 2 else [0, 0, 1], -1.2, 1.2)
+        else:
+            specs[name] = ik.cone(0.6, twist=(-0.4, 0.4))
+    return ik.Limits(sk, specs)
+
+
 def pose_targets(sk, k: int, seed: int) -> np.ndarray:
     import quatrig
 
@@ -89,6 +105,15 @@ def plain_fabrik(points: np.ndarray, lengths: np.ndarray, target: np.ndarray, to
     return p, max_iter
 
 
+def _ikpy_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("ikpy")
+    except Exception:
+        return ""
+
+
 def ikpy_chain(sk):
     from ikpy.chain import Chain
     from ikpy.link import OriginLink, URDFLink
@@ -108,6 +133,7 @@ def ikpy_chain(sk):
 def main(quick: bool = False) -> None:
     import warnings
 
+    import quatrig
     from quatrig import ik
     from quatrig.skeleton import Skeleton
 
@@ -127,15 +153,36 @@ def main(quick: bool = False) -> None:
     ok = (d <= 0.87) & (d >= 0.03)
     assert np.allclose(leg.world_positions(r)[ok, 2], tg[ok], atol=1e-9)
 
-    def two(numpy: bool = False):
-        run = lambda: ik.two_bone(leg, rot, "foot", tg, pole)  # noqa: E731
+    buf = np.empty((n2, 3, 4))
+
+    def two(numpy: bool = False, out=None):
+        run = lambda: ik.two_bone(leg, rot, "foot", tg, pole, out=out)  # noqa: E731
         if numpy:
             return _best(_numpy_only(run), 1)
         for _ in range(5):  # steady state: TBB's threads and the kernel's pages warm (16 ms a run)
             run()
         return _best(run, 10)
 
-    tb = [("two-bone, quatrig (numba)", n2, *two()), ("two-bone, quatrig (numpy path)", n2, *two(numpy=True))]
+    assert np.array_equal(ik.two_bone(leg, rot, "foot", tg, pole, out=buf), r)
+    tb = [
+        ("two-bone, quatrig (numba), a new array per call", n2, *two()),
+        ("two-bone, quatrig (numba), out= preallocated", n2, *two(out=buf)),
+        ("two-bone, quatrig (numpy path)", n2, *two(numpy=True)),
+    ]
+    try:
+        chain = ikpy_chain(leg)
+        k_ikpy = 5 if quick else 20
+        t0, c0 = time.perf_counter(), time.process_time()
+        errs = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for t in tg[ok][:k_ikpy]:
+                q = chain.inverse_kinematics(t)
+                errs.append(np.linalg.norm(chain.forward_kinematics(q)[:3, 3] - t))
+        tb.append((f"ikpy {_ikpy_version()} on the same leg, one target at a time (median error {np.median(errs):.0e})",
+                   k_ikpy, time.perf_counter() - t0, time.process_time() - c0))  # fmt: skip
+    except ImportError:
+        tb.append(("ikpy (not installed)", 0, float("nan"), float("nan")))
 
     # -------------------------------------------------------------- FABRIK / CCD on 10 joints
     sk = snake(10)
@@ -170,39 +217,67 @@ def main(quick: bool = False) -> None:
             for t in tg[:k_ikpy]:
                 q = chain.inverse_kinematics(t)
                 errs.append(np.linalg.norm(chain.forward_kinematics(q)[:3, 3] - t))
-        rows.append((f"ikpy {getattr(sys.modules.get('ikpy'), '__version__', '')} (median error {np.median(errs):.1e})",
+        rows.append((f"ikpy {_ikpy_version()} (median error {np.median(errs):.1e})",
                      k_ikpy, time.perf_counter() - t0, time.process_time() - c0))  # fmt: skip
     except ImportError:
         rows.append(("ikpy (not installed)", 0, float("nan"), float("nan")))
 
     def table(title, rows):
         ref = rows[0][1] / rows[0][2]
-        print(f"\n{title}")
-        print(f"{'solver':56s} {'targets':>8s} {'solves/s':>11s} {'per CPU-s':>11s} {'quatrig numba is':>17s}")
+        la = os.getloadavg()
+        print(f"\n{title}  [load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}]")
+        print(f"{'solver':78s} {'targets':>8s} {'solves/s':>11s} {'per CPU-s':>11s} {'quatrig numba is':>17s}")
         for name, n, wall, cpu in rows:
             rate, per_cpu = n / wall, n / cpu if cpu > 0 else float("nan")
-            print(f"{name:56s} {n:8d} {rate:11,.0f} {per_cpu:11,.0f} {ref / rate:15.1f}x")
+            print(f"{name:78s} {n:8d} {rate:11,.0f} {per_cpu:11,.0f} {ref / rate:15,.1f}x")
 
-    table("two-bone IK, 100,000 targets (a 2-bone leg with a pole)", tb)
+    table(f"two-bone IK, {n2:,} targets (a 2-bone leg with a pole; bar: ≥ 5 M solves/s on 2 cores)", tb)
     table(f"10-joint chain to 1e-4 of its length (FABRIK converged {conv:.1%} of random-pose targets)", rows)
     print("(per CPU-s: solves per second of CPU time, all threads: what one idle core would do)")
 
     # -------------------------------------------------------------- iterations to tolerance
     print("\niterations to 1e-4 of the chain's length (10-joint chain, straight start, at most 100)")
-    print(f"{'targets':24s} {'method':7s} {'median':>7s} {'p90':>5s} {'max':>5s} {'fail':>6s}")
     k_it = 300 if quick else 1000
+
+    def it_row(label, method, timed_res):
+        res, wall = timed_res
+        it = res.iterations[res.converged]
+        fail = 1 - res.converged.mean()
+        med = np.median(it) if len(it) else float("nan")
+        p90 = np.percentile(it, 90) if len(it) else float("nan")
+        mx = it.max() if len(it) else 0
+        print(f"{label:24s} {method:36s} {med:7.0f} {p90:5.0f} {mx:5d} {fail:6.1%} {res.converged.size / wall:9,.0f}")
+
+    print(f"{'targets':24s} {'method':36s} {'median':>7s} {'p90':>5s} {'max':>5s} {'fail':>6s} {'solves/s':>9s}")
+
+    def timed(*a, **kw):
+        t0 = time.perf_counter()
+        res = ik.solve(*a, **kw)
+        return res, time.perf_counter() - t0
+
     for label, t in (
         ("from random poses", pose_targets(sk, k_it, 2)),
         ("uniform in reach ball", ball_targets(sk, k_it, 3)),
     ):
         for method in ("fabrik", "ccd"):
-            res = ik.solve(sk, None, {"j10": t}, method=method, max_iterations=100)
-            it = res.iterations[res.converged]
-            fail = 1 - res.converged.mean()
-            med = np.median(it) if len(it) else float("nan")
-            p90 = np.percentile(it, 90) if len(it) else float("nan")
-            mx = it.max() if len(it) else 0
-            print(f"{label:24s} {method:7s} {med:7.0f} {p90:5.0f} {mx:5d} {fail:6.1%}")
+            it_row(label, method, timed(sk, None, {"j10": t}, method=method, max_iterations=100))
+    # the same chain with limits on every joint (cones, elliptical cones, hinges), targets reachable within them
+    lim = snake_limits(sk)
+    k_lim = 150 if quick else 500
+    t = sk.world_positions(lim.clamp(quatrig.quat.random((k_lim, len(sk)), rng=4)))[:, -1]
+    label = "within limits (limited)"
+    for method, name, kw in (
+        ("fabrik", "fabrik, no limits", {"limits": False}),
+        ("ccd", "ccd, no limits", {"limits": False}),
+        ("fabrik", "fabrik + limits, FABRIK alone", {"limits": lim, "fallback": None}),
+        ("fabrik", "fabrik + limits, CCD finish (default)", {"limits": lim}),
+        ("ccd", "ccd + limits", {"limits": lim}),
+    ):
+        res = timed(sk, None, {"j10": t}, method=method, max_iterations=100, **kw)
+        if kw.get("limits") is not False:
+            assert lim.violations(res[0].rotations).max() < 1e-9
+        it_row(label, name, res)
+    print("(limited solves run numpy over frames, limits inside both FABRIK passes; only large clamps use numba)")
     load = os.getloadavg()
     print(f"\nload average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 

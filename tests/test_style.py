@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from support import ROOT
 
-ruff = shutil.which("ruff")
+#: the ruff on PATH, else the one installed beside this Python (a venv used without activating it)
+ruff = shutil.which("ruff") or shutil.which("ruff", path=str(Path(sys.executable).parent))
 
 
 @pytest.mark.skipif(ruff is None, reason="ruff is not installed (pip install -e '.[test]')")
