@@ -12,11 +12,11 @@ zarr (``quatrig[data]``) and dask (``quatrig[dask]``) are imported only when use
 
 from __future__ import annotations
 
-from ._build import BuildReport, build
+from ._build import BuildReport, build, local_cluster
 from ._features import DEFAULT_FEATURES, FEATURES, root_trajectory, rot6d
 from ._open import Dataset
 from ._open import open_dataset as open  # noqa: A004 - quatrig.dataset.open(path), like zarr.open
 from ._worker import file_hash, skeleton_key
 
-__all__ = ["build", "open", "Dataset", "BuildReport", "FEATURES", "DEFAULT_FEATURES", "rot6d", "root_trajectory",
-           "file_hash", "skeleton_key"]  # fmt: skip
+__all__ = ["build", "local_cluster", "open", "Dataset", "BuildReport", "FEATURES", "DEFAULT_FEATURES", "rot6d",
+           "root_trajectory", "file_hash", "skeleton_key"]  # fmt: skip

@@ -26,14 +26,50 @@ from ..errors import FormatError, QuatrigError
 from . import _sources
 from ._features import check_features
 from ._store import Writer
-from ._worker import Task, file_hash, init_worker, process, skeleton_key
+from ._worker import (
+    WORKER_ENV,
+    Task,
+    batch_meta,
+    compute_batch,
+    file_hash,
+    init_worker,
+    process,
+    skeleton_key,
+    write_batch,
+)
 
-__all__ = ["build", "BuildReport", "FLUSH_SECONDS", "FLUSH_BYTES", "default_workers"]
+__all__ = ["build", "local_cluster", "BuildReport", "FLUSH_SECONDS", "FLUSH_BYTES", "BATCH_BYTES", "BATCH_FILES",
+           "plan_batches", "default_workers"]  # fmt: skip
 
 #: A commit (arrays, then the manifest) at least this often while results arrive, and whenever
 #: this many bytes of features wait in memory.
 FLUSH_SECONDS = 2.0
 FLUSH_BYTES = 256 << 20
+#: A task of the pool or of a cluster reads consecutive files until it has about this many bytes (less in a
+#: small build, so that every worker gets several tasks), and at most this many files.
+BATCH_BYTES = 16 << 20
+BATCH_FILES = 256
+
+
+def plan_batches(sizes: list[int], workers: int) -> list[range]:
+    """Consecutive runs of files (indices into ``sizes``, bytes per file) that make one task each.
+
+    A run closes once it holds ``min(BATCH_BYTES, total / (3 · workers))`` bytes or ``BATCH_FILES`` files.
+    Which files share a task changes nothing in the store (results are written in source order).
+
+    >>> [list(r) for r in plan_batches([5, 5, 5, 5, 30, 1], 1)]
+    [[0, 1, 2, 3], [4], [5]]
+    """
+    target = max(1, min(BATCH_BYTES, sum(sizes) // (3 * max(1, workers))))
+    out, start, acc = [], 0, 0
+    for i, size in enumerate(sizes):
+        acc += size
+        if acc >= target or i + 1 - start >= BATCH_FILES:
+            out.append(range(start, i + 1))
+            start, acc = i + 1, 0
+    if start < len(sizes):
+        out.append(range(start, len(sizes)))
+    return out
 
 
 def default_workers() -> int:
@@ -59,6 +95,15 @@ class BuildReport:
     seconds: float
     scheduler: str
     failed: list[str] = field(default_factory=list)
+    #: CPU seconds spent in the worker processes (reading, features; all their threads) and in this one
+    #: (planning, receiving, compressing, writing, committing; with workers=1 the work of both is here).
+    worker_cpu: float = 0.0
+    main_cpu: float = 0.0
+    #: Tasks run (batches of files on a pool or cluster; files in one process).
+    tasks: int = 0
+    #: Bytes of feature arrays (before compression) the workers wrote into the store, and this process.
+    bytes_by_workers: int = 0
+    bytes_here: int = 0
 
     @property
     def mb_per_s(self) -> float:
@@ -138,15 +183,11 @@ def _pool_context():
     return mp.get_context("spawn")
 
 
-def _serial(tasks: list[Task], stop: Callable[[], bool]) -> Iterator[dict]:
+def _serial(tasks: list[Task], stop: Callable[[], bool]) -> Iterator[list[dict]]:
     for t in tasks:
         if stop():
             return
-        yield process(t)
-
-
-def _pool_result(fut, timeout: float):
-    return fut.result(timeout=timeout)
+        yield [process(t)]
 
 
 def _lost(task: Task, exc: BaseException) -> dict:
@@ -157,81 +198,163 @@ def _lost(task: Task, exc: BaseException) -> dict:
             "error_type": type(exc).__name__}  # fmt: skip
 
 
-def _ordered(submit, tasks: list[Task], window: int, stop: Callable[[], bool], broken: tuple,
-             result=_pool_result) -> Iterator[dict]:  # fmt: skip
-    """Results of ``submit(task)`` futures in task order, at most ``window`` in flight."""
-    queue: deque = deque()
-    it = iter(tasks)
+class _PoolRunner:
+    """The two tasks of a batch on a process pool: compute (features into a staging file), then write."""
 
-    def push(t: Task) -> None:
+    def __init__(self, executor, stage_dir: str, store: str) -> None:
+        self.executor, self.stage_dir, self.store = executor, stage_dir, store
+        from concurrent.futures.process import BrokenProcessPool
+
+        self.broken: tuple = (BrokenProcessPool,)
+
+    def compute(self, unit):
+        return self.executor.submit(compute_batch, unit, self.stage_dir)
+
+    def probe(self, handle):
+        return handle
+
+    def write(self, handle, meta: dict, placement: dict):
+        return self.executor.submit(write_batch, meta, placement, self.store)
+
+    def wait(self, futures: list, timeout: float) -> None:
+        import concurrent.futures as cf
+
+        cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+
+    def release(self, handle) -> None:
+        handle.cancel()
+
+
+class _DaskRunner:
+    """The same on Dask: the features stay in the memory of the worker that computed them (the write task
+    runs there: Dask moves tasks to their data), only the batch's small part comes to this process."""
+
+    def __init__(self, client, store: str) -> None:
+        self.client, self.store = client, store
+        self.broken = ()
+
+    def compute(self, unit):
+        fut = self.client.submit(compute_batch, unit, None, pure=False)
+        return fut, self.client.submit(batch_meta, fut, pure=False)
+
+    def probe(self, handle):
+        return handle[1]
+
+    def write(self, handle, meta: dict, placement: dict):
+        return self.client.submit(write_batch, handle[0], placement, self.store, pure=False)
+
+    def wait(self, futures: list, timeout: float) -> None:
+        from distributed import wait
+
         try:
-            queue.append((t, submit(t)))
-        except broken as exc:
-            raise _WorkerDied(str(exc) or type(exc).__name__) from None
+            wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            pass
 
-    for t in it:
-        push(t)
-        if len(queue) >= window:
-            break
-    try:
-        while queue:
-            task, fut = queue[0]
-            while True:
-                if stop():
-                    return
-                try:
-                    res = result(fut, 0.2)
-                    break
-                except TimeoutError:
-                    continue
-                except broken as exc:
-                    raise _WorkerDied(str(exc) or type(exc).__name__) from None
-                except Exception as exc:
-                    res = _lost(task, exc)
-                    break
-            queue.popleft()
-            nxt = next(it, None)
-            if nxt is not None:
-                push(nxt)
-            yield res
-    finally:
-        for _, fut in queue:
-            fut.cancel()
+    def release(self, handle) -> None:
+        for f in handle if isinstance(handle, tuple) else (handle,):
+            f.release()
 
 
-def _dask_ordered(client, tasks: list[Task], window: int, stop: Callable[[], bool]) -> Iterator[dict]:
-    """Results of Dask tasks in task order, at most ``window`` running and ``window`` more held for order.
+def _placed(runner, writer: Writer, units: list[tuple[Task, ...]], window: int,
+            stop: Callable[[], bool]) -> Iterator[list[dict]]:  # fmt: skip
+    """Results of batches written by the workers themselves, in source order.
 
-    ``as_completed(with_results=True)`` gathers finished results in the client's I/O thread, several at a
-    time; a per-future ``result()`` costs two thread hand-offs each (and a timeout during its fetch loses
-    the value in distributed 2026.11).
+    Per batch: a compute task (read, features; the arrays stay with the worker); once its small part is here
+    and every batch before it is placed, ``writer.place`` gives it the frames that follow, and a write task
+    compresses and writes its inner chunks; the frames it shares with neighbours' chunks come back and are
+    written here, in order.  At most ``window`` batches are computing.
     """
-    from distributed import as_completed
+    computing: deque = deque()  # (unit, handle)
+    writing: deque = deque()  # (unit, handle, write future or None, meta)
+    it = iter(units)
 
-    ac = as_completed(with_results=True, raise_errors=False)
-    index: dict = {}
-    held: dict[int, dict] = {}
-    submitted = emitted = 0
+    def push() -> None:
+        u = next(it, None)
+        if u is not None:
+            try:
+                computing.append((u, runner.compute(u)))
+            except runner.broken as exc:
+                raise _WorkerDied(str(exc) or type(exc).__name__) from None
+
+    for _ in range(window):
+        push()
     try:
-        while emitted < len(tasks):
-            while submitted < len(tasks) and len(index) < window and len(held) < window:
-                fut = client.submit(process, tasks[submitted], pure=False)
-                index[fut.key] = submitted
-                ac.add(fut)
-                submitted += 1
+        while computing or writing:
             if stop():
                 return
-            if ac.has_ready():
-                for fut, res in ac.next_batch(block=False):
-                    k = index.pop(fut.key)
-                    held[k] = _lost(tasks[k], res) if isinstance(res, BaseException) else res
-            else:
-                time.sleep(0.005)
-            while emitted in held:
-                yield held.pop(emitted)
-                emitted += 1
+            moved = False
+            if writing and (writing[0][2] is None or writing[0][2].done()):
+                unit, handle, wfut, meta = writing.popleft()
+                if wfut is not None:
+                    try:
+                        edges = wfut.result()
+                    except runner.broken as exc:
+                        raise _WorkerDied(str(exc) or type(exc).__name__) from None
+                    except Exception as exc:
+                        raise QuatrigError(f"writing the features of {unit[0].path} … into the store failed "
+                                           f"({type(exc).__name__}: {exc})") from None  # fmt: skip
+                    writer.write_edges(edges)
+                    runner.release(wfut)
+                if handle is not None:
+                    runner.release(handle)
+                yield meta["results"]
+                moved = True
+            if computing and runner.probe(computing[0][1]).done():
+                unit, handle = computing.popleft()
+                try:
+                    meta = runner.probe(handle).result()
+                except runner.broken as exc:
+                    raise _WorkerDied(str(exc) or type(exc).__name__) from None
+                except Exception as exc:  # e.g. KilledWorker: this batch killed workers again and again
+                    meta = {"results": [_lost(t, exc) for t in unit], "groups": {}}
+                if meta["groups"]:
+                    placement = writer.place(meta)
+                    try:
+                        wfut = runner.write(handle, meta, placement)
+                    except runner.broken as exc:
+                        raise _WorkerDied(str(exc) or type(exc).__name__) from None
+                else:
+                    wfut = None
+                writing.append((unit, handle, wfut, meta))
+                push()
+                moved = True
+            if not moved:
+                pending = [runner.probe(computing[0][1])] if computing else []
+                if writing and writing[0][2] is not None:
+                    pending.append(writing[0][2])
+                runner.wait(pending, 0.2)
     finally:
-        ac.clear()  # drops the last references: the scheduler forgets (cancels) what is still running
+        for _, handle in computing:
+            runner.release(handle)
+        for _, handle, wfut, _ in writing:
+            for h in (wfut, handle):
+                if h is not None:
+                    runner.release(h)
+
+
+def local_cluster(workers: int | None = None, **kwargs):
+    """A Dask ``LocalCluster`` set up for builds: ``workers`` processes (default: every core) of one thread,
+    :data:`~quatrig.dataset._worker.WORKER_ENV`, and glibc's own malloc tuning.
+
+    distributed starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back to the
+    OS quickly); that also turns off glibc's adaptive mmap threshold, so every array of more than 128 KiB is
+    a fresh ``mmap`` whose pages fault in one by one: reading and FK cost 2.5-3x the CPU time they cost
+    elsewhere (measured here: 21-27 ms of CPU per MB of BVH instead of 7-9).  This cluster's workers run
+    without it.  Extra ``kwargs`` go to ``LocalCluster``.
+    """
+    import logging
+
+    import dask
+    import distributed
+
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    opts = dict(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                dashboard_address=None, silence_logs=logging.ERROR, env=dict(WORKER_ENV))  # fmt: skip
+    opts.update(kwargs)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        return distributed.LocalCluster(**opts)
 
 
 def _dask(scheduler, workers: int | None):
@@ -244,11 +367,7 @@ def _dask(scheduler, workers: int | None):
     if isinstance(scheduler, distributed.Client):
         client = scheduler
     elif scheduler == "local":
-        import logging
-
-        cluster = distributed.LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                                           processes=True, dashboard_address=None, silence_logs=logging.ERROR,
-                                           env={"NUMBA_NUM_THREADS": "1"})  # fmt: skip
+        cluster = local_cluster(workers)
         client = distributed.Client(cluster)
         closers = [client, cluster]
     elif isinstance(scheduler, str) and "://" in scheduler:
@@ -262,6 +381,10 @@ def _dask(scheduler, workers: int | None):
                            f"distributed.Client, got {scheduler!r}")  # fmt: skip
     nthreads = sum(client.nthreads().values()) or 1
     return client, closers, nthreads
+
+
+def _units(tasks: list[Task], todo: list[tuple[str, int]], workers: int) -> list[tuple[Task, ...]]:
+    return [tuple(tasks[i] for i in r) for r in plan_batches([s for _, s in todo], workers)]
 
 
 def _target(skeleton):
@@ -365,7 +488,7 @@ def build(
     KeyboardInterrupt
         After Ctrl-C (or SIGTERM), once what was done is committed.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     feats = check_features(features)
     if dtype not in ("float32", "float64"):
         raise QuatrigError(f"dtype: expected 'float32' or 'float64', got {dtype!r}")
@@ -409,8 +532,9 @@ def build(
     closers: list = []
     executor = None
     died = strict_error = None
-    processed = nbytes = 0
-    results: Iterable[dict]
+    processed = nbytes = n_units = 0
+    worker_cpu = 0.0
+    results: Iterable[list[dict]]
     with _Stop() as stop:
         try:
             if not tasks:
@@ -419,27 +543,37 @@ def build(
             elif scheduler is not None:
                 client, closers, nthreads = _dask(scheduler, workers)
                 label = f"dask ({nthreads} workers)"
-                results = _dask_ordered(client, tasks, max(8, 4 * nthreads), stop)
+                units = _units(tasks, todo, nthreads)
+                n_units = len(units)
+                results = _placed(_DaskRunner(client, str(writer.path.resolve())), writer, units, 2 * nthreads + 2,
+                                  stop)  # fmt: skip
             elif n_workers == 1 or len(tasks) < 2:
                 label = "1 process"
+                n_units = len(tasks)
                 results = _serial(tasks, stop)
             else:
                 from concurrent.futures import ProcessPoolExecutor
-                from concurrent.futures.process import BrokenProcessPool
 
                 label = f"pool of {n_workers} processes"
+                units = _units(tasks, todo, n_workers)
+                n_units = len(units)
+                stage = writer.staging_dir()
                 executor = ProcessPoolExecutor(n_workers, mp_context=_pool_context(), initializer=init_worker)
-                results = _ordered(lambda t: executor.submit(process, t), tasks, 4 * n_workers, stop,
-                                   (BrokenProcessPool,))  # fmt: skip
+                results = _placed(_PoolRunner(executor, str(stage), str(writer.path.resolve())), writer, units,
+                                  2 * n_workers + 1, stop)  # fmt: skip
             with _Bar(len(tasks), total_bytes, "quatrig batch", progress) as bar:
                 try:
-                    for res in results:
-                        writer.add(res)
-                        processed += 1
-                        nbytes += res.get("size") or 0
-                        bar.advance(res.get("size") or 0)
-                        if strict and res["status"] != "ok":
-                            strict_error = res
+                    for unit in results:
+                        for res in unit:
+                            writer.add(res)
+                            processed += 1
+                            nbytes += res.get("size") or 0
+                            worker_cpu += res.get("cpu") or 0.0
+                            bar.advance(res.get("size") or 0)
+                            if strict and res["status"] != "ok":
+                                strict_error = res
+                                break
+                        if strict_error is not None:
                             break
                         if (writer.pending_bytes >= FLUSH_BYTES
                                 or time.monotonic() - writer.last_commit >= FLUSH_SECONDS):  # fmt: skip
@@ -464,7 +598,9 @@ def build(
         path=Path(out), sources=len(paths), processed=processed, skipped=skipped,
         ok=sum(r["status"] == "ok" for r in rows), errors=sum(r["status"] == "error" for r in rows),
         pending=sum(r["status"] == "pending" for r in rows), bytes=nbytes, seconds=time.perf_counter() - t0,
-        scheduler=label, failed=[r["error"] for r in rows if r["status"] == "error"],
+        scheduler=label, failed=[r["error"] for r in rows if r["status"] == "error"], worker_cpu=worker_cpu,
+        main_cpu=time.process_time() - c0 - (worker_cpu if label == "1 process" else 0.0), tasks=n_units,
+        bytes_by_workers=writer.bytes_placed, bytes_here=writer.bytes_here,
     )  # fmt: skip
     if interrupted:
         raise KeyboardInterrupt(f"stopped: {report.pending} files pending in {out}; build again to finish")

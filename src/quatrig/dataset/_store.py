@@ -37,6 +37,8 @@ __all__ = ["MANIFEST", "FORMAT", "VERSION", "Writer", "read_manifest", "write_js
            "combine_moments", "chunk_frames"]  # fmt: skip
 
 MANIFEST = "manifest.json"
+#: Pool workers' staging files, while a build runs (see ``Writer.staging_dir``).
+STAGING = ".staging"
 FORMAT = "quatrig-dataset"
 VERSION = 1
 #: Settings that decide what is stored: a store built with other values cannot be continued.
@@ -54,11 +56,35 @@ def zarr_module():
     return zarr
 
 
+def dumps_manifest(obj) -> str:
+    """JSON text of a manifest: one line per key, and one line per row of ``rows`` (grep-able, and encoded by
+    the json module's C encoder: ``indent=`` would take its pure-Python one, ~20x slower on 2,000 rows).
+
+    >>> print(dumps_manifest({"format": "x", "rows": [{"path": "a"}, {"path": "b"}]}))
+    {"format": "x",
+    "rows": [
+    {"path": "a"},
+    {"path": "b"}
+    ]}
+    >>> import json; json.loads(dumps_manifest({"rows": []}))
+    {'rows': []}
+    """
+    parts = []
+    for k, v in obj.items():
+        key = json.dumps(k)
+        if k == "rows" and isinstance(v, list):
+            rows = ",\n".join(json.dumps(r, allow_nan=False) for r in v)
+            parts.append(f"{key}: [\n{rows}\n]" if v else f"{key}: []")
+        else:
+            parts.append(f"{key}: {json.dumps(v, allow_nan=False)}")
+    return "{" + ",\n".join(parts) + "}"
+
+
 def write_json_atomic(path: Path, obj) -> None:
     """Write JSON to a temporary file beside ``path``, flush it to disk, and move it into place."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(obj, f, indent=1, allow_nan=False)
+        f.write(dumps_manifest(obj) if isinstance(obj, dict) else json.dumps(obj, allow_nan=False))
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
@@ -134,10 +160,15 @@ class Writer:
         self.zarr = zarr_module()
         self.path = Path(path)
         self._prepare(config, overwrite)
+        shutil.rmtree(self.path / STAGING, ignore_errors=True)  # a killed build's
         self.root = self.zarr.open_group(str(self.path), mode="a", zarr_format=3)
         self._pending: list[dict] = []  # process() results received, not committed
         self._pending_bytes = 0
         self._arrays: dict[str, object] = {}
+        self._reserved: dict[str, int] = {}  # per group: frames placed for workers to write (see place())
+        #: Bytes of feature arrays (uncompressed) written by this process, and placed for workers to write.
+        self.bytes_here = 0
+        self.bytes_placed = 0
         self.last_commit = time.monotonic()
 
     # ------------------------------------------------------------------ opening
@@ -201,7 +232,8 @@ class Writer:
         """Queue one :func:`~quatrig.dataset._worker.process` result (committed by the next :meth:`flush`)."""
         self._pending.append(result)
         for c in result["clips"]:
-            self._pending_bytes += sum(a.nbytes for a in c["features"].values())
+            if c.get("features") is not None:
+                self._pending_bytes += sum(a.nbytes for a in c["features"].values())
 
     @property
     def pending_bytes(self) -> int:
@@ -218,27 +250,90 @@ class Writer:
         key = f"{gname}/{name}"
         a = self._arrays.get(key)
         if a is None:
-            try:
-                a = group[name]
-            except KeyError:
-                a = group.create_array(name, shape=(0,) + shape_tail, dtype=dtype, chunks=(chunk0,) + shape_tail,
-                                       compressors=_codec(self.zarr), fill_value=0, dimension_names=dims)  # fmt: skip
+            # every chunk is written as it is: zarr's default compares each with the fill value first (a
+            # pass over the data costing ~1/3 of the write) to skip empty ones, which motion never has
+            with self.zarr.config.set({"array.write_empty_chunks": True}):
+                try:
+                    a = group[name]
+                except KeyError:
+                    a = group.create_array(name, shape=(0,) + shape_tail, dtype=dtype,
+                                           chunks=(chunk0,) + shape_tail, compressors=_codec(self.zarr),
+                                           fill_value=0, dimension_names=dims)  # fmt: skip
             self._arrays[key] = a
         return a
+
+    def _feature_array(self, group, gname: str, name: str, tail: tuple, dtype, chunk0: int | None = None,
+                       dims: tuple | None = None):  # fmt: skip
+        if chunk0 is None:
+            chunk0 = chunk_frames(int(np.prod(tail, dtype=np.int64)) * np.dtype(dtype).itemsize)
+        if dims is None:  # a feature: frames, then joints (if any), then its components
+            last = "contact_joint" if name == "contacts" else f"{name}_c"
+            dims = ("frame",) + (("joint",) if len(tail) == 2 else ()) + (last,)
+        return self._array(group, gname, name, tail, dtype, chunk0, dims)
 
     def _append(self, group, gname: str, name: str, start: int, data: np.ndarray, chunk0: int | None = None,
                 dims: tuple | None = None) -> None:  # fmt: skip
         tail = data.shape[1:]
-        if chunk0 is None:
-            chunk0 = chunk_frames(int(np.prod(tail, dtype=np.int64)) * data.dtype.itemsize)
-        if dims is None:  # a feature: frames, then joints (if any), then its components
-            last = "contact_joint" if name == "contacts" else f"{name}_c"
-            dims = ("frame",) + (("joint",) if len(tail) == 2 else ()) + (last,)
-        a = self._array(group, gname, name, tail, data.dtype, chunk0, dims)
+        a = self._feature_array(group, gname, name, tail, data.dtype, chunk0, dims)
         stop = start + data.shape[0]
         if a.shape != (stop,) + tail:
             a.resize((stop,) + tail)
         a[start:stop] = data
+
+    # ------------------------------------------------------------------ workers writing their own frames
+    def staging_dir(self) -> Path:
+        """A folder in the store for pool workers' staging files (features between their two tasks; each
+        file lives for a moment; the folder is deleted when the build ends, or by the next build)."""
+        d = self.path / STAGING
+        d.mkdir(exist_ok=True)
+        return d
+
+    def place(self, batch: dict) -> dict:
+        """Reserve the frames of one batch of results (:func:`~quatrig.dataset._worker.compute_batch`), in
+        source order, right after the frames placed before it; grow the feature arrays to hold them.
+
+        Returns the placement a worker needs to write them (:func:`~quatrig.dataset._worker.write_batch`):
+        ``{group: {"start": frame, "chunks": {feature: frames per chunk}}}``.  Each clip of the batch gets its
+        ``start``; :meth:`flush` commits them at those frames (their features are not in memory here).
+        Placements follow one another without gaps, so the arrays are laid out exactly as when this process
+        writes everything itself: the same store whoever writes.
+        """
+        groups = self.manifest["groups"]
+        out: dict = {}
+        starts: dict[str, int] = {}
+        for res in batch["results"]:
+            for clip in res["clips"]:
+                key = clip["skeleton"]
+                self._group(key, clip)
+                if key not in starts:
+                    starts[key] = self._reserved.get(key, groups[key]["frames"])
+                    out[key] = {"start": starts[key], "chunks": {}}
+                clip["start"] = starts[key]
+                starts[key] += clip["frames"]
+        for key, info in batch["groups"].items():
+            zg = self.root.require_group(key)
+            stop = starts[key]
+            for name, (dtype, tail) in info["features"].items():
+                tail = tuple(tail)
+                self.bytes_placed += info["frames"] * int(np.prod(tail, dtype=np.int64)) * np.dtype(dtype).itemsize
+                a = self._feature_array(zg, key, name, tail, np.dtype(dtype))
+                if a.shape != (stop,) + tail:
+                    a.resize((stop,) + tail)
+                out[key]["chunks"][name] = int(a.chunks[0])
+            self._reserved[key] = stop
+        return out
+
+    def write_edges(self, edges: dict) -> None:
+        """Write the frames a worker left (``{group: {feature: [(start, frames), ...]}}``: the parts of its
+        range that share a chunk with a neighbour's), in source order, so that no chunk has two writers."""
+        for key, feats in edges.items():
+            zg = self.root.require_group(key)
+            for name, pieces in feats.items():
+                for start, data in pieces:
+                    a = self._feature_array(zg, key, name, data.shape[1:], data.dtype)
+                    a[start : start + len(data)] = data
+                    self.bytes_here += data.nbytes
+                    self.bytes_placed -= data.nbytes
 
     def flush(self) -> int:
         """Write the queued results into the arrays, then commit the manifest; returns the files committed."""
@@ -261,6 +356,10 @@ class Writer:
                 self._group(key, clip)
                 f0, s0 = cursor.get(key, (0, 0))
                 n = clip["frames"]
+                if clip.get("start") is not None:  # placed, and written by a worker
+                    if clip["start"] != f0:
+                        raise QuatrigError(f"internal: {res['path']} was placed at frame {clip['start']} of "
+                                           f"{key}, committed up to {f0}")  # fmt: skip
                 cursor[key] = (f0 + n, s0 + 1)
                 per_group.setdefault(key, []).append(clip)
                 rows.append({**base, "status": "ok", "error": None, "name": clip["name"],
@@ -273,9 +372,14 @@ class Writer:
             g = groups[key]
             zg = self.root.require_group(key)
             f0, s0 = g["frames"], g["slots"]
-            for name in features:
-                data = np.concatenate([c["features"][name] for c in clips], axis=0)
-                self._append(zg, key, name, f0, data)
+            in_memory = [c.get("features") is not None for c in clips]
+            if all(in_memory):
+                for name in features:
+                    data = np.concatenate([c["features"][name] for c in clips], axis=0)
+                    self._append(zg, key, name, f0, data)
+                    self.bytes_here += data.nbytes
+            elif any(in_memory):
+                raise QuatrigError("internal: a commit mixes clips written here and by workers")
             stops = np.cumsum([c["frames"] for c in clips]) + f0
             ranges = np.stack([stops - [c["frames"] for c in clips], stops], axis=1).astype(np.int64)
             self._append(zg, key, "clips", s0, ranges, 4096, ("clip", "start_stop"))
@@ -304,6 +408,7 @@ class Writer:
     def finish(self) -> None:
         """Flush, write the dataset statistics and the manifest copy into the Zarr attributes."""
         self.flush()
+        shutil.rmtree(self.path / STAGING, ignore_errors=True)
         from ._open import group_stats
 
         stats = group_stats(self.root, self.manifest)

@@ -17,7 +17,12 @@ import numpy as np
 
 from ..errors import FormatError, QuatrigError
 
-__all__ = ["Task", "process", "file_hash", "skeleton_key", "init_worker"]
+__all__ = ["Task", "process", "process_batch", "compute_batch", "batch_meta", "write_batch", "file_hash",
+           "skeleton_key", "init_worker", "WORKER_ENV"]  # fmt: skip
+
+#: Environment of a worker process: one thread each for numba and the BVH number scan (the pool, or the
+#: cluster, is the parallelism: threads in every worker would only contend for the same cores).
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "QUATRIG_BVH_THREADS": "1"}
 
 _HASH_BLOCK = 1 << 22
 
@@ -73,10 +78,11 @@ class Task:
 
 
 def init_worker() -> None:
-    """Pool worker set-up: one numba thread (the pool is the parallelism), Ctrl-C left to the parent."""
+    """Pool worker set-up: one thread for numba and the BVH scan (:data:`WORKER_ENV`), Ctrl-C left to the parent."""
     import signal
 
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    for k, v in WORKER_ENV.items():
+        os.environ.setdefault(k, v)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -190,7 +196,7 @@ def process(task: Task) -> dict:
         FormatError), ``error_type``, ``seconds``, and ``clips`` (a list of :func:`clip_result` dicts, one per
         animation in the file; ``multi`` says the reader returned several).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     _same_kernels_everywhere()
     out: dict = {"path": task.path, "status": "ok", "error": None, "error_type": None, "clips": [], "multi": False}
     try:
@@ -204,7 +210,143 @@ def process(task: Task) -> dict:
         out.setdefault("size", 0)
         out.setdefault("hash", None)
     out["seconds"] = time.perf_counter() - t0
+    out["cpu"] = time.process_time() - c0  # the whole worker process (all its threads)
     return out
+
+
+def process_batch(tasks: list[Task] | tuple[Task, ...]) -> list[dict]:
+    """:func:`process` on several files, in order (features in the results)."""
+    return [process(t) for t in tasks]
+
+
+# ---------------------------------------------------------------------- workers that write their own frames
+#
+# A pool or cluster task is a batch of consecutive files.  compute_batch reads them and keeps their features
+# (concatenated per skeleton group and feature, in source order) where the worker can find them again: in a
+# staging file (pool: any worker may write it) or in the returned object (Dask: the next task runs where
+# that result lives).  Only the small part of the results (rows, moments, bone offsets) goes to the process
+# that builds, which places the batch's frames right after the previous batch's (Writer.place).
+# write_batch then compresses and writes every chunk lying wholly inside the batch's frames, and returns
+# the few frames at both ends that share a chunk with a neighbour; the building process writes those, in
+# order, so no chunk ever has two writers.
+
+
+def compute_batch(tasks: list[Task] | tuple[Task, ...], stage_dir: str | None = None) -> dict:
+    """Read a batch of files; their features concatenated per group (in a staging file under ``stage_dir``,
+    or in memory when it is None).
+
+    Returns
+    -------
+    dict
+        ``results`` (:func:`process` results, each clip's ``features`` None), ``groups``
+        ``{group: {"frames": n, "features": {name: (dtype, tail shape)}}}``, and ``arrays``
+        ``{group: {name: (n, ...) ndarray}}`` or ``staged`` (the file and where each array is in it).
+    """
+    results = process_batch(tasks)
+    per_group: dict[str, list[dict]] = {}
+    for res in results:
+        for clip in res["clips"]:
+            per_group.setdefault(clip["skeleton"], []).append(clip)
+    groups, arrays = {}, {}
+    for key, clips in per_group.items():
+        names = list(clips[0]["features"])
+        arrays[key] = {n: [c["features"][n] for c in clips] for n in names}
+        first = {n: arrays[key][n][0] for n in names}
+        groups[key] = {"frames": sum(c["frames"] for c in clips),
+                       "features": {n: (a.dtype.str, a.shape[1:]) for n, a in first.items()}}  # fmt: skip
+        for c in clips:
+            c["features"] = None
+    batch: dict = {"results": results, "groups": groups}
+    if stage_dir is None:
+        batch["arrays"] = {k: {n: np.concatenate(parts) for n, parts in feats.items()} for k, feats in arrays.items()}
+        return batch
+    if not groups:
+        return batch
+    import tempfile
+
+    fd, path = tempfile.mkstemp(prefix="batch-", suffix=".raw", dir=stage_dir)
+    where: dict = {}
+    with os.fdopen(fd, "wb") as f:
+        offset = 0
+        for key, feats in arrays.items():
+            where[key] = {}
+            for name, parts in feats.items():
+                where[key][name] = offset
+                for a in parts:
+                    f.write(memoryview(np.ascontiguousarray(a)).cast("B"))
+                    offset += a.nbytes
+    batch["staged"] = {"path": path, "offsets": where}
+    return batch
+
+
+def batch_meta(batch: dict) -> dict:
+    """The batch without its arrays (what the building process needs to place it)."""
+    return {k: v for k, v in batch.items() if k != "arrays"}
+
+
+def _batch_arrays(batch: dict) -> dict:
+    if "arrays" in batch:
+        return batch["arrays"]
+    staged = batch.get("staged")
+    out: dict = {}
+    for key, info in batch["groups"].items():
+        out[key] = {}
+        for name, (dtype, tail) in info["features"].items():
+            out[key][name] = np.memmap(staged["path"], dtype=np.dtype(dtype), mode="r",
+                                       offset=staged["offsets"][key][name], shape=(info["frames"], *tail))  # fmt: skip
+    return out
+
+
+def write_batch(batch: dict, placement: dict, store: str) -> dict:
+    """Compress and write the chunks wholly inside the batch's frames; returns the frames left at both ends.
+
+    Parameters
+    ----------
+    batch : a :func:`compute_batch` result (its arrays, in memory or staged)
+    placement : ``{group: {"start": frame, "chunks": {feature: frames per chunk}}}`` (``Writer.place``)
+    store : path of the store
+
+    Returns
+    -------
+    dict ``{group: {feature: [(start frame, (n, ...) ndarray), ...]}}``: the frames that share a chunk with
+    the batch before or after, for the building process to write.
+    """
+    from ._store import zarr_module
+
+    zarr = zarr_module()
+    try:
+        import numcodecs.blosc
+
+        numcodecs.blosc.set_nthreads(1)  # one worker, one core
+    except (ImportError, AttributeError):  # pragma: no cover - another numcodecs
+        pass
+    arrays = _batch_arrays(batch)
+    edges: dict = {}
+    try:
+        with zarr.config.set({"array.write_empty_chunks": True}):
+            for key, info in placement.items():
+                f0 = int(info["start"])
+                edges[key] = {}
+                for name, c in info["chunks"].items():
+                    data = arrays[key][name]
+                    n = len(data)
+                    lo, hi = -(-f0 // c) * c, (f0 + n) // c * c
+                    if lo < hi:
+                        a = zarr.open_array(store, path=f"{key}/{name}", mode="r+", zarr_format=3)
+                        a[lo:hi] = data[lo - f0 : hi - f0]
+                        pieces = [(f0, data[: lo - f0]), (hi, data[hi - f0 :])]
+                    else:
+                        pieces = [(f0, data)]
+                    edges[key][name] = [(s, np.array(p)) for s, p in pieces if len(p)]
+    finally:
+        staged = batch.get("staged")
+        if staged:
+            del arrays
+            try:
+                os.unlink(staged["path"])
+            except OSError:
+                pass
+    return edges
 
 
 def _error_text(exc: BaseException, path: str) -> str:

@@ -347,11 +347,16 @@ def token_spans(data: bytes, start: int, stop: int, wanted: np.ndarray) -> tuple
 
 
 def _threads() -> int:
+    """Threads of the chunked scan: the cores this process may use (at most MAX_THREADS), or
+    ``QUATRIG_BVH_THREADS`` when set (1: scan on the calling thread only, as a process pool's workers want)."""
     if "threads" not in _state:
         try:
             n = len(os.sched_getaffinity(0))
         except (AttributeError, OSError):  # pragma: no cover - not Linux
             n = os.cpu_count() or 1
+        env = os.environ.get("QUATRIG_BVH_THREADS", "").strip()
+        if env.isdigit() and int(env) >= 1:
+            n = int(env)
         _state["threads"] = max(1, min(MAX_THREADS, n))
     return _state["threads"]
 

@@ -229,7 +229,10 @@ def read(path_or_text, *, strict: bool = True, scale: float = 1.0, name: str | N
     }
     fps = 1.0 / h.frame_time if h.frame_time > 0 else 30.0
     clip_name = name if name is not None else (p.stem if p is not None else "")
-    return FrameClip(sk, rot, trans, fps=fps, name=clip_name, metadata={"bvh": meta})
+    if scale != 1.0:  # a scale can overflow a finite value: let the constructor check
+        return FrameClip(sk, rot, trans, fps=fps, name=clip_name, metadata={"bvh": meta})
+    # the pose kernels give unit, sign-continuous rotations; the values (so the translations) were checked finite
+    return FrameClip._trusted(sk, rot, trans, fps=fps, name=clip_name, metadata={"bvh": meta})
 
 
 def _motion_values(data: bytes, loc: Locator, h: Header, c: int, strict: bool) -> np.ndarray:

@@ -1,0 +1,95 @@
+"""Pool and Dask workers compress and write the chunks inside their batches' frames themselves (the building
+process writes only the frames that share a chunk with a neighbour batch): the store is the one this process
+writes alone, bit for bit, whatever the chunking and batching; tasks are batches of files."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+from dataset_helpers import assert_same_store, child_env
+from hypothesis import given
+from hypothesis import strategies as st
+
+from quatrig import dataset
+from quatrig.dataset import _build
+
+FEW = ["local_rotations", "world_positions", "root"]
+
+
+@pytest.fixture
+def small_chunks(monkeypatch):
+    """16 frames per chunk (decided by the building process, passed to the workers): most chunks of a batch
+    lie wholly inside it, so the workers write them, and many batch ends share a chunk."""
+    import quatrig.dataset._store as store
+
+    monkeypatch.setattr(store, "chunk_frames", lambda bytes_per_frame, target=1 << 20: 16)
+
+
+@pytest.fixture
+def sources(humanoid_set):
+    return humanoid_set["files"][:80]  # 3 of them broken
+
+
+@pytest.fixture
+def one(small_chunks, sources, tmp_path):
+    out = tmp_path / "one.zarr"
+    report = dataset.build(sources, out, FEW, workers=1)
+    assert report.bytes_by_workers == 0 and report.bytes_here > 0
+    return out
+
+
+def _chunks(path) -> set[int]:
+    import zarr
+
+    root = zarr.open_group(str(path), mode="r")
+    return {arr.chunks[0] for _, g in root.groups() for name, arr in g.arrays() if name in FEW}
+
+
+def test_pool_workers_write_their_chunks_and_the_store_is_the_same(one, sources, tmp_path):
+    out = tmp_path / "pool.zarr"
+    report = dataset.build(sources, out, FEW, workers=2)
+    assert report.scheduler.startswith("pool of 2") and report.tasks > 2
+    assert_same_store(one, out)
+    assert _chunks(out) == _chunks(one) == {16}
+    written = report.bytes_by_workers + report.bytes_here
+    assert report.bytes_by_workers > 0.6 * written  # the workers wrote most frames; here only batch ends
+    assert not (out / ".staging").exists()  # staging files are gone
+
+
+def test_dask_workers_write_where_their_features_are(one, sources, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with dataset.local_cluster(2) as cluster, distributed.Client(cluster) as client:
+        env = client.run(lambda: {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "NUMBA_NUM_THREADS",
+                                                                 "QUATRIG_BVH_THREADS")})  # fmt: skip
+        assert list(env.values()) == [{"MALLOC_TRIM_THRESHOLD_": None, "NUMBA_NUM_THREADS": "1",
+                                       "QUATRIG_BVH_THREADS": "1"}] * 2  # fmt: skip
+        out = tmp_path / "dask.zarr"
+        report = dataset.build(sources, out, FEW, scheduler=client)
+        assert client.status == "running"  # a client passed in stays open
+    assert report.scheduler == "dask (2 workers)" and report.tasks > 2
+    assert_same_store(one, out)
+    assert report.bytes_by_workers > 0.6 * (report.bytes_by_workers + report.bytes_here)
+
+
+@given(st.lists(st.integers(0, 5000), max_size=60), st.integers(1, 8))
+def test_batches_are_consecutive_runs_of_files(sizes, workers):
+    runs = _build.plan_batches(sizes, workers)
+    assert [i for r in runs for i in r] == list(range(len(sizes)))  # every file once, in order
+    target = max(1, min(_build.BATCH_BYTES, sum(sizes) // (3 * workers)))
+    for r in runs[:-1]:  # each closes as soon as it holds the target (or the most files)
+        got = sum(sizes[i] for i in r)
+        assert len(r) == _build.BATCH_FILES or (got >= target and got - sizes[r[-1]] < target)
+
+
+def test_bvh_scan_threads_follow_the_environment():
+    code = "from quatrig.io.bvh import _numbers; print(_numbers._threads())"
+    one = subprocess.run([sys.executable, "-c", code], env=child_env(QUATRIG_BVH_THREADS="1"), capture_output=True,
+                         text=True, check=True)  # fmt: skip
+    assert one.stdout.strip() == "1"
+    env = child_env()
+    env.pop("QUATRIG_BVH_THREADS", None)
+    default = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert int(default.stdout) == max(1, min(4, len(os.sched_getaffinity(0))))
