@@ -119,6 +119,13 @@ def _noop(x):
     return x
 
 
+def _own_cpu() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def _warm_up(path):
     from quatrig.dataset._worker import Task, process
 
@@ -182,15 +189,24 @@ def main(argv=None) -> list[dict]:
         paths, total = generate(workdir, args.files, int(args.gb * 1e9), args.takes)
         n, mb = len(paths), total / 1e6
 
-        def run(mode: str, **kw) -> None:
-            out = workdir / f"{mode.split()[0]}.zarr"
-            t0 = time.perf_counter()
+        def run(mode: str, worker_cpu=None, **kw) -> None:
+            out = workdir / f"{mode.split()[0]}-{len(rows)}.zarr"
+            w0 = worker_cpu() if worker_cpu else 0.0
+            t0, c0 = time.perf_counter(), time.process_time()
             rep = qd.build(workdir / "files", out, progress=False, **kw)
-            dt = time.perf_counter() - t0
+            dt, here = time.perf_counter() - t0, time.process_time() - c0
             assert rep.ok == n and rep.errors == 0, rep
+            # CPU seconds: this process (all its threads; with workers=1 everything), and the worker processes
+            # (the pool: what its tasks measured; Dask: the worker processes' own rusage, their overhead included)
+            work = worker_cpu() - w0 if worker_cpu else (0.0 if rep.scheduler == "1 process" else rep.worker_cpu)
             store = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
-            rows.append({"mode": mode, "files": n, "mb": mb, "s": dt, "store_mb": store / 1e6})
-            print(f"  {mode:<34} {dt:7.1f} s  {n / dt:7.1f} files/s  {mb / dt:7.1f} MB/s   (load {load_average()})")
+            share = rep.bytes_by_workers / max(1, rep.bytes_by_workers + rep.bytes_here)
+            rows.append({"mode": mode, "files": n, "mb": mb, "s": dt, "store_mb": store / 1e6, "cpu_here": here,
+                         "cpu_workers": work, "tasks": rep.tasks, "by_workers": share})  # fmt: skip
+            print(f"  {mode:<40} {dt:7.1f} s  {n / dt:7.1f} files/s  {mb / dt:7.1f} MB/s   CPU ms/MB: here "
+                  f"{here * 1e3 / mb:5.1f}, workers {work * 1e3 / mb:5.1f}; {(here + work) / dt:.2f} cores busy; "
+                  f"{rep.tasks} tasks; workers wrote {rows[-1]['by_workers']:.0%} of the arrays   "
+                  f"(load {load_average()})")  # fmt: skip
             shutil.rmtree(out)
 
         print(f"{n} files, {mb:.0f} MB; default features, float32")
@@ -208,22 +224,24 @@ def main(argv=None) -> list[dict]:
                 print("  dask: distributed not installed")
             else:
                 t0 = time.perf_counter()
-                cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                                   dashboard_address=None, silence_logs=logging.ERROR,
-                                                   env={"NUMBA_NUM_THREADS": "1"})  # fmt: skip
+                cluster = qd.local_cluster(2, silence_logs=logging.ERROR)
                 client = distributed.Client(cluster)
                 start = time.perf_counter() - t0
                 stream, single = dask_overhead(client)
                 t0 = time.perf_counter()
                 client.run(_warm_up, paths[0])  # imports and numba's cached kernels in every worker
                 warm = time.perf_counter() - t0
-                run("quatrig, Dask LocalCluster (2 workers)", scheduler=client)
+                run("quatrig, Dask LocalCluster (2 workers)", scheduler=client,
+                    worker_cpu=lambda: sum(client.run(_own_cpu).values()))  # fmt: skip
                 client.close()
                 cluster.close()
                 per_file = rows[-1]["s"] / n * 1e3
+                tasks = rows[-1]["tasks"]
                 extra = (f"Dask: LocalCluster start-up {start:.1f} s and worker warm-up {warm:.1f} s (not in the row); "
                          f"per-task overhead {stream:.2f} ms in a stream of no-op tasks, {single:.1f} ms for one "
-                         f"round trip; {per_file:.1f} ms of wall time per file in the build")  # fmt: skip
+                         f"round trip; the build ran {tasks} batches of files (3 tasks each: compute, its small part, "
+                         f"write: ~{3 * tasks * stream / 1e3:.2f} s of overhead in all); {per_file:.1f} ms of wall "
+                         f"time per file")  # fmt: skip
         if "writer" not in skip:
             bvh_rate, arr_rate = writer_rate(paths[:24], workdir / "writer.zarr")
             extra_writer = (f"The writer alone (this process: concatenate, lz4 + bitshuffle, write, commit): "
@@ -249,12 +267,16 @@ def main(argv=None) -> list[dict]:
                 print(f"  {name:<34} {kmb:.1f} MB in {dt:.1f} s → {rate:.2f} MB/s")
         one = next((r["s"] for r in rows if r["mode"].endswith("1 process") and r["mode"].startswith("quatrig")), None)
         print()
-        print(f"| mode | files | MB | seconds | files/s | MB/s | × one process |  (load average {load_average()})")
-        print("|---|---:|---:|---:|---:|---:|---:|")
+        print(f"| mode | files | MB | seconds | files/s | MB/s | × one process | CPU ms/MB here + workers "
+              f"| cores busy |  (load average {load_average()})")  # fmt: skip
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in rows:
             ratio = f"{one / r['s']:.2f}" if one else "-"
+            cpu = (f"{r['cpu_here'] * 1e3 / r['mb']:.1f} + {r['cpu_workers'] * 1e3 / r['mb']:.1f}"
+                   if "cpu_here" in r else "-")  # fmt: skip
+            busy = f"{(r['cpu_here'] + r['cpu_workers']) / r['s']:.2f}" if "cpu_here" in r else "-"
             print(f"| {r['mode']} | {r['files']} | {r['mb']:.0f} | {r['s']:.1f} | {r['files'] / r['s']:.1f} | "
-                  f"{r['mb'] / r['s']:.1f} | {ratio} |")  # fmt: skip
+                  f"{r['mb'] / r['s']:.1f} | {ratio} | {cpu} | {busy} |")  # fmt: skip
         if extra or extra_writer:
             print()
             print("\n".join(x for x in (extra, extra_writer) if x))

@@ -137,6 +137,7 @@ def test_a_killed_pool_worker_stops_the_build_cleanly(humanoid_set, store64, tmp
     import quatrig.dataset._build as b
 
     monkeypatch.setattr(b, "FLUSH_SECONDS", 0.0)
+    monkeypatch.setattr(b, "BATCH_FILES", 4)  # 20 tasks: the build is still running when the killer strikes
     src = humanoid_set["files"][:80]
     out = tmp_path / "w.zarr"
     killed = []

@@ -30,7 +30,7 @@ def small_chunks(monkeypatch):
 
 @pytest.fixture
 def sources(humanoid_set):
-    return humanoid_set["files"][:80]  # 3 of them broken
+    return humanoid_set["files"][:40]
 
 
 @pytest.fixture

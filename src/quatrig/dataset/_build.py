@@ -288,13 +288,14 @@ def _placed(runner, writer: Writer, units: list[tuple[Task, ...]], window: int,
                 unit, handle, wfut, meta = writing.popleft()
                 if wfut is not None:
                     try:
-                        edges = wfut.result()
+                        written = wfut.result()
                     except runner.broken as exc:
                         raise _WorkerDied(str(exc) or type(exc).__name__) from None
                     except Exception as exc:
                         raise QuatrigError(f"writing the features of {unit[0].path} … into the store failed "
                                            f"({type(exc).__name__}: {exc})") from None  # fmt: skip
-                    writer.write_edges(edges)
+                    writer.write_edges(written["edges"])
+                    writer.worker_cpu += written["cpu"]
                     runner.release(wfut)
                 if handle is not None:
                     runner.release(handle)
@@ -598,7 +599,8 @@ def build(
         path=Path(out), sources=len(paths), processed=processed, skipped=skipped,
         ok=sum(r["status"] == "ok" for r in rows), errors=sum(r["status"] == "error" for r in rows),
         pending=sum(r["status"] == "pending" for r in rows), bytes=nbytes, seconds=time.perf_counter() - t0,
-        scheduler=label, failed=[r["error"] for r in rows if r["status"] == "error"], worker_cpu=worker_cpu,
+        scheduler=label, failed=[r["error"] for r in rows if r["status"] == "error"],
+        worker_cpu=worker_cpu + writer.worker_cpu,
         main_cpu=time.process_time() - c0 - (worker_cpu if label == "1 process" else 0.0), tasks=n_units,
         bytes_by_workers=writer.bytes_placed, bytes_here=writer.bytes_here,
     )  # fmt: skip

@@ -169,6 +169,8 @@ class Writer:
         #: Bytes of feature arrays (uncompressed) written by this process, and placed for workers to write.
         self.bytes_here = 0
         self.bytes_placed = 0
+        #: CPU seconds workers reported for writing their chunks (``write_batch``).
+        self.worker_cpu = 0.0
         self.last_commit = time.monotonic()
 
     # ------------------------------------------------------------------ opening

@@ -308,9 +308,11 @@ def write_batch(batch: dict, placement: dict, store: str) -> dict:
 
     Returns
     -------
-    dict ``{group: {feature: [(start frame, (n, ...) ndarray), ...]}}``: the frames that share a chunk with
-    the batch before or after, for the building process to write.
+    dict
+        ``edges`` ``{group: {feature: [(start frame, (n, ...) ndarray), ...]}}``: the frames that share a chunk
+        with the batch before or after, for the building process to write; ``cpu``: seconds of CPU this took.
     """
+    c0 = time.process_time()
     from ._store import zarr_module
 
     zarr = zarr_module()
@@ -346,7 +348,7 @@ def write_batch(batch: dict, placement: dict, store: str) -> dict:
                 os.unlink(staged["path"])
             except OSError:
                 pass
-    return edges
+    return {"edges": edges, "cpu": time.process_time() - c0}
 
 
 def _error_text(exc: BaseException, path: str) -> str:
