@@ -93,3 +93,18 @@ def test_bvh_scan_threads_follow_the_environment():
     env.pop("QUATRIG_BVH_THREADS", None)
     default = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert int(default.stdout) == max(1, min(4, len(os.sched_getaffinity(0))))
+
+
+def test_distributed_malloc_setting_is_recognised(monkeypatch):
+    from quatrig.dataset._worker import slow_malloc
+
+    monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_", raising=False)
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")  # what distributed gives its workers
+    assert slow_malloc()
+    monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "33554432")
+    assert slow_malloc()  # measured: still 2x the CPU with a 64 KiB trim threshold
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "268435456")
+    assert not slow_malloc()
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_")
+    monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_")
+    assert not slow_malloc()

@@ -47,7 +47,7 @@ FLUSH_SECONDS = 2.0
 FLUSH_BYTES = 256 << 20
 #: A task of the pool or of a cluster reads consecutive files until it has about this many bytes (less in a
 #: small build, so that every worker gets several tasks), and at most this many files.
-BATCH_BYTES = 16 << 20
+BATCH_BYTES = 32 << 20
 BATCH_FILES = 256
 
 
@@ -178,7 +178,7 @@ def _pool_context():
     children start from a clean server process, not from this one), else spawn."""
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["quatrig.dataset._worker"])
+        ctx.set_forkserver_preload(["quatrig.dataset._preload"])
         return ctx
     return mp.get_context("spawn")
 
@@ -216,6 +216,9 @@ class _PoolRunner:
     def write(self, handle, meta: dict, placement: dict):
         return self.executor.submit(write_batch, meta, placement, self.store)
 
+    def check(self, meta: dict) -> None:
+        pass
+
     def wait(self, futures: list, timeout: float) -> None:
         import concurrent.futures as cf
 
@@ -232,10 +235,24 @@ class _DaskRunner:
     def __init__(self, client, store: str) -> None:
         self.client, self.store = client, store
         self.broken = ()
+        self.warned = False
 
     def compute(self, unit):
         fut = self.client.submit(compute_batch, unit, None, pure=False)
         return fut, self.client.submit(batch_meta, fut, pure=False)
+
+    def check(self, meta: dict) -> None:
+        if meta.get("slow_malloc") and not self.warned:
+            import warnings
+
+            self.warned = True
+            warnings.warn(
+                "the Dask workers run with MALLOC_TRIM_THRESHOLD_ and no MALLOC_MMAP_THRESHOLD_ (distributed's "
+                "default): reading costs them 2.5-3x the CPU time; start them without it, or with both "
+                "MALLOC_TRIM_THRESHOLD_=268435456 and MALLOC_MMAP_THRESHOLD_=33554432 (docs/dataset.md, "
+                '"distributed\'s malloc setting"; quatrig.dataset.local_cluster does it)',
+                stacklevel=4,
+            )
 
     def probe(self, handle):
         return handle[1]
@@ -309,6 +326,7 @@ def _placed(runner, writer: Writer, units: list[tuple[Task, ...]], window: int,
                     raise _WorkerDied(str(exc) or type(exc).__name__) from None
                 except Exception as exc:  # e.g. KilledWorker: this batch killed workers again and again
                     meta = {"results": [_lost(t, exc) for t in unit], "groups": {}}
+                runner.check(meta)
                 if meta["groups"]:
                     placement = writer.place(meta)
                     try:

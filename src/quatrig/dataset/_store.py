@@ -169,6 +169,7 @@ class Writer:
         #: Bytes of feature arrays (uncompressed) written by this process, and placed for workers to write.
         self.bytes_here = 0
         self.bytes_placed = 0
+        self._carry: dict[tuple[str, str], tuple[int, np.ndarray]] = {}  # see write_edges
         #: CPU seconds workers reported for writing their chunks (``write_batch``).
         self.worker_cpu = 0.0
         self.last_commit = time.monotonic()
@@ -327,18 +328,41 @@ class Writer:
 
     def write_edges(self, edges: dict) -> None:
         """Write the frames a worker left (``{group: {feature: [(start, frames), ...]}}``: the parts of its
-        range that share a chunk with a neighbour's), in source order, so that no chunk has two writers."""
+        range that share a chunk with a neighbour's), in source order, so that no chunk has two writers.
+
+        A batch's last frames, when they end inside a chunk, wait here for the next batch's first frames (the
+        rest of that chunk): the chunk is then written once, whole.  :meth:`flush` writes what still waits.
+        """
         for key, feats in edges.items():
-            zg = self.root.require_group(key)
             for name, pieces in feats.items():
+                ck = (key, name)
                 for start, data in pieces:
-                    a = self._feature_array(zg, key, name, data.shape[1:], data.dtype)
-                    a[start : start + len(data)] = data
                     self.bytes_here += data.nbytes
                     self.bytes_placed -= data.nbytes
+                    carry = self._carry.pop(ck, None)
+                    if carry is not None:
+                        if carry[0] + len(carry[1]) == start:
+                            start, data = carry[0], np.concatenate([carry[1], data])
+                        else:
+                            self._write_piece(key, name, *carry)
+                    self._carry[ck] = (start, data)
+                start, data = self._carry[ck]
+                a = self._feature_array(self.root.require_group(key), key, name, data.shape[1:], data.dtype)
+                if (start + len(data)) % a.chunks[0] == 0:
+                    self._write_piece(key, name, *self._carry.pop(ck))
+
+    def _write_piece(self, key: str, name: str, start: int, data: np.ndarray) -> None:
+        a = self._feature_array(self.root.require_group(key), key, name, data.shape[1:], data.dtype)
+        a[start : start + len(data)] = data
+
+    def _write_carry(self) -> None:
+        for (key, name), (start, data) in list(self._carry.items()):
+            self._write_piece(key, name, start, data)
+        self._carry.clear()
 
     def flush(self) -> int:
         """Write the queued results into the arrays, then commit the manifest; returns the files committed."""
+        self._write_carry()
         if not self._pending:
             return 0
         results, self._pending, self._pending_bytes = self._pending, [], 0

@@ -256,7 +256,7 @@ def compute_batch(tasks: list[Task] | tuple[Task, ...], stage_dir: str | None = 
                        "features": {n: (a.dtype.str, a.shape[1:]) for n, a in first.items()}}  # fmt: skip
         for c in clips:
             c["features"] = None
-    batch: dict = {"results": results, "groups": groups}
+    batch: dict = {"results": results, "groups": groups, "slow_malloc": slow_malloc()}
     if stage_dir is None:
         batch["arrays"] = {k: {n: np.concatenate(parts) for n, parts in feats.items()} for k, feats in arrays.items()}
         return batch
@@ -277,6 +277,19 @@ def compute_batch(tasks: list[Task] | tuple[Task, ...], stage_dir: str | None = 
                     offset += a.nbytes
     batch["staged"] = {"path": path, "offsets": where}
     return batch
+
+
+def slow_malloc() -> bool:
+    """Whether glibc's malloc runs as distributed starts its workers (``MALLOC_TRIM_THRESHOLD_=65536``):
+    a trim threshold set without an mmap threshold (every array above 128 KiB is then mapped afresh), or a
+    small one (freed heap is handed back and faulted in again).  Reading then costs 2.5-3x the CPU
+    (measured: docs/dataset.md, "distributed's malloc setting")."""
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_", "").strip()
+    if not trim:
+        return False
+    if not os.environ.get("MALLOC_MMAP_THRESHOLD_", "").strip():
+        return True
+    return not (trim.isdigit() and int(trim) >= 32 << 20)
 
 
 def batch_meta(batch: dict) -> dict:
