@@ -354,7 +354,7 @@ def _placed(runner, writer: Writer, units: list[tuple[Task, ...]], window: int,
 
 def local_cluster(workers: int | None = None, **kwargs):
     """A Dask ``LocalCluster`` set up for builds: ``workers`` processes (default: every core) of one thread,
-    :data:`~quatrig.dataset._worker.WORKER_ENV`, and glibc's own malloc tuning.
+    :data:`~quatrig.dataset._worker.WORKER_ENV`, glibc's own malloc tuning, no worker profiler, no dashboard.
 
     distributed starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back to the
     OS quickly); that also turns off glibc's adaptive mmap threshold, so every array of more than 128 KiB is
@@ -372,7 +372,10 @@ def local_cluster(workers: int | None = None, **kwargs):
     opts = dict(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
                 dashboard_address=None, silence_logs=logging.ERROR, env=dict(WORKER_ENV))  # fmt: skip
     opts.update(kwargs)
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+    # no statistical profiler in the workers either (it only feeds the dashboard, which is off): ~8 % of
+    # their CPU time here
+    settings = {"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}
+    with dask.config.set(settings):
         return distributed.LocalCluster(**opts)
 
 
