@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from dataset_helpers import assert_same_store, child_env
 from hypothesis import given
@@ -108,3 +109,21 @@ def test_distributed_malloc_setting_is_recognised(monkeypatch):
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_")
     monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_")
     assert not slow_malloc()
+
+
+def test_the_bvh_reader_vouches_only_for_what_the_checked_constructor_keeps(humanoid_set):
+    """bvh.read builds its clip with FrameClip._trusted: the checked constructor leaves the same arrays alone
+    (unit within its tolerance, sign-continuous, finite), on generated and corpus files."""
+    import quatrig
+    from quatrig.anim import FrameClip
+    from support import corpus_files
+
+    files = [p for p in humanoid_set["files"][:10] if p not in humanoid_set["broken"]] + corpus_files("bvh", "*.bvh")
+    for p in files:
+        try:
+            clip = quatrig.load(p)
+        except Exception:  # a corpus file the reader rejects is not this test's concern
+            continue
+        checked = FrameClip(clip.skeleton, clip.rotations, clip.translations, fps=clip.fps)
+        assert np.array_equal(checked.rotations, clip.rotations) and np.array_equal(checked.translations,
+                                                                                      clip.translations), p  # fmt: skip
