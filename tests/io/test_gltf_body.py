@@ -115,3 +115,24 @@ def test_locator_root_added_to_a_figure_changes_nothing():
     assert np.allclose(b.weights, a.weights, atol=1e-9)
     used = a.weights > 1e-9
     assert np.array_equal(b.joints[used], a.joints[used] + 1)
+
+
+def test_a_rig_lying_at_rest_is_written_with_its_body_bound_in_the_first_frame(tmp_path):
+    """Bandai-Namco rigs lie along X at rest: the writer binds the body in the first frame, as the renderer does."""
+    from quatrig.mesh import body_for
+    from quatrig.skeleton.skeleton import WorldPose
+
+    files = corpus_files("bvh", "bandainamco_dataset-2_walk_elderly_004.bvh")
+    if not files:
+        pytest.skip("corpus Bandai-Namco walk absent")
+    clip = quatrig.load(files[0]).frames(slice(0, 20))
+    wp = clip.fk([clip.start])
+    want = body_for(clip.skeleton, WorldPose(wp.rotations[0], wp.positions[0]))
+    assert want.n_vertices != body_mesh(clip.skeleton).n_vertices  # the plan's body, not the capsules
+    out = tmp_path / "bn.glb"
+    quatrig.save(clip, out, scale=0.01)
+    back = quatrig.load(out)
+    (mesh,) = back.meshes
+    assert mesh.n_vertices == want.n_vertices
+    got = mesh.deform(back.fk([back.start]))[0]  # metres; the body as generated, in the first frame
+    np.testing.assert_allclose(got, want.positions * 0.01, atol=1e-5)

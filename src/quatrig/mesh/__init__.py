@@ -8,13 +8,13 @@ poses.  ``body_mesh(skeleton)`` generates a capsule body for a skeleton that has
 with the same answers).
 """
 
-from .body import BODY_MATERIAL, body_mesh, capsule
+from .body import BODY_MATERIAL, body_for, body_mesh, capsule
 from .figure import body_extent, body_joints, locator_joints
 from .limb import limb
 from .skinned import ALPHA_MODES, SKINNING_METHODS, Material, SkinnedMesh
 from .volume import volume
 
 __all__ = [
-    "SkinnedMesh", "Material", "ALPHA_MODES", "SKINNING_METHODS", "BODY_MATERIAL", "body_mesh", "capsule",
+    "SkinnedMesh", "Material", "ALPHA_MODES", "SKINNING_METHODS", "BODY_MATERIAL", "body_mesh", "body_for", "capsule",
     "volume", "limb", "locator_joints", "body_joints", "body_extent",
 ]  # fmt: skip

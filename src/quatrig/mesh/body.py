@@ -27,7 +27,7 @@ from ..errors import QuatrigError
 from .figure import locator_joints
 from .skinned import Material, SkinnedMesh
 
-__all__ = ["body_mesh", "capsule", "BODY_MATERIAL"]
+__all__ = ["body_mesh", "body_for", "capsule", "BODY_MATERIAL"]
 
 #: The generated body's material: a matte skin tone (linear RGBA), opaque, no texture
 BODY_MATERIAL = Material(base_color=(0.78, 0.66, 0.55, 1.0), name="body")
@@ -537,3 +537,34 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
         name="body",
         material=BODY_MATERIAL,
     )
+
+
+def body_for(skeleton, first=None) -> SkinnedMesh:
+    """The generated body of ``skeleton`` for a motion: bound in the rest pose, or — when the rest pose is no
+    biped's stance and the motion's first pose is (Bandai-Namco's rigs lie along X at rest) — in that pose.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    first : WorldPose, optional
+        World rotations (J, 4), (w, x, y, z), and positions (J, 3) of the motion's first frame, e.g.
+        ``clip.fk([clip.start])[0]``.  Without it, the rest pose.
+
+    Returns
+    -------
+    SkinnedMesh
+        ``body_mesh(skeleton)``, or ``body_mesh(skeleton, pose=first)``; the renderer, the web player and the
+        glTF writer all dress a motion with it.
+
+    Examples
+    --------
+    >>> from quatrig.figures import humanoid
+    >>> body_for(humanoid()).n_vertices == body_mesh(humanoid()).n_vertices
+    True
+    """
+    from .anatomy import body_plan
+
+    if first is not None and body_plan(skeleton, locator_joints(skeleton)) is None:
+        if body_plan(skeleton, locator_joints(skeleton), np.asarray(first.positions)) is not None:
+            return body_mesh(skeleton, pose=first)
+    return body_mesh(skeleton)

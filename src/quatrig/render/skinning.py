@@ -200,18 +200,16 @@ def lbs_points(matrices: np.ndarray, positions: np.ndarray, joints: np.ndarray, 
 
 
 def body_of(skeleton, clip=None):
-    """The generated body of ``skeleton`` (:func:`quatrig.mesh.body_mesh`), bound in the rest pose — or, when
+    """The generated body of ``skeleton`` (:func:`quatrig.mesh.body_for`), bound in the rest pose — or, when
     the rest pose is no biped's stance and ``clip``'s first frame is, in that frame (Bandai-Namco's rigs)."""
-    from ..mesh import body_mesh, locator_joints
-    from ..mesh.anatomy import body_plan
+    from ..mesh import body_for
     from ..skeleton.skeleton import WorldPose
 
-    if clip is not None and body_plan(skeleton, locator_joints(skeleton)) is None:
+    first = None
+    if clip is not None:
         wp = clip.fk([clip.start])
         first = WorldPose(wp.rotations[0], wp.positions[0])
-        if body_plan(skeleton, locator_joints(skeleton), first.positions) is not None:
-            return body_mesh(skeleton, pose=first)
-    return body_mesh(skeleton)
+    return body_for(skeleton, first)
 
 
 def skinned_vertex_shader(n_sets: int) -> str:

@@ -27,6 +27,7 @@ import numpy as np
 from ...anim import Clip, FrameClip, KeyframeClip
 from ...errors import QuatrigError
 from ...quat import to_matrix, to_xyzw, unroll
+from ...skeleton.skeleton import WorldPose
 from ._container import pack_glb
 from ._mesh_out import write_meshes
 from ._units import UNITS, ScaleChoice, infer_scale
@@ -380,7 +381,7 @@ def write(
     import pygltflib as pg
 
     from ..._progress import Progress
-    from ...mesh import SkinnedMesh, body_mesh
+    from ...mesh import SkinnedMesh, body_for
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -423,7 +424,11 @@ def write(
     scene_nodes = list(sk.roots)
 
     # ---------------------------------------------------------------- skinned meshes
-    to_write = _meshes_to_write(mesh, clips, SkinnedMesh, lambda: body_mesh(sk).replace(name=f"{title}_body"))
+    def generated_body():  # bound in the rest pose, or in the first frame when only that is a stance
+        wp = clips[0].fk([clips[0].start])
+        return body_for(sk, WorldPose(wp.rotations[0], wp.positions[0])).replace(name=f"{title}_body")
+
+    to_write = _meshes_to_write(mesh, clips, SkinnedMesh, generated_body)
     written = write_meshes(pg, buf, to_write, sk, s, title, nj)
     meshes, skins, materials = written["meshes"], written["skins"], written["materials"]
     n_vertices = written["n_vertices"]
