@@ -27,8 +27,57 @@ __all__ = ["retarget_rotations"]
 _state: dict = {}
 
 
+def _build_drive(nb):
+    """The world rotation of a target joint driven by two source joints (world rotations u and v):
+    slerp(u·Pa[j], v·Pb[j], w[j]) on the shortest arc, as ``_kernels.slerp_np`` (θ from atan2 of |a−b| and
+    |a+b|), renormalized, then · K[j].  Inlined into both kernels."""
+
+    @nb.njit(inline="always", cache=True, nogil=True)
+    def drive2(uw, ux, uy, uz, vw, vx, vy, vz, Pa, Pb, K, w, j):
+        kw, kx, ky, kz = Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3]
+        aw, ax, ay, az = (
+            uw * kw - ux * kx - uy * ky - uz * kz,
+            uw * kx + ux * kw + uy * kz - uz * ky,
+            uw * ky - ux * kz + uy * kw + uz * kx,
+            uw * kz + ux * ky - uy * kx + uz * kw,
+        )
+        kw, kx, ky, kz = Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3]
+        bw, bx, by, bz = (
+            vw * kw - vx * kx - vy * ky - vz * kz,
+            vw * kx + vx * kw + vy * kz - vz * ky,
+            vw * ky - vx * kz + vy * kw + vz * kx,
+            vw * kz + vx * ky - vy * kx + vz * kw,
+        )
+        d = aw * bw + ax * bx + ay * by + az * bz
+        if d < 0:
+            bw, bx, by, bz = -bw, -bx, -by, -bz
+        dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
+        sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
+        theta = 2 * math.atan2(math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
+                               math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz))  # fmt: skip
+        t = w[j]
+        if theta < 1e-6:
+            wa, wb = 1.0 - t, t
+        else:
+            st = math.sin(theta)
+            wa, wb = math.sin((1.0 - t) * theta) / st, math.sin(t * theta) / st
+        uw, ux, uy, uz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
+        on = math.sqrt(uw * uw + ux * ux + uy * uy + uz * uz)
+        uw, ux, uy, uz = uw / on, ux / on, uy / on, uz / on
+        kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
+        return (
+            uw * kw - ux * kx - uy * ky - uz * kz,
+            uw * kx + ux * kw + uy * kz - uz * ky,
+            uw * ky - ux * kz + uy * kw + uz * kx,
+            uw * kz + ux * ky - uy * kx + uz * kw,
+        )
+
+    return drive2
+
+
 def _build(nb, T):
     prange = nb.prange
+    drive2 = _build_drive(nb)
     sig = T["void"](T["R3"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"], T["R2"], T["R2"], T["I1"], T["R2"],
                     T["W3"])  # fmt: skip
 
@@ -61,50 +110,10 @@ def _build(nb, T):
                         uw * ky - ux * kz + uy * kw + uz * kx,
                         uw * kz + ux * ky - uy * kx + uz * kw,
                     )
-                else:
+                else:  # two source joints, a spine chain spread over the target's
                     s, s2 = a[j], b[j]
-                    uw, ux, uy, uz = S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3]
-                    kw, kx, ky, kz = Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3]
-                    aw, ax, ay, az = (
-                        uw * kw - ux * kx - uy * ky - uz * kz,
-                        uw * kx + ux * kw + uy * kz - uz * ky,
-                        uw * ky - ux * kz + uy * kw + uz * kx,
-                        uw * kz + ux * ky - uy * kx + uz * kw,
-                    )
-                    uw, ux, uy, uz = S[f, s2, 0], S[f, s2, 1], S[f, s2, 2], S[f, s2, 3]
-                    kw, kx, ky, kz = Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3]
-                    bw, bx, by, bz = (
-                        uw * kw - ux * kx - uy * ky - uz * kz,
-                        uw * kx + ux * kw + uy * kz - uz * ky,
-                        uw * ky - ux * kz + uy * kw + uz * kx,
-                        uw * kz + ux * ky - uy * kx + uz * kw,
-                    )
-                    # slerp on the shortest arc, as _kernels.slerp_np (atan2 of |a-b| and |a+b|)
-                    d = aw * bw + ax * bx + ay * by + az * bz
-                    if d < 0:
-                        bw, bx, by, bz = -bw, -bx, -by, -bz
-                    dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
-                    sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
-                    theta = 2 * math.atan2(
-                        math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
-                        math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz),
-                    )
-                    t = w[j]
-                    if theta < 1e-6:
-                        wa, wb = 1.0 - t, t
-                    else:
-                        st = math.sin(theta)
-                        wa, wb = math.sin((1.0 - t) * theta) / st, math.sin(t * theta) / st
-                    uw, ux, uy, uz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
-                    on = math.sqrt(uw * uw + ux * ux + uy * uy + uz * uz)
-                    uw, ux, uy, uz = uw / on, ux / on, uy / on, uz / on
-                    kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
-                    tw, tx, ty, tz = (
-                        uw * kw - ux * kx - uy * ky - uz * kz,
-                        uw * kx + ux * kw + uy * kz - uz * ky,
-                        uw * ky - ux * kz + uy * kw + uz * kx,
-                        uw * kz + ux * ky - uy * kx + uz * kw,
-                    )
+                    tw, tx, ty, tz = drive2(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3], S[f, s2, 0], S[f, s2, 1],
+                                            S[f, s2, 2], S[f, s2, 3], Pa, Pb, K, w, j)  # fmt: skip
                 out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
             # pass 2, children first: local = parent world⁻¹ · world (the parent's world is still there)
             for j in range(nt - 1, -1, -1):
@@ -146,6 +155,7 @@ def retarget_rotations(S, mode, a, b, w, K, Pa, Pb, parents, rest, out) -> np.nd
 def _build_clip(nb, T):
     """The whole clip in one pass: source FK (rotations; positions only where asked), target rotations, root."""
     prange = nb.prange
+    drive2 = _build_drive(nb)
     sig = T["void"](T["R3"], T["R3"], T["I1"], T["I1"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"], T["R2"],
                     T["R2"], T["I1"], T["R2"], T["R2"], T["I1"], T["R1"], T["I1"], T["I1"], T["I1"], T["W3"], T["W3"],
                     T["W3"], T["W3"], nb.types.Array(nb.types.int64, 1, "A"), T["i8"])  # fmt: skip
@@ -220,49 +230,10 @@ def _build_clip(nb, T):
                             uw * ky - ux * kz + uy * kw + uz * kx,
                             uw * kz + ux * ky - uy * kx + uz * kw,
                         )
-                    else:
+                    else:  # two source joints, a spine chain spread over the target's
                         s, s2 = a[j], b[j]
-                        uw, ux, uy, uz = W[s, 0], W[s, 1], W[s, 2], W[s, 3]
-                        kw, kx, ky, kz = Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3]
-                        aw, ax, ay, az = (
-                            uw * kw - ux * kx - uy * ky - uz * kz,
-                            uw * kx + ux * kw + uy * kz - uz * ky,
-                            uw * ky - ux * kz + uy * kw + uz * kx,
-                            uw * kz + ux * ky - uy * kx + uz * kw,
-                        )
-                        uw, ux, uy, uz = W[s2, 0], W[s2, 1], W[s2, 2], W[s2, 3]
-                        kw, kx, ky, kz = Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3]
-                        bw, bx, by, bz = (
-                            uw * kw - ux * kx - uy * ky - uz * kz,
-                            uw * kx + ux * kw + uy * kz - uz * ky,
-                            uw * ky - ux * kz + uy * kw + uz * kx,
-                            uw * kz + ux * ky - uy * kx + uz * kw,
-                        )
-                        d = aw * bw + ax * bx + ay * by + az * bz
-                        if d < 0:
-                            bw, bx, by, bz = -bw, -bx, -by, -bz
-                        dw, dx, dy, dz = aw - bw, ax - bx, ay - by, az - bz
-                        sw, sx, sy, sz = aw + bw, ax + bx, ay + by, az + bz
-                        theta = 2 * math.atan2(
-                            math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
-                            math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz),
-                        )
-                        t = w[j]
-                        if theta < 1e-6:
-                            wa, wb = 1.0 - t, t
-                        else:
-                            st = math.sin(theta)
-                            wa, wb = math.sin((1.0 - t) * theta) / st, math.sin(t * theta) / st
-                        uw, ux, uy, uz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
-                        on = math.sqrt(uw * uw + ux * ux + uy * uy + uz * uz)
-                        uw, ux, uy, uz = uw / on, ux / on, uy / on, uz / on
-                        kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
-                        tw, tx, ty, tz = (
-                            uw * kw - ux * kx - uy * ky - uz * kz,
-                            uw * kx + ux * kw + uy * kz - uz * ky,
-                            uw * ky - ux * kz + uy * kw + uz * kx,
-                            uw * kz + ux * ky - uy * kx + uz * kw,
-                        )
+                        tw, tx, ty, tz = drive2(W[s, 0], W[s, 1], W[s, 2], W[s, 3], W[s2, 0], W[s2, 1], W[s2, 2],
+                                                W[s2, 3], Pa, Pb, K, w, j)  # fmt: skip
                     out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
                 # translations: the rest offsets, and the root from the source's scaled position
                 for j in range(nt):
