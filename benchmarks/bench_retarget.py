@@ -42,16 +42,6 @@ def _best(fn, repeat: int = 5) -> float:
     return best
 
 
-def _best_kept(fn, repeat: int = 5) -> float:
-    """Best time of ``fn`` when every result is kept (each call writes fresh memory: its page faults count)."""
-    kept, best = [], np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        kept.append(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 def _source(n_frames: int):
     import quatrig
     from quatrig.anim import FrameClip
@@ -140,11 +130,20 @@ def _rows(tname, tgt, clip, n_frames, repeat):
         finally:
             del os.environ["QUATRIG_NUMBA"]
 
-    t_first = _best(first_call, max(2, repeat // 2))
-    t_warm = _best(lambda: retarget(clip, tgt, verbose=False), 2 * repeat)
-    t_plan = _best(lambda: rp(clip), 2 * repeat)
-    t_kept = _best_kept(lambda: retarget(clip, tgt, verbose=False), 2 * repeat)
-    t_nostance = _best(lambda: retarget(clip, tgt, verbose=False, stance=False), 2 * repeat)
+    # the two-thread rows interleaved round by round (this machine's memory bandwidth drifts by the second:
+    # timed one after another, whichever row ran in a slow spell looked slower), best of the rounds each
+    rows2 = {"first": first_call, "warm": lambda: retarget(clip, tgt, verbose=False), "plan": lambda: rp(clip),
+             "nostance": lambda: retarget(clip, tgt, verbose=False, stance=False)}  # fmt: skip
+    best2 = dict.fromkeys(rows2, np.inf)
+    for _ in range(2 * repeat):
+        for key, fn in rows2.items():
+            best2[key] = min(best2[key], _best(fn, 1))
+    t_first, t_warm, t_plan, t_nostance = (best2[k] for k in ("first", "warm", "plan", "nostance"))
+    # every result kept: each call writes fresh memory (its page faults count, ~17 MB a call); last, since a
+    # call after it also starts on fresh memory
+    kept: list = []
+    t_kept = _best(lambda: kept.append(retarget(clip, tgt, verbose=False)), 2 * repeat)
+    kept.clear()
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
