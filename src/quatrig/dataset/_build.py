@@ -214,7 +214,8 @@ class _PoolRunner:
         return handle
 
     def write(self, handle, meta: dict, placement: dict):
-        return self.executor.submit(write_batch, meta, placement, self.store)
+        staged = {"groups": meta["groups"], "staged": meta.get("staged")}  # what write_batch reads, not the rows
+        return self.executor.submit(write_batch, staged, placement, self.store)
 
     def check(self, meta: dict) -> None:
         pass
@@ -309,7 +310,8 @@ def _placed(runner, writer: Writer, units: list[tuple[Task, ...]], window: int,
                     except runner.broken as exc:
                         raise _WorkerDied(str(exc) or type(exc).__name__) from None
                     except Exception as exc:
-                        raise QuatrigError(f"writing the features of {unit[0].path} … into the store failed "
+                        raise QuatrigError(f"writing the features of {len(unit)} files ({unit[0].path} … "
+                                           f"{unit[-1].path}) into the store failed "
                                            f"({type(exc).__name__}: {exc})") from None  # fmt: skip
                     writer.write_edges(written["edges"])
                     writer.worker_cpu += written["cpu"]

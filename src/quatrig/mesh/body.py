@@ -539,7 +539,7 @@ def body_mesh(skeleton, *, sides: int = 12, thickness: float = 1.0, blend: float
     )
 
 
-def body_for(skeleton, first=None) -> SkinnedMesh:
+def body_for(skeleton, first=None, *, clip=None) -> SkinnedMesh:
     """The generated body of ``skeleton`` for a motion: bound in the rest pose, or — when the rest pose is no
     biped's stance and the motion's first pose is (Bandai-Namco's rigs lie along X at rest) — in that pose.
 
@@ -547,8 +547,9 @@ def body_for(skeleton, first=None) -> SkinnedMesh:
     ----------
     skeleton : Skeleton
     first : WorldPose, optional
-        World rotations (J, 4), (w, x, y, z), and positions (J, 3) of the motion's first frame, e.g.
-        ``clip.fk([clip.start])[0]``.  Without it, the rest pose.
+        World rotations (J, 4), (w, x, y, z), and positions (J, 3) of the motion's first frame.
+    clip : Clip, optional
+        The motion, when ``first`` is not given: its pose at ``clip.start``.  Without either, the rest pose.
 
     Returns
     -------
@@ -562,9 +563,14 @@ def body_for(skeleton, first=None) -> SkinnedMesh:
     >>> body_for(humanoid()).n_vertices == body_mesh(humanoid()).n_vertices
     True
     """
+    from ..skeleton.skeleton import WorldPose
     from .anatomy import body_plan
 
-    if first is not None and body_plan(skeleton, locator_joints(skeleton)) is None:
-        if body_plan(skeleton, locator_joints(skeleton), np.asarray(first.positions)) is not None:
+    if first is None and clip is not None:
+        wp = clip.fk([clip.start])
+        first = WorldPose(wp.rotations[0], wp.positions[0])
+    skip = locator_joints(skeleton)
+    if first is not None and body_plan(skeleton, skip) is None:
+        if body_plan(skeleton, skip, np.asarray(first.positions)) is not None:
             return body_mesh(skeleton, pose=first)
     return body_mesh(skeleton)

@@ -203,13 +203,8 @@ def body_of(skeleton, clip=None):
     """The generated body of ``skeleton`` (:func:`quatrig.mesh.body_for`), bound in the rest pose — or, when
     the rest pose is no biped's stance and ``clip``'s first frame is, in that frame (Bandai-Namco's rigs)."""
     from ..mesh import body_for
-    from ..skeleton.skeleton import WorldPose
 
-    first = None
-    if clip is not None:
-        wp = clip.fk([clip.start])
-        first = WorldPose(wp.rotations[0], wp.positions[0])
-    return body_for(skeleton, first)
+    return body_for(skeleton, clip=clip)
 
 
 def skinned_vertex_shader(n_sets: int) -> str:

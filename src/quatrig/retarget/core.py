@@ -538,7 +538,8 @@ def _cached_plan(src, tgt, mapping, scale, verbose, source_name, target_name) ->
                 _plans.move_to_end(key)
         if hit is not None and mkey[0] == "mapping" and hit[2] is not mapping:
             hit = None  # another Mapping object that got the same id
-        if hit is not None and (not verbose or hit[1] is not None):
+        # the text names the clip and the target: said again only for the same names, else resolved anew
+        if hit is not None and (not verbose or (hit[1] is not None and hit[3] == (source_name, target_name))):
             if verbose:
                 sys.stderr.write(hit[1])
             return hit[0]
@@ -553,10 +554,10 @@ def _cached_plan(src, tgt, mapping, scale, verbose, source_name, target_name) ->
         m = resolve_mapping(src, tgt, mapping, source_name=source_name, target_name=target_name, verbose=False)
     if not m.drives:
         raise QuatrigError("the mapping maps no joint: nothing to retarget (check the names, or give a mapping)")
-    rp = hit[0] if hit is not None else RetargetPlan(src, tgt, m, scale=scale)  # a hit only lacked the text
+    rp = hit[0] if hit is not None else RetargetPlan(src, tgt, m, scale=scale)  # a hit only lacked its text
     if key is not None:
         with _plans_lock:
-            _plans[key] = (rp, said, mapping if mkey[0] == "mapping" else None)
+            _plans[key] = (rp, said, mapping if mkey[0] == "mapping" else None, (source_name, target_name))
             while len(_plans) > PLAN_CACHE_SIZE:
                 _plans.popitem(last=False)
     return rp

@@ -27,7 +27,6 @@ import numpy as np
 from ...anim import Clip, FrameClip, KeyframeClip
 from ...errors import QuatrigError
 from ...quat import to_matrix, to_xyzw, unroll
-from ...skeleton.skeleton import WorldPose
 from ._container import pack_glb
 from ._mesh_out import write_meshes
 from ._units import UNITS, ScaleChoice, infer_scale
@@ -424,11 +423,8 @@ def write(
     scene_nodes = list(sk.roots)
 
     # ---------------------------------------------------------------- skinned meshes
-    def generated_body():  # bound in the rest pose, or in the first frame when only that is a stance
-        wp = clips[0].fk([clips[0].start])
-        return body_for(sk, WorldPose(wp.rotations[0], wp.positions[0])).replace(name=f"{title}_body")
-
-    to_write = _meshes_to_write(mesh, clips, SkinnedMesh, generated_body)
+    to_write = _meshes_to_write(mesh, clips, SkinnedMesh,  # the rest pose, or the first frame if only it stands
+                                lambda: body_for(sk, clip=clips[0]).replace(name=f"{title}_body"))  # fmt: skip
     written = write_meshes(pg, buf, to_write, sk, s, title, nj)
     meshes, skins, materials = written["meshes"], written["skins"], written["materials"]
     n_vertices = written["n_vertices"]
