@@ -152,15 +152,25 @@ def retarget_rotations(S, mode, a, b, w, K, Pa, Pb, parents, rest, out) -> np.nd
     return out
 
 
+def _c_types(nb):
+    """C-contiguous array types (the innermost stride known to the compiler): the fused kernel's inputs are
+    made contiguous by its caller and its outputs are fresh arrays."""
+    t = nb.types
+    return {"R1": t.Array(t.float64, 1, "C", readonly=True), "R2": t.Array(t.float64, 2, "C", readonly=True),
+            "R3": t.Array(t.float64, 3, "C", readonly=True), "W3": t.Array(t.float64, 3, "C"),
+            "I1": t.Array(t.int64, 1, "C", readonly=True)}  # fmt: skip
+
+
 def _build_clip(nb, T):
     """The whole clip in one pass: source FK (rotations; positions only where asked), target rotations, root."""
     prange = nb.prange
     drive2 = _build_drive(nb)
-    sig = T["void"](T["R3"], T["R3"], T["I1"], T["I1"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"], T["R2"],
-                    T["R2"], T["I1"], T["R2"], T["R2"], T["I1"], T["R1"], T["I1"], T["I1"], T["I1"], T["W3"], T["W3"],
-                    T["W3"], T["W3"], nb.types.Array(nb.types.int64, 1, "A"), T["i8"])  # fmt: skip
+    C = _c_types(nb)
+    sig = T["void"](C["R3"], C["R3"], C["I1"], C["I1"], C["I1"], C["I1"], C["I1"], C["R1"], C["R2"], C["R2"],
+                    C["R2"], C["I1"], C["R2"], C["R2"], C["I1"], C["R1"], C["I1"], C["I1"], C["I1"], C["W3"], C["W3"],
+                    C["W3"], C["W3"], nb.types.Array(nb.types.int64, 1, "C"), T["i8"])  # fmt: skip
 
-    @nb.njit(sig, parallel=True, cache=True, nogil=True)
+    @nb.njit(sig, parallel=True, cache=True, nogil=True, fastmath={"contract"})  # fused multiply-adds
     def retarget_clip_nb(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sfeet,
                          tchain, tfeet, out, out_t, feet_s, feet_t, bad, chunk):  # fmt: skip
         nf = R.shape[0]
@@ -176,6 +186,8 @@ def _build_clip(nb, T):
             f0 = c * chunk
             f1 = min(nf, f0 + chunk)
             flag = 0
+            dev = 0.0  # the largest | |q|² − 1 | and the smallest dot with the previous frame, checked per task
+            mind = 1.0
             for f in range(f0, f1):
                 # source FK, parents first: world rotations of the joints the target reads, positions of the
                 # few the root and the feet need (need 1: rotation, 2: rotation and position)
@@ -297,13 +309,15 @@ def _build_clip(nb, T):
                                 uw * ky - ux * kz + uy * kw + uz * kx,
                                 uw * kz + ux * ky - uy * kx + uz * kw,
                             )
-                        if abs(kw * kw + kx * kx + ky * ky + kz * kz - 1.0) > 2e-12:
-                            flag |= 2
+                        dev = max(dev, abs(kw * kw + kx * kx + ky * ky + kz * kz - 1.0))
                     out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = kw, kx, ky, kz
                     if f > f0:
                         g = f - 1
-                        if kw * out[g, j, 0] + kx * out[g, j, 1] + ky * out[g, j, 2] + kz * out[g, j, 3] < 0:
-                            flag |= 1
+                        mind = min(mind, kw * out[g, j, 0] + kx * out[g, j, 1] + ky * out[g, j, 2] + kz * out[g, j, 3])
+            if dev > 2e-12:
+                flag |= 2
+            if mind < 0:
+                flag |= 1
             bad[c] = flag
 
     return retarget_clip_nb
@@ -325,6 +339,10 @@ def retarget_clip(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest
     if k is None:
         _base.kernel("mul")
         k = _state["clip"] = _build_clip(_base._state["numba"], _base._state["types"])
+    c = np.ascontiguousarray  # the kernel's types are C-contiguous (a no-op on what the plan holds)
+    R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sfeet, tchain, tfeet = (
+        c(x) for x in (R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sfeet, tchain,
+                       tfeet))  # fmt: skip
     nf = R.shape[0]
     bad = np.zeros(max(1, -(-nf // CLIP_CHUNK)), dtype=np.int64)
     k(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest, offsets, ri, rf, sfeet, tchain, tfeet, out,
@@ -336,17 +354,19 @@ def retarget_clip(R, Tr, sparents, need, mode, a, b, w, K, Pa, Pb, parents, rest
 
 
 def _build_stance(nb, T):
-    """Contacts of the source's ankles and the stance correction, serial over frames, no temporaries."""
+    """Contacts of the source's ankles (one thread per ankle) and the stance correction, serial over frames,
+    no temporaries."""
+    prange = nb.prange
     sig = T["i8"](T["R3"], T["R3"], T["I1"], T["I1"], T["R1"], T["f8"], T["R1"], T["f8"], T["f8"], T["f8"],
                   T["i8"], T["f8"], T["W2"], nb.types.Array(nb.types.boolean, 2, "A"))  # fmt: skip
 
-    @nb.njit(sig, cache=True, nogil=True)
+    @nb.njit(sig, parallel=True, cache=True, nogil=True)
     def stance_nb(feet_s, feet_t, ks, kt, t, dx, level, height, speed, hyst, min_frames, scale, out, mask):
         nf = feet_s.shape[0]
         nk = ks.shape[0]
         # contacts as quatrig.anim.contacts detects them: low and slow (3-D speed by np.gradient's formulas on
         # the frame times: uniform spacing dx when dx > 0), with hysteresis, runs shorter than min_frames dropped
-        for k in range(nk):
+        for k in prange(nk):  # one ankle per thread (mask is (K, F): no two threads write one cache line)
             s = ks[k]
             state = False
             run = 0
@@ -384,17 +404,17 @@ def _build_stance(nb, T):
                     state = True
                 elif above > height * (1 + hyst) or v > speed * (1 + hyst):
                     state = False
-                mask[f, k] = state
+                mask[k, f] = state
                 if state:
                     run += 1
                 else:
                     if 0 < run < min_frames:
                         for g in range(f - run, f):
-                            mask[g, k] = False
+                            mask[k, g] = False
                     run = 0
             if 0 < run < min_frames:
                 for g in range(nf - run, nf):
-                    mask[g, k] = False
+                    mask[k, g] = False
         # the correction: between two frames where ankles are planted in both, the root moves by the mean of
         # (scaled source step − target step) over those ankles; summed over frames
         out[0, 0] = 0.0
@@ -403,14 +423,14 @@ def _build_stance(nb, T):
         for f in range(1, nf):
             n = 0
             for k in range(nk):
-                if mask[f - 1, k] and mask[f, k]:
+                if mask[k, f - 1] and mask[k, f]:
                     n += 1
             sx, sz = 0.0, 0.0
             if n:
                 pairs += 1
                 w = 1.0 / n
                 for k in range(nk):
-                    if mask[f - 1, k] and mask[f, k]:
+                    if mask[k, f - 1] and mask[k, f]:
                         s, r = ks[k], kt[k]
                         ex = (feet_s[f, s, 0] - feet_s[f - 1, s, 0]) * scale - feet_t[f, r, 0] + feet_t[f - 1, r, 0]
                         ez = (feet_s[f, s, 2] - feet_s[f - 1, s, 2]) * scale - feet_t[f, r, 2] + feet_t[f - 1, r, 2]
@@ -424,7 +444,7 @@ def _build_stance(nb, T):
 
 
 def stance(feet_s, feet_t, ks, kt, t, dx, level, height, speed, hyst, min_frames, scale, out, mask) -> int:
-    """The stance correction ``out`` (F, 2) and the ankles' contacts ``mask`` (F, K) (numba, one thread);
+    """The stance correction ``out`` (F, 2) and the ankles' contacts ``mask`` (K, F) (numba, a thread per ankle);
     returns the number of frame pairs with a planted ankle."""
     k = _state.get("stance")
     if k is None:

@@ -431,12 +431,18 @@ class RetargetPlan:
                 shift = _ground_level(self, feet_s[idx, :, 1], feet_t[idx, :, 1])
             if stance and self._stance is not None:
                 moved = _stance_shift(self, feet_s, feet_t, clip.fps, use_numba)
-            if shift or moved is not None:
+            if (shift or moved is not None) and par < 0:  # in place on the root's column (no (F, 3) temporaries)
+                tr = trans[:, j]
+                tr[:, 1] += shift
+                if moved is not None:
+                    tr[:, 0] += moved[:, 0]
+                    tr[:, 2] += moved[:, 1]
+            elif shift or moved is not None:  # a root under a parent: the shift in the parent's rest frame
                 d = np.zeros((f, 3)) if moved is not None else np.zeros((1, 3))
                 d[:, 1] = shift
                 if moved is not None:
                     d[:, [0, 2]] = moved
-                trans[:, j] += d if par < 0 else rotate(conj(self.rest_world[par]), d)
+                trans[:, j] += rotate(conj(self.rest_world[par]), d)
         meta = dict(self._meta)
         meta.update(source=clip.name, mapping=dict(meta["mapping"]), drives=dict(meta["drives"]),
                     ground_shift=shift, root_mode=root, stance=moved is not None,
@@ -836,12 +842,14 @@ def _stance_nb(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: 
     level = np.where(own - ground <= 0.15 * plan._source_figure_height, np.maximum(own, ground), ground)
     diffx = np.diff(t)
     dx = float(diffx[0]) if (diffx == diffx[0]).all() else 0.0  # np.gradient's uniform spacing, else 0
-    dt = dx if dx > 0 else float(np.median(diffx))
+    # contacts() takes the median frame step; on these frame times it is 1/fps to a few ulps, which the
+    # 1e-9 guard of the ceiling absorbs
+    dt = dx if dx > 0 else 1.0 / fps
     min_frames = int(np.ceil(0.05 / dt - 1e-9)) if dt > 0 else 1
-    out, mask = np.empty((f, 2)), np.empty((f, len(ks)), dtype=bool)
+    out, mask = np.empty((f, 2)), np.empty((len(ks), f), dtype=bool)
     pairs = stance(feet_s, feet_t, np.asarray(ks, dtype=np.int64), np.asarray(kt, dtype=np.int64), t, dx, level,
                    0.06 * h, 0.35 * h, 0.5, min_frames, plan.scale, out, mask)  # fmt: skip
-    return out, mask, pairs
+    return out, mask.T, pairs
 
 
 def _stance_shift(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: float,
