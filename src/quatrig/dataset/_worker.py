@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -77,12 +78,47 @@ class Task:
     target: object = None  # a Skeleton to retarget onto, or None
 
 
+#: glibc malloc settings of a pool worker (bytes): allocations below the first come from the heap, which is
+#: handed back to the system only past the second.  With glibc's defaults a worker maps and faults in most
+#: of its arrays afresh (a file's frames, a batch's features: 1-40 MB each): measured on 2,000 files
+#: (2.5 GB), 16,000 minor page faults and 84-87 MB/s for the pool, 3,000-4,600 and 98-104 MB/s with these.
+WORKER_MALLOC = {"M_MMAP_THRESHOLD": 256 << 20, "M_TRIM_THRESHOLD": 512 << 20}
+_MALLOPT = {"M_TRIM_THRESHOLD": -1, "M_MMAP_THRESHOLD": -3}
+
+
+def tune_malloc(settings: dict | None = None) -> bool:
+    """Apply :data:`WORKER_MALLOC` to this process with glibc's ``mallopt`` (Linux with glibc only).
+
+    Left alone when the environment already sets ``MALLOC_MMAP_THRESHOLD_`` or ``MALLOC_TRIM_THRESHOLD_``
+    (the user's choice).  Only worker processes call it: the process that builds in-process is the user's.
+    Returns whether the settings were applied.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    if os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    ok = True
+    for name, value in (settings or WORKER_MALLOC).items():
+        ok = bool(mallopt(_MALLOPT[name], int(value))) and ok
+    return ok
+
+
 def init_worker() -> None:
-    """Pool worker set-up: one thread for numba and the BVH scan (:data:`WORKER_ENV`), Ctrl-C left to the parent."""
+    """Pool worker set-up: one thread for numba and the BVH scan (:data:`WORKER_ENV`), glibc's malloc kept
+    from handing memory back between files (:func:`tune_malloc`), Ctrl-C left to the parent."""
     import signal
 
     for k, v in WORKER_ENV.items():
         os.environ.setdefault(k, v)
+    tune_malloc()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -301,12 +337,22 @@ def _batch_arrays(batch: dict) -> dict:
     if "arrays" in batch:
         return batch["arrays"]
     staged = batch.get("staged")
+    if not staged or not batch["groups"]:
+        return {}
+    # the staging file in one read (a memory map would fault its pages in one by one: ~2x the system time)
+    with open(staged["path"], "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        buf = np.empty(size, dtype=np.uint8)
+        if f.readinto(memoryview(buf)) != size:
+            raise OSError(f"{staged['path']}: staging file shorter than its {size} bytes")
     out: dict = {}
     for key, info in batch["groups"].items():
         out[key] = {}
         for name, (dtype, tail) in info["features"].items():
-            out[key][name] = np.memmap(staged["path"], dtype=np.dtype(dtype), mode="r",
-                                       offset=staged["offsets"][key][name], shape=(info["frames"], *tail))  # fmt: skip
+            dt = np.dtype(dtype)
+            n = info["frames"] * int(np.prod(tail, dtype=np.int64))
+            flat = np.frombuffer(buf, dtype=dt, count=n, offset=staged["offsets"][key][name])
+            out[key][name] = flat.reshape(info["frames"], *tail)
     return out
 
 
