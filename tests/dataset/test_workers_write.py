@@ -63,10 +63,19 @@ def test_pool_workers_write_their_chunks_and_the_store_is_the_same(one, sources,
 def test_dask_workers_write_where_their_features_are(one, sources, tmp_path):
     distributed = pytest.importorskip("distributed")
     with dataset.local_cluster(2) as cluster, distributed.Client(cluster) as client:
-        env = client.run(lambda: {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "NUMBA_NUM_THREADS",
-                                                                 "QUATRIG_BVH_THREADS")})  # fmt: skip
-        assert list(env.values()) == [{"MALLOC_TRIM_THRESHOLD_": None, "NUMBA_NUM_THREADS": "1",
-                                       "QUATRIG_BVH_THREADS": "1"}] * 2  # fmt: skip
+        keys = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_", "NUMBA_NUM_THREADS", "QUATRIG_BVH_THREADS")
+        env = client.run(lambda: {k: os.environ.get(k) for k in keys})
+        # distributed's 64 KiB trim threshold replaced by the pool workers' settings
+        want = {"MALLOC_TRIM_THRESHOLD_": str(512 << 20), "MALLOC_MMAP_THRESHOLD_": str(256 << 20),
+                "NUMBA_NUM_THREADS": "1", "QUATRIG_BVH_THREADS": "1"}  # fmt: skip
+        assert list(env.values()) == [want] * 2
+
+        def slow():
+            from quatrig.dataset._worker import slow_malloc
+
+            return slow_malloc()
+
+        assert not any(client.run(slow).values())
         out = tmp_path / "dask.zarr"
         report = dataset.build(sources, out, FEW, scheduler=client)
         assert client.status == "running"  # a client passed in stays open

@@ -28,6 +28,7 @@ from ._features import check_features
 from ._store import Writer
 from ._worker import (
     WORKER_ENV,
+    WORKER_MALLOC,
     Task,
     batch_meta,
     compute_batch,
@@ -356,13 +357,15 @@ def _placed(runner, writer: Writer, units: list[tuple[Task, ...]], window: int,
 
 def local_cluster(workers: int | None = None, **kwargs):
     """A Dask ``LocalCluster`` set up for builds: ``workers`` processes (default: every core) of one thread,
-    :data:`~quatrig.dataset._worker.WORKER_ENV`, glibc's own malloc tuning, no worker profiler, no dashboard.
+    :data:`~quatrig.dataset._worker.WORKER_ENV`, the pool workers' malloc settings
+    (:data:`~quatrig.dataset._worker.WORKER_MALLOC`), no worker profiler, no dashboard.
 
     distributed starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back to the
     OS quickly); that also turns off glibc's adaptive mmap threshold, so every array of more than 128 KiB is
     a fresh ``mmap`` whose pages fault in one by one: reading and FK cost 2.5-3x the CPU time they cost
     elsewhere (measured here: 21-27 ms of CPU per MB of BVH instead of 7-9).  This cluster's workers run
-    without it.  Extra ``kwargs`` go to ``LocalCluster``.
+    without it, with the pool's settings instead (unless the environment sets glibc's own).  Extra ``kwargs``
+    go to ``LocalCluster``.
     """
     import logging
 
@@ -371,6 +374,10 @@ def local_cluster(workers: int | None = None, **kwargs):
 
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    if not (os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_")):
+        # the pool workers' malloc settings (tune_malloc), as environment: glibc reads them at start-up
+        environ.update(MALLOC_MMAP_THRESHOLD_=str(WORKER_MALLOC["M_MMAP_THRESHOLD"]),
+                       MALLOC_TRIM_THRESHOLD_=str(WORKER_MALLOC["M_TRIM_THRESHOLD"]))  # fmt: skip
     opts = dict(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
                 dashboard_address=None, silence_logs=logging.ERROR, env=dict(WORKER_ENV))  # fmt: skip
     opts.update(kwargs)
