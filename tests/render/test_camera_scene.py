@@ -143,3 +143,23 @@ def test_fox_draws_no_bone_from_the_floor():
     heads = f.bone_models[:, :3, 3]
     floor = clip.world_positions([clip.start])[0][~ch.hidden][:, 1].min()
     assert np.all(heads[:, 1] > floor + 0.05 * ch.size)  # every drawn bone starts on the body, none on the floor
+
+
+@pytest.mark.parametrize("loop", [True, False])
+def test_one_time_look_up_gives_what_raw_at_gives(loop):
+    # the renderer's per-frame path (a dictionary look-up on the precomputed times) against raw_at, at
+    # precomputed times, past the end (wrapped when looping, the last frame when not), and between frames
+    sk = humanoid()
+    f = 40
+    rot = np.tile(sk.rest_rotations, (f, 1, 1))
+    rot[:, sk.index("LeftUpperArm")] = from_axis_angle([0, 0, 1], np.linspace(0, 1.2, f))
+    ch = Character(FrameClip(sk, rot, fps=30.0), loop=loop)
+    times = np.arange(90) / 30.0 + 1 / 7  # past the clip's 1.3 s end
+    ch.precompute(times)
+    for t in [*times[::7], 0.05, 2.0 / 3.0, 5.123]:
+        tt, r, p = ch.raw_one(t)
+        assert tt == float(ch.wrap(t)[0])
+        rr, pp = ch.raw_at([t])
+        np.testing.assert_array_equal(r, rr[0])
+        np.testing.assert_array_equal(p, pp[0])
+    assert ch._cache_index is not None and len(ch._cache_index[1]) == len(np.unique(ch.wrap(times)))

@@ -109,6 +109,7 @@ class Character:
         self.end_sites = np.asarray(getattr(sk, "end_sites", np.zeros(len(sk), bool)), dtype=bool)
         self.name = self.name or self.clip.name
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # raw FK: times, rotations, positions
+        self._cache_index: tuple | None = None  # (the cache it indexes, {time: frame})
         first = self.world_at(np.array([self.clip.start]))[1][0]
         #: Figure size (largest extent of the first pose), used for joint and bone thickness.
         self.size = float(max(np.ptp(first, axis=0).max(), 1e-3))
@@ -142,6 +143,27 @@ class Character:
                 return r[k], p[k]
         wp = self.clip.fk(t)
         return wp.rotations, wp.positions
+
+    def raw_one(self, time: float) -> tuple[float, np.ndarray, np.ndarray]:
+        """(clip time, world rotations (J, 4), positions (J, 3)) of the clip alone at one scene ``time``.
+
+        What the renderer asks for every character and frame: when ``time`` is one of the precomputed times
+        this is a dictionary look-up (no array work), else :meth:`raw_at`.  The same arrays either way.
+        """
+        t = float(time)
+        c = self.clip
+        if self.loop and c.duration > 0 and t > c.end:  # as wrap(): Python's float % is numpy's np.mod
+            t = c.start + (t - c.start) % c.duration
+        cache = self._cache
+        if cache is not None:
+            index = self._cache_index
+            if index is None or index[0] is not cache:
+                index = self._cache_index = (cache, {float(x): k for k, x in enumerate(cache[0])})
+            k = index[1].get(t)
+            if k is not None:
+                return t, cache[1][k], cache[2][k]
+        r, p = self.raw_at([t])
+        return t, r[0], p[0]
 
     def world_at(self, times) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (T, J, 4) and positions (T, J, 3) at ``times`` (offset and scale applied)."""
@@ -659,11 +681,9 @@ class Scene:
         seen: dict = {}
         out = []
         for ch in self.characters:
-            t = float(ch.wrap(time)[0])
-            key = (id(ch.clip), t)
+            key = (id(ch.clip), ch.loop)
             if key not in seen:
-                r, p = ch.raw_at([t])
-                seen[key] = (t, r[0], p[0])
+                seen[key] = ch.raw_one(time)
             out.append(seen[key])
         return out
 
