@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
+import platform
 import subprocess
 import sys
 import textwrap
 
 import pytest
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt: Linux only")
+pytestmark = pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="glibc's mallopt only")
 
 _PROBE = textwrap.dedent(
     """
@@ -61,6 +62,7 @@ def test_pool_workers_tune_malloc(monkeypatch):
 
     calls = []
     monkeypatch.setattr(_worker, "tune_malloc", lambda *a: calls.append(a) or True)
+    monkeypatch.setattr(_worker, "WORKER_ENV", {})  # this process's environment stays as it is
     monkeypatch.setattr("signal.signal", lambda *a: None)  # init_worker leaves Ctrl-C to the parent
     _worker.init_worker()
     assert calls == [()]

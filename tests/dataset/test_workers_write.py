@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -60,8 +61,10 @@ def test_pool_workers_write_their_chunks_and_the_store_is_the_same(one, sources,
     assert not (out / ".staging").exists()  # staging files are gone
 
 
-def test_dask_workers_write_where_their_features_are(one, sources, tmp_path):
+def test_dask_workers_write_where_their_features_are(one, sources, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
+    for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_"):  # a shell's own settings would be kept
+        monkeypatch.delenv(k, raising=False)
     with dataset.local_cluster(2) as cluster, distributed.Client(cluster) as client:
         keys = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_", "NUMBA_NUM_THREADS", "QUATRIG_BVH_THREADS")
         env = client.run(lambda: {k: os.environ.get(k) for k in keys})
@@ -136,3 +139,30 @@ def test_the_bvh_reader_vouches_only_for_what_the_checked_constructor_keeps(huma
         checked = FrameClip(clip.skeleton, clip.rotations, clip.translations, fps=clip.fps)
         assert np.array_equal(checked.rotations, clip.rotations) and np.array_equal(checked.translations,
                                                                                       clip.translations), p  # fmt: skip
+
+
+def test_a_hash_found_before_is_used_only_for_the_unchanged_file(tmp_path, humanoid_set):
+    from quatrig.dataset._worker import Task, file_hash, known_hash, process
+
+    src = tmp_path / "a.bvh"
+    src.write_bytes(open(humanoid_set["files"][0], "rb").read())
+    known = known_hash(src)
+    assert known is not None and known[0] == file_hash(src) and known[1] == src.stat().st_size
+    task = Task(str(src), ("local_rotations",), None, "float32")
+    # a stand-in hash proves which one the worker took
+    fake = ("sha256:" + "0" * 64, known[1], known[2])
+    assert process(replace(task, known=fake))["hash"] == fake[0]  # same size and mtime: trusted
+    os.utime(src, ns=(known[2], known[2] + 1_000_000))  # touched since: hashed again
+    assert process(replace(task, known=fake))["hash"] == known[0]
+    assert process(task)["hash"] == known[0]
+
+
+def test_pool_build_records_every_files_own_hash(small_chunks, sources, tmp_path):
+    # most of these files are hashed by the building process while the pool starts (Task.known)
+    from quatrig.dataset._worker import file_hash
+
+    out = tmp_path / "pool.zarr"
+    dataset.build(sources, out, FEW, workers=2)
+    rows = dataset.open(out).manifest
+    assert len(rows) == len(sources)
+    assert all(r["hash"] == file_hash(r["path"]) for r in rows)

@@ -156,10 +156,25 @@ def test_one_time_look_up_gives_what_raw_at_gives(loop):
     ch = Character(FrameClip(sk, rot, fps=30.0), loop=loop)
     times = np.arange(90) / 30.0 + 1 / 7  # past the clip's 1.3 s end
     ch.precompute(times)
-    for t in [*times[::7], 0.05, 2.0 / 3.0, 5.123]:
-        tt, r, p = ch.raw_one(t)
-        assert tt == float(ch.wrap(t)[0])
-        rr, pp = ch.raw_at([t])
-        np.testing.assert_array_equal(r, rr[0])
-        np.testing.assert_array_equal(p, pp[0])
-    assert ch._cache_index is not None and len(ch._cache_index[1]) == len(np.unique(ch.wrap(times)))
+    between = [0.05, 2.0 / 3.0, 5.123]
+    want = {t: ch.raw_at([t]) for t in [*times, *between]}
+    asked = []
+
+    def counting(self, t):
+        asked.append(t)
+        return Character.raw_at.__wrapped__(self, t)
+
+    counting.__wrapped__ = Character.raw_at
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Character, "raw_at", counting)
+        for t in [*times, *between]:
+            tt, r, p = ch.raw_one(t)
+            assert tt == float(ch.wrap(t)[0])
+            np.testing.assert_array_equal(r, want[t][0][0])
+            np.testing.assert_array_equal(p, want[t][1][0])
+    assert len(asked) == len(between)  # the precomputed times are dictionary hits
+    assert not ch.raw_one(times[0])[1].flags.writeable  # a hit: a view of the cache, read-only
+    # a character whose raw_at is replaced (the window's IK targets) is asked through it
+    ch.raw_at = lambda t: (want[between[0]][0] * 0 + 1, want[between[0]][1] * 0)
+    _, r2, p2 = ch.raw_one(times[0])
+    assert np.all(r2 == 1) and np.all(p2 == 0)

@@ -18,7 +18,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .._progress import Progress
@@ -34,6 +34,7 @@ from ._worker import (
     compute_batch,
     file_hash,
     init_worker,
+    known_hash,
     process,
     skeleton_key,
     write_batch,
@@ -199,16 +200,54 @@ def _lost(task: Task, exc: BaseException) -> dict:
             "error_type": type(exc).__name__}  # fmt: skip
 
 
+class _StartupHashes(threading.Thread):
+    """Content hashes of the files, found in this process while the pool starts.
+
+    A pool's workers spend their first ~2 s importing numba, loading kernels and importing zarr (the
+    forkserver does it once, on one core), while this process waits on them: this thread hashes the files
+    of the later batches meanwhile (hashlib and file reads release the GIL), and those batches' tasks carry
+    the hashes (:attr:`Task.known`), so their workers do not hash them again.  It stops at :meth:`stop`
+    (the first result: the workers have every core from then on) or when every file is hashed.
+    """
+
+    def __init__(self, paths: list[str]) -> None:
+        super().__init__(name="quatrig-startup-hashes", daemon=True)
+        self.paths = paths
+        self.found: dict[str, tuple] = {}
+        self._stop_event = threading.Event()
+
+    def run(self) -> None:
+        for p in self.paths:
+            if self._stop_event.is_set():
+                return
+            known = known_hash(p)
+            if known is not None:
+                self.found[p] = known
+
+    def stop(self) -> None:
+        self._stop_event.set()
+
+    def close(self) -> None:
+        """Stop, and let the file being hashed finish (nothing reads the sources after the build returns)."""
+        self.stop()
+        if self.is_alive():
+            self.join(timeout=10.0)
+
+
 class _PoolRunner:
     """The two tasks of a batch on a process pool: compute (features into a staging file), then write."""
 
-    def __init__(self, executor, stage_dir: str, store: str) -> None:
+    def __init__(self, executor, stage_dir: str, store: str, hashes: _StartupHashes | None = None) -> None:
         self.executor, self.stage_dir, self.store = executor, stage_dir, store
+        self.hashes = hashes
         from concurrent.futures.process import BrokenProcessPool
 
         self.broken: tuple = (BrokenProcessPool,)
 
     def compute(self, unit):
+        found = self.hashes.found if self.hashes is not None else None
+        if found:
+            unit = tuple(replace(t, known=found[t.path]) if t.path in found else t for t in unit)
         return self.executor.submit(compute_batch, unit, self.stage_dir)
 
     def probe(self, handle):
@@ -374,7 +413,8 @@ def local_cluster(workers: int | None = None, **kwargs):
 
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
-    if not (os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_")):
+    user_set = os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    if not (user_set or environ.get("MALLOC_MMAP_THRESHOLD_")):  # glibc's settings in the environment or config win
         # the pool workers' malloc settings (tune_malloc), as environment: glibc reads them at start-up
         environ.update(MALLOC_MMAP_THRESHOLD_=str(WORKER_MALLOC["M_MMAP_THRESHOLD"]),
                        MALLOC_TRIM_THRESHOLD_=str(WORKER_MALLOC["M_TRIM_THRESHOLD"]))  # fmt: skip
@@ -561,6 +601,7 @@ def build(
 
     n_workers = workers or default_workers()
     closers: list = []
+    hashes: _StartupHashes | None = None
     executor = None
     died = strict_error = None
     processed = nbytes = n_units = 0
@@ -589,12 +630,19 @@ def build(
                 units = _units(tasks, todo, n_workers)
                 n_units = len(units)
                 stage = writer.staging_dir()
+                window = 2 * n_workers + 1
+                # the batches submitted at once are hashed by their workers; the later ones here, meanwhile
+                hashes = _StartupHashes([t.path for u in units[window:] for t in u])
+                hashes.start()
+                closers.append(hashes)
                 executor = ProcessPoolExecutor(n_workers, mp_context=_pool_context(), initializer=init_worker)
-                results = _placed(_PoolRunner(executor, str(stage), str(writer.path.resolve())), writer, units,
-                                  2 * n_workers + 1, stop)  # fmt: skip
+                results = _placed(_PoolRunner(executor, str(stage), str(writer.path.resolve()), hashes), writer,
+                                  units, window, stop)  # fmt: skip
             with _Bar(len(tasks), total_bytes, "quatrig batch", progress) as bar:
                 try:
                     for unit in results:
+                        if hashes is not None:
+                            hashes.stop()  # the workers are up: every core is theirs
                         for res in unit:
                             writer.add(res)
                             processed += 1

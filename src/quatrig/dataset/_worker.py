@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import FormatError, QuatrigError
 
 __all__ = ["Task", "process", "process_batch", "compute_batch", "batch_meta", "write_batch", "file_hash",
-           "skeleton_key", "init_worker", "WORKER_ENV"]  # fmt: skip
+           "known_hash", "skeleton_key", "init_worker", "WORKER_ENV"]  # fmt: skip
 
 #: Environment of a worker process: one thread each for numba and the BVH number scan (the pool, or the
 #: cluster, is the parallelism: threads in every worker would only contend for the same cores).
@@ -46,6 +46,20 @@ def file_hash(path) -> str:
                 break
             h.update(block)
     return "sha256:" + h.hexdigest()
+
+
+def known_hash(path) -> tuple | None:
+    """(content hash, size, st_mtime_ns) of a file for :attr:`Task.known`: None when the file changed while
+    it was hashed (or is unreadable), so that the worker hashes what it reads."""
+    try:
+        before = os.stat(path)
+        h = file_hash(path)
+        after = os.stat(path)
+    except OSError:
+        return None
+    if (before.st_size, before.st_mtime_ns) != (after.st_size, after.st_mtime_ns):
+        return None
+    return h, after.st_size, after.st_mtime_ns
 
 
 def skeleton_key(skeleton) -> str:
@@ -76,6 +90,9 @@ class Task:
     fps: float | None
     dtype: str
     target: object = None  # a Skeleton to retarget onto, or None
+    #: (content hash, size, st_mtime_ns) the building process found for the file, or None: used when the file
+    #: still has that size and modification time (:func:`known_hash`), else the worker hashes it itself
+    known: tuple | None = None
 
 
 #: glibc malloc settings of a pool worker (bytes): allocations below the first come from the heap, which is
@@ -105,10 +122,12 @@ def tune_malloc(settings: dict | None = None) -> bool:
     except (OSError, AttributeError):  # not glibc (musl has no mallopt)
         return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    ok = True
-    for name, value in (settings or WORKER_MALLOC).items():
-        ok = bool(mallopt(_MALLOPT[name], int(value))) and ok
-    return ok
+    wanted = settings or WORKER_MALLOC
+    # the mmap threshold first, and the trim threshold only with it: a large trim threshold beside glibc's
+    # fixed 128 KiB mmap threshold is the slow state distributed's setting makes (slow_malloc)
+    if not mallopt(_MALLOPT["M_MMAP_THRESHOLD"], int(wanted["M_MMAP_THRESHOLD"])):
+        return False
+    return bool(mallopt(_MALLOPT["M_TRIM_THRESHOLD"], int(wanted["M_TRIM_THRESHOLD"])))
 
 
 def init_worker() -> None:
@@ -236,8 +255,11 @@ def process(task: Task) -> dict:
     _same_kernels_everywhere()
     out: dict = {"path": task.path, "status": "ok", "error": None, "error_type": None, "clips": [], "multi": False}
     try:
-        out["size"] = os.path.getsize(task.path)
-        out["hash"] = file_hash(task.path)
+        st = os.stat(task.path)
+        out["size"] = st.st_size
+        known = task.known
+        same = known is not None and (known[1], known[2]) == (st.st_size, st.st_mtime_ns)
+        out["hash"] = known[0] if same else file_hash(task.path)
         clips, multi = _clips(task.path)
         out["multi"] = multi
         out["clips"] = [clip_result(c, task) for c in clips]

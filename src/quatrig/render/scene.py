@@ -148,14 +148,16 @@ class Character:
         """(clip time, world rotations (J, 4), positions (J, 3)) of the clip alone at one scene ``time``.
 
         What the renderer asks for every character and frame: when ``time`` is one of the precomputed times
-        this is a dictionary look-up (no array work), else :meth:`raw_at`.  The same arrays either way.
+        this is a dictionary look-up (no array work; the arrays are read-only views of the cache), else
+        :meth:`raw_at`; the same values either way.  A character whose ``raw_at`` is replaced (the window's
+        IK targets pose it) is always asked through it.
         """
         t = float(time)
         c = self.clip
         if self.loop and c.duration > 0 and t > c.end:  # as wrap(): Python's float % is numpy's np.mod
             t = c.start + (t - c.start) % c.duration
         cache = self._cache
-        if cache is not None:
+        if cache is not None and "raw_at" not in self.__dict__:
             index = self._cache_index
             if index is None or index[0] is not cache:
                 index = self._cache_index = (cache, {float(x): k for k, x in enumerate(cache[0])})
@@ -182,7 +184,10 @@ class Character:
         t = np.unique(self.wrap(times))
         if self._cache is None or not np.array_equal(self._cache[0], t):  # the same times: already done
             wp = self.clip.fk(t)
+            for a in (t, wp.rotations, wp.positions):
+                a.setflags(write=False)  # raw_one hands out views of these
             self._cache = (t, wp.rotations, wp.positions)
+            self._cache_index = None
         if shared is not None:
             shared[key] = self._cache
 

@@ -842,9 +842,7 @@ def _stance_nb(plan: RetargetPlan, feet_s: np.ndarray, feet_t: np.ndarray, fps: 
     level = np.where(own - ground <= 0.15 * plan._source_figure_height, np.maximum(own, ground), ground)
     diffx = np.diff(t)
     dx = float(diffx[0]) if (diffx == diffx[0]).all() else 0.0  # np.gradient's uniform spacing, else 0
-    # contacts() takes the median frame step; on these frame times it is 1/fps to a few ulps, which the
-    # 1e-9 guard of the ceiling absorbs
-    dt = dx if dx > 0 else 1.0 / fps
+    dt = dx if dx > 0 else float(np.median(diffx))  # as contacts(): 1/fps can round the other way on long clips
     min_frames = int(np.ceil(0.05 / dt - 1e-9)) if dt > 0 else 1
     out, mask = np.empty((f, 2)), np.empty((len(ks), f), dtype=bool)
     pairs = stance(feet_s, feet_t, np.asarray(ks, dtype=np.int64), np.asarray(kt, dtype=np.int64), t, dx, level,
