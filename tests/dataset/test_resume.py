@@ -201,3 +201,29 @@ def test_an_edited_source_is_redone_and_only_it(humanoid_set, tmp_path):
     shutil.copy(humanoid_set["files"][-1], d / "new.bvh")
     third = dataset.build(d, out, ["world_positions", "root"], workers=1)
     assert third.processed == 1 and len(dataset.open(out)) == 13
+
+
+def test_manifest_commits_encode_only_the_new_rows(monkeypatch):
+    from quatrig.dataset import _store
+
+    rows = [{"path": f"/data/f{i}.bvh", "status": "pending", "size": i} for i in range(6)]
+    manifest = {"format": "quatrig-dataset", "rows": rows}
+    texts: dict = {}
+    assert _store.dumps_manifest(manifest, texts) == _store.dumps_manifest(manifest)
+    encoded = []
+    dumps = json.dumps
+
+    def counting(obj, *a, **k):
+        if isinstance(obj, dict) and "path" in obj:
+            encoded.append(obj["path"])
+        return dumps(obj, *a, **k)
+
+    monkeypatch.setattr(_store.json, "dumps", counting)
+    rows[2] = {"path": "/data/f2.bvh", "status": "ok", "size": 2, "frames": 120}  # a done file's new row
+    rows.append({"path": "/data/g.bvh", "status": "pending", "size": 7})
+    text = _store.dumps_manifest(manifest, texts)
+    assert encoded == ["/data/f2.bvh", "/data/g.bvh"]  # the other five rows came from the cache
+    monkeypatch.setattr(_store.json, "dumps", dumps)
+    assert text == _store.dumps_manifest(manifest)  # what encoding everything again gives
+    assert json.loads(text)["rows"][2]["status"] == "ok"
+    assert set(texts) == {id(r) for r in rows}  # replaced rows leave the cache

@@ -56,7 +56,7 @@ def zarr_module():
     return zarr
 
 
-def dumps_manifest(obj) -> str:
+def dumps_manifest(obj, row_texts: dict | None = None) -> str:
     """JSON text of a manifest: one line per key, and one line per row of ``rows`` (grep-able, and encoded by
     the json module's C encoder: ``indent=`` would take its pure-Python one, ~20x slower on 2,000 rows).
 
@@ -68,23 +68,39 @@ def dumps_manifest(obj) -> str:
     ]}
     >>> import json; json.loads(dumps_manifest({"rows": []}))
     {'rows': []}
+
+    ``row_texts`` (a dict kept between calls) holds each row's text by the row's identity: a build commits
+    its manifest every few seconds, and only the new rows are encoded again (rows are replaced, never
+    changed in place), so committing stays linear in the rows, not quadratic over a build.
     """
     parts = []
     for k, v in obj.items():
         key = json.dumps(k)
         if k == "rows" and isinstance(v, list):
-            rows = ",\n".join(json.dumps(r, allow_nan=False) for r in v)
+            if row_texts is None:
+                rows = ",\n".join(json.dumps(r, allow_nan=False) for r in v)
+            else:
+                texts, seen = [], {}
+                for r in v:
+                    hit = row_texts.get(id(r))
+                    text = hit[1] if hit is not None and hit[0] is r else json.dumps(r, allow_nan=False)
+                    seen[id(r)] = (r, text)
+                    texts.append(text)
+                row_texts.clear()
+                row_texts.update(seen)
+                rows = ",\n".join(texts)
             parts.append(f"{key}: [\n{rows}\n]" if v else f"{key}: []")
         else:
             parts.append(f"{key}: {json.dumps(v, allow_nan=False)}")
     return "{" + ",\n".join(parts) + "}"
 
 
-def write_json_atomic(path: Path, obj) -> None:
-    """Write JSON to a temporary file beside ``path``, flush it to disk, and move it into place."""
+def write_json_atomic(path: Path, obj, row_texts: dict | None = None) -> None:
+    """Write JSON to a temporary file beside ``path``, flush it to disk, and move it into place (a manifest's
+    rows through :func:`dumps_manifest`'s ``row_texts``)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w", encoding="utf-8") as f:
-        f.write(dumps_manifest(obj) if isinstance(obj, dict) else json.dumps(obj, allow_nan=False))
+        f.write(dumps_manifest(obj, row_texts) if isinstance(obj, dict) else json.dumps(obj, allow_nan=False))
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
@@ -159,12 +175,14 @@ class Writer:
     def __init__(self, path, config: dict, overwrite: bool = False) -> None:
         self.zarr = zarr_module()
         self.path = Path(path)
+        self._row_texts: dict = {}  # each manifest row's JSON text, by the row's identity (dumps_manifest)
         self._prepare(config, overwrite)
         shutil.rmtree(self.path / STAGING, ignore_errors=True)  # a killed build's
         self.root = self.zarr.open_group(str(self.path), mode="a", zarr_format=3)
         self._pending: list[dict] = []  # process() results received, not committed
         self._pending_bytes = 0
         self._arrays: dict[str, object] = {}
+        self._zgroups: dict[str, object] = {}
         self._reserved: dict[str, int] = {}  # per group: frames placed for workers to write (see place())
         #: Bytes of feature arrays (uncompressed) written by this process, and placed for workers to write.
         self.bytes_here = 0
@@ -227,7 +245,7 @@ class Writer:
         if complete is not None:
             self.manifest["complete"] = bool(complete)
         self.manifest["updated"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        write_json_atomic(self.path / MANIFEST, self.manifest)
+        write_json_atomic(self.path / MANIFEST, self.manifest, self._row_texts)
         self.last_commit = time.monotonic()
 
     # ------------------------------------------------------------------ appending
@@ -248,6 +266,14 @@ class Writer:
             groups[key] = {"frames": 0, "slots": 0, "names": clip["names"], "parents": clip["parents"],
                            "end_sites": clip["end_sites"], "contact_joints": clip["contact_joints"]}  # fmt: skip
         return groups[key]
+
+    def _zgroup(self, path: str):
+        """The Zarr group at ``path`` (created when missing), opened once per build: each open is a round trip
+        through zarr's event loop and a metadata read."""
+        g = self._zgroups.get(path)
+        if g is None:
+            g = self._zgroups[path] = self.root.require_group(path)
+        return g
 
     def _array(self, group, gname: str, name: str, shape_tail: tuple, dtype, chunk0: int, dims: tuple):
         key = f"{gname}/{name}"
@@ -314,7 +340,7 @@ class Writer:
                 clip["start"] = starts[key]
                 starts[key] += clip["frames"]
         for key, info in batch["groups"].items():
-            zg = self.root.require_group(key)
+            zg = self._zgroup(key)
             stop = starts[key]
             for name, (dtype, tail) in info["features"].items():
                 tail = tuple(tail)
@@ -347,12 +373,12 @@ class Writer:
                             self._write_piece(key, name, *carry)
                     self._carry[ck] = (start, data)
                 start, data = self._carry[ck]
-                a = self._feature_array(self.root.require_group(key), key, name, data.shape[1:], data.dtype)
+                a = self._feature_array(self._zgroup(key), key, name, data.shape[1:], data.dtype)
                 if (start + len(data)) % a.chunks[0] == 0:
                     self._write_piece(key, name, *self._carry.pop(ck))
 
     def _write_piece(self, key: str, name: str, start: int, data: np.ndarray) -> None:
-        a = self._feature_array(self.root.require_group(key), key, name, data.shape[1:], data.dtype)
+        a = self._feature_array(self._zgroup(key), key, name, data.shape[1:], data.dtype)
         a[start : start + len(data)] = data
 
     def _write_carry(self) -> None:
@@ -396,7 +422,7 @@ class Writer:
         features = self.manifest["config"]["features"]
         for key, clips in per_group.items():
             g = groups[key]
-            zg = self.root.require_group(key)
+            zg = self._zgroup(key)
             f0, s0 = g["frames"], g["slots"]
             in_memory = [c.get("features") is not None for c in clips]
             if all(in_memory):
@@ -413,7 +439,7 @@ class Writer:
                          ("clip", "joint", "xyz"))  # fmt: skip
             self._append(zg, key, "rest_rotations", s0, np.stack([c["rest_rotations"] for c in clips]), 1024,
                          ("clip", "joint", "wxyz"))  # fmt: skip
-            mg = zg.require_group("moments")
+            mg = self._zgroup(key + "/moments")
             for name in features:
                 data = np.stack([np.stack(c["moments"][name]) for c in clips])
                 dims = ("clip", "mean_m2") + (("joint",) if data.ndim == 4 else ()) + (f"{name}_c",)
