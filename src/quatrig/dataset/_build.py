@@ -37,6 +37,7 @@ from ._worker import (
     known_hash,
     process,
     skeleton_key,
+    user_malloc,
     write_batch,
 )
 
@@ -413,8 +414,7 @@ def local_cluster(workers: int | None = None, **kwargs):
 
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
-    user_set = os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_")
-    if not (user_set or environ.get("MALLOC_MMAP_THRESHOLD_")):  # glibc's settings in the environment or config win
+    if not (user_malloc() or environ.get("MALLOC_MMAP_THRESHOLD_")):  # the user's, in environment or config, win
         # the pool workers' malloc settings (tune_malloc), as environment: glibc reads them at start-up
         environ.update(MALLOC_MMAP_THRESHOLD_=str(WORKER_MALLOC["M_MMAP_THRESHOLD"]),
                        MALLOC_TRIM_THRESHOLD_=str(WORKER_MALLOC["M_TRIM_THRESHOLD"]))  # fmt: skip

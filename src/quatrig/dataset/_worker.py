@@ -103,6 +103,12 @@ WORKER_MALLOC = {"M_MMAP_THRESHOLD": 256 << 20, "M_TRIM_THRESHOLD": 512 << 20}
 _MALLOPT = {"M_TRIM_THRESHOLD": -1, "M_MMAP_THRESHOLD": -3}
 
 
+def user_malloc() -> bool:
+    """Whether the environment sets glibc's malloc thresholds (``MALLOC_MMAP_THRESHOLD_`` or
+    ``MALLOC_TRIM_THRESHOLD_``): the user's choice, which quatrig leaves alone."""
+    return bool(os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+
+
 def tune_malloc(settings: dict | None = None) -> bool:
     """Apply :data:`WORKER_MALLOC` to this process with glibc's ``mallopt`` (Linux with glibc only).
 
@@ -112,7 +118,7 @@ def tune_malloc(settings: dict | None = None) -> bool:
     """
     if not sys.platform.startswith("linux"):
         return False
-    if os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_"):
+    if user_malloc():
         return False
     try:
         import ctypes
