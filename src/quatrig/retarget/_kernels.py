@@ -27,10 +27,10 @@ __all__ = ["retarget_rotations"]
 _state: dict = {}
 
 
-def _build_drive(nb):
-    """The world rotation of a target joint driven by two source joints (world rotations u and v):
-    slerp(u·Pa[j], v·Pb[j], w[j]) on the shortest arc, as ``_kernels.slerp_np`` (θ from atan2 of |a−b| and
-    |a+b|), renormalized, then · K[j].  Inlined into both kernels."""
+def _build_target_world(nb):
+    """``target_world``: the world rotation of a target joint, inlined into both kernels.  A joint driven by
+    two source joints (world rotations u and v) is ``drive2``: slerp(u·Pa[j], v·Pb[j], w[j]) on the shortest
+    arc, as ``_kernels.slerp_np`` (θ from atan2 of |a−b| and |a+b|), renormalized, then · K[j]."""
 
     @nb.njit(inline="always", cache=True, nogil=True)
     def drive2(uw, ux, uy, uz, vw, vx, vy, vz, Pa, Pb, K, w, j):
@@ -72,12 +72,42 @@ def _build_drive(nb):
             uw * kz + ux * ky - uy * kx + uz * kw,
         )
 
-    return drive2
+    @nb.njit(inline="always", cache=True, nogil=True)
+    def target_world(j, m, p, src, world, a, b, w, K, Pa, Pb, rest):
+        """World rotation of target joint ``j`` (mode ``m`` ≥ 0, parent ``p``) from the source's world
+        rotations ``src`` (Js, 4) and the target's already found ``world`` (Jt, 4) (parents first):
+        0 the parent's world · rest, 1 one source joint · K, 2 two source joints (:func:`drive2`)."""
+        if m == 0:
+            tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
+            if p >= 0:
+                uw, ux, uy, uz = world[p, 0], world[p, 1], world[p, 2], world[p, 3]
+                tw, tx, ty, tz = (
+                    uw * tw - ux * tx - uy * ty - uz * tz,
+                    uw * tx + ux * tw + uy * tz - uz * ty,
+                    uw * ty - ux * tz + uy * tw + uz * tx,
+                    uw * tz + ux * ty - uy * tx + uz * tw,
+                )
+            return tw, tx, ty, tz
+        s = a[j]
+        if m == 1:
+            uw, ux, uy, uz = src[s, 0], src[s, 1], src[s, 2], src[s, 3]
+            kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
+            return (
+                uw * kw - ux * kx - uy * ky - uz * kz,
+                uw * kx + ux * kw + uy * kz - uz * ky,
+                uw * ky - ux * kz + uy * kw + uz * kx,
+                uw * kz + ux * ky - uy * kx + uz * kw,
+            )
+        s2 = b[j]  # two source joints, a spine chain spread over the target's
+        return drive2(src[s, 0], src[s, 1], src[s, 2], src[s, 3], src[s2, 0], src[s2, 1], src[s2, 2], src[s2, 3],
+                      Pa, Pb, K, w, j)  # fmt: skip
+
+    return target_world
 
 
 def _build(nb, T):
     prange = nb.prange
-    drive2 = _build_drive(nb)
+    target_world = _build_target_world(nb)
     sig = T["void"](T["R3"], T["I1"], T["I1"], T["I1"], T["R1"], T["R2"], T["R2"], T["R2"], T["I1"], T["R2"],
                     T["W3"])  # fmt: skip
 
@@ -87,34 +117,10 @@ def _build(nb, T):
         nt = out.shape[1]
         for f in prange(nf):
             # pass 1, parents first: the world rotation of every target joint, written into out[f]
+            src, world = S[f], out[f]
             for j in range(nt):
-                p = parents[j]
-                m = mode[j]
-                if m == 0:
-                    tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
-                    if p >= 0:
-                        uw, ux, uy, uz = out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3]
-                        tw, tx, ty, tz = (
-                            uw * tw - ux * tx - uy * ty - uz * tz,
-                            uw * tx + ux * tw + uy * tz - uz * ty,
-                            uw * ty - ux * tz + uy * tw + uz * tx,
-                            uw * tz + ux * ty - uy * tx + uz * tw,
-                        )
-                elif m == 1:
-                    s = a[j]
-                    uw, ux, uy, uz = S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3]
-                    kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
-                    tw, tx, ty, tz = (
-                        uw * kw - ux * kx - uy * ky - uz * kz,
-                        uw * kx + ux * kw + uy * kz - uz * ky,
-                        uw * ky - ux * kz + uy * kw + uz * kx,
-                        uw * kz + ux * ky - uy * kx + uz * kw,
-                    )
-                else:  # two source joints, a spine chain spread over the target's
-                    s, s2 = a[j], b[j]
-                    tw, tx, ty, tz = drive2(S[f, s, 0], S[f, s, 1], S[f, s, 2], S[f, s, 3], S[f, s2, 0], S[f, s2, 1],
-                                            S[f, s2, 2], S[f, s2, 3], Pa, Pb, K, w, j)  # fmt: skip
-                out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
+                tw, tx, ty, tz = target_world(j, mode[j], parents[j], src, world, a, b, w, K, Pa, Pb, rest)
+                world[j, 0], world[j, 1], world[j, 2], world[j, 3] = tw, tx, ty, tz
             # pass 2, children first: local = parent world⁻¹ · world (the parent's world is still there)
             for j in range(nt - 1, -1, -1):
                 p = parents[j]
@@ -164,7 +170,7 @@ def _c_types(nb):
 def _build_clip(nb, T):
     """The whole clip in one pass: source FK (rotations; positions only where asked), target rotations, root."""
     prange = nb.prange
-    drive2 = _build_drive(nb)
+    target_world = _build_target_world(nb)
     C = _c_types(nb)
     sig = T["void"](C["R3"], C["R3"], C["I1"], C["I1"], C["I1"], C["I1"], C["I1"], C["R1"], C["R2"], C["R2"],
                     C["R2"], C["I1"], C["R2"], C["R2"], C["I1"], C["R1"], C["I1"], C["I1"], C["I1"], C["W3"], C["W3"],
@@ -217,36 +223,12 @@ def _build_clip(nb, T):
                         P[j, 2] = P[p, 2] + tz + uw * cz + (ux * cy - uy * cx)
                 # target world rotations, parents first, into out[f] (mode −1: an unmapped joint whose world
                 # rotation nothing reads, skipped)
+                world = out[f]
                 for j in range(nt):
-                    p = parents[j]
                     m = mode[j]
-                    if m < 0:
-                        continue
-                    if m == 0:
-                        tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
-                        if p >= 0:
-                            uw, ux, uy, uz = out[f, p, 0], out[f, p, 1], out[f, p, 2], out[f, p, 3]
-                            tw, tx, ty, tz = (
-                                uw * tw - ux * tx - uy * ty - uz * tz,
-                                uw * tx + ux * tw + uy * tz - uz * ty,
-                                uw * ty - ux * tz + uy * tw + uz * tx,
-                                uw * tz + ux * ty - uy * tx + uz * tw,
-                            )
-                    elif m == 1:
-                        s = a[j]
-                        uw, ux, uy, uz = W[s, 0], W[s, 1], W[s, 2], W[s, 3]
-                        kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
-                        tw, tx, ty, tz = (
-                            uw * kw - ux * kx - uy * ky - uz * kz,
-                            uw * kx + ux * kw + uy * kz - uz * ky,
-                            uw * ky - ux * kz + uy * kw + uz * kx,
-                            uw * kz + ux * ky - uy * kx + uz * kw,
-                        )
-                    else:  # two source joints, a spine chain spread over the target's
-                        s, s2 = a[j], b[j]
-                        tw, tx, ty, tz = drive2(W[s, 0], W[s, 1], W[s, 2], W[s, 3], W[s2, 0], W[s2, 1], W[s2, 2],
-                                                W[s2, 3], Pa, Pb, K, w, j)  # fmt: skip
-                    out[f, j, 0], out[f, j, 1], out[f, j, 2], out[f, j, 3] = tw, tx, ty, tz
+                    if m >= 0:
+                        tw, tx, ty, tz = target_world(j, m, parents[j], W, world, a, b, w, K, Pa, Pb, rest)
+                        world[j, 0], world[j, 1], world[j, 2], world[j, 3] = tw, tx, ty, tz
                 # translations: the rest offsets, and the root from the source's scaled position
                 for j in range(nt):
                     out_t[f, j, 0], out_t[f, j, 1], out_t[f, j, 2] = offsets[j, 0], offsets[j, 1], offsets[j, 2]
