@@ -33,21 +33,20 @@ def _build_target_world(nb):
     arc, as ``_kernels.slerp_np`` (θ from atan2 of |a−b| and |a+b|), renormalized, then · K[j]."""
 
     @nb.njit(inline="always", cache=True, nogil=True)
-    def drive2(uw, ux, uy, uz, vw, vx, vy, vz, Pa, Pb, K, w, j):
-        kw, kx, ky, kz = Pa[j, 0], Pa[j, 1], Pa[j, 2], Pa[j, 3]
-        aw, ax, ay, az = (
+    def mul_row(uw, ux, uy, uz, Q, j):
+        """The Hamilton product u · Q[j] (w, x, y, z)."""
+        kw, kx, ky, kz = Q[j, 0], Q[j, 1], Q[j, 2], Q[j, 3]
+        return (
             uw * kw - ux * kx - uy * ky - uz * kz,
             uw * kx + ux * kw + uy * kz - uz * ky,
             uw * ky - ux * kz + uy * kw + uz * kx,
             uw * kz + ux * ky - uy * kx + uz * kw,
         )
-        kw, kx, ky, kz = Pb[j, 0], Pb[j, 1], Pb[j, 2], Pb[j, 3]
-        bw, bx, by, bz = (
-            vw * kw - vx * kx - vy * ky - vz * kz,
-            vw * kx + vx * kw + vy * kz - vz * ky,
-            vw * ky - vx * kz + vy * kw + vz * kx,
-            vw * kz + vx * ky - vy * kx + vz * kw,
-        )
+
+    @nb.njit(inline="always", cache=True, nogil=True)
+    def drive2(uw, ux, uy, uz, vw, vx, vy, vz, Pa, Pb, K, w, j):
+        aw, ax, ay, az = mul_row(uw, ux, uy, uz, Pa, j)
+        bw, bx, by, bz = mul_row(vw, vx, vy, vz, Pb, j)
         d = aw * bw + ax * bx + ay * by + az * bz
         if d < 0:
             bw, bx, by, bz = -bw, -bx, -by, -bz
@@ -63,14 +62,7 @@ def _build_target_world(nb):
             wa, wb = math.sin((1.0 - t) * theta) / st, math.sin(t * theta) / st
         uw, ux, uy, uz = wa * aw + wb * bw, wa * ax + wb * bx, wa * ay + wb * by, wa * az + wb * bz
         on = math.sqrt(uw * uw + ux * ux + uy * uy + uz * uz)
-        uw, ux, uy, uz = uw / on, ux / on, uy / on, uz / on
-        kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
-        return (
-            uw * kw - ux * kx - uy * ky - uz * kz,
-            uw * kx + ux * kw + uy * kz - uz * ky,
-            uw * ky - ux * kz + uy * kw + uz * kx,
-            uw * kz + ux * ky - uy * kx + uz * kw,
-        )
+        return mul_row(uw / on, ux / on, uy / on, uz / on, K, j)
 
     @nb.njit(inline="always", cache=True, nogil=True)
     def target_world(j, m, p, src, world, a, b, w, K, Pa, Pb, rest):
@@ -78,26 +70,12 @@ def _build_target_world(nb):
         rotations ``src`` (Js, 4) and the target's already found ``world`` (Jt, 4) (parents first):
         0 the parent's world · rest, 1 one source joint · K, 2 two source joints (:func:`drive2`)."""
         if m == 0:
-            tw, tx, ty, tz = rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
-            if p >= 0:
-                uw, ux, uy, uz = world[p, 0], world[p, 1], world[p, 2], world[p, 3]
-                tw, tx, ty, tz = (
-                    uw * tw - ux * tx - uy * ty - uz * tz,
-                    uw * tx + ux * tw + uy * tz - uz * ty,
-                    uw * ty - ux * tz + uy * tw + uz * tx,
-                    uw * tz + ux * ty - uy * tx + uz * tw,
-                )
-            return tw, tx, ty, tz
+            if p < 0:
+                return rest[j, 0], rest[j, 1], rest[j, 2], rest[j, 3]
+            return mul_row(world[p, 0], world[p, 1], world[p, 2], world[p, 3], rest, j)
         s = a[j]
         if m == 1:
-            uw, ux, uy, uz = src[s, 0], src[s, 1], src[s, 2], src[s, 3]
-            kw, kx, ky, kz = K[j, 0], K[j, 1], K[j, 2], K[j, 3]
-            return (
-                uw * kw - ux * kx - uy * ky - uz * kz,
-                uw * kx + ux * kw + uy * kz - uz * ky,
-                uw * ky - ux * kz + uy * kw + uz * kx,
-                uw * kz + ux * ky - uy * kx + uz * kw,
-            )
+            return mul_row(src[s, 0], src[s, 1], src[s, 2], src[s, 3], K, j)
         s2 = b[j]  # two source joints, a spine chain spread over the target's
         return drive2(src[s, 0], src[s, 1], src[s, 2], src[s, 3], src[s2, 0], src[s2, 1], src[s2, 2], src[s2, 3],
                       Pa, Pb, K, w, j)  # fmt: skip
