@@ -345,9 +345,22 @@ uniform float alpha_cutoff;
 uniform float opacity;        // < 1 draws the mesh see-through (x-ray)
 out vec4 color;
 
+// sRGB encode and decode without pow(): a software renderer evaluates each pow() as a log2 and an exp2
+// polynomial per channel and fragment, which was about a third of the fragment shader's time on llvmpipe.
+// c^(1/2.4) and x^0.4 are fitted (minimax, in relative error for the decode) on square roots, which are one
+// instruction: encode within 2e-4 (0.05 of an 8-bit step), decode within 1.8e-5 relative (0.002 of a step).
 vec3 to_srgb(vec3 c) {
     c = clamp(c, 0.0, 1.0);
-    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
+    vec3 s1 = sqrt(c), s2 = sqrt(s1), s3 = sqrt(s2);
+    vec3 hi = 0.55449568 * s1 + 0.90003026 * s2 - 0.48876884 * s3 + 0.03444343;   // 1.055 c^(1/2.4) - 0.055
+    return mix(c * 12.92, hi, step(0.0031308, c));
+}
+
+vec3 from_srgb(vec3 t) {
+    vec3 x = (t + 0.055) / 1.055;
+    vec3 s1 = sqrt(x), s2 = sqrt(s1), s3 = sqrt(s2);
+    vec3 hi = x * x * (0.39610961 * s1 + 1.17417042 * s2 - 0.73098245 * s3 + 0.16072026);   // x^2.4
+    return mix(t / 12.92, hi, step(0.04045, t));
 }
 
 void main() {
@@ -355,7 +368,7 @@ void main() {
     if (has_texture == 1) base *= texture(base_texture, v_uv);     // an sRGB texture: decoded by the sampler
     if (has_texture == 2) {                                        // plain RGBA8 holding sRGB: decode here
         vec4 t = texture(base_texture, v_uv);
-        base *= vec4(mix(t.rgb / 12.92, pow((t.rgb + 0.055) / 1.055, vec3(2.4)), step(0.04045, t.rgb)), t.a);
+        base *= vec4(from_srgb(t.rgb), t.a);
     }
 #ifdef ALPHA_MASK
     if (base.a < alpha_cutoff) discard;   // only in the MASK variant: a discard anywhere disables early depth tests
@@ -363,14 +376,16 @@ void main() {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
     vec3 v = normalize(eye - v_world);
-    vec3 l = normalize(light_dir);
+    vec3 l = light_dir;                   // unit length: normalised once on the CPU
     float diff = max(dot(n, l), 0.0);
     float hemi = 0.5 + 0.5 * n.y;
     // the bones' ambient and rim colours, linearised once (pow per fragment costs on a software renderer)
     vec3 ambient = mix(vec3(0.0222, 0.0194, 0.0194), vec3(0.147, 0.181, 0.233), hemi);
     vec3 h = normalize(l + v);
-    float spec = pow(max(dot(n, h), 0.0), 48.0) * 0.12;
-    float rim = pow(1.0 - max(dot(n, v), 0.0), 3.0) * 0.12;
+    float c1 = max(dot(n, h), 0.0), c2 = c1 * c1, c4 = c2 * c2, c8 = c4 * c4, c16 = c8 * c8;
+    float spec = c16 * c16 * c16 * 0.12;  // (n·h)^48 by squaring
+    float r1 = 1.0 - max(dot(n, v), 0.0);
+    float rim = r1 * r1 * r1 * 0.12;
     vec3 lit = base.rgb * (ambient + 0.85 * diff) + vec3(spec) + rim * vec3(0.522, 0.638, 1.0);
     float a = alpha_mode == 2 ? base.a : 1.0;
     color = vec4(to_srgb(lit), a * opacity);
