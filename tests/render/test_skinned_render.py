@@ -189,3 +189,70 @@ def test_characters_in_their_own_poses_drawn_instanced_match_the_transform_feedb
     differ = np.mean(np.any(np.abs(instanced - passes) > 24, -1))
     assert differ < 0.002, differ  # float rounding moves a few edge pixels, no more
     assert np.mean(np.any(np.abs(instanced - same_pose) > 24, -1)) > 20 * max(differ, 1e-4)  # the poses show
+
+
+def _glsl_functions(source: str, first: str) -> str:
+    """The GLSL text of ``source`` from the function ``first`` up to ``void main``."""
+    return source[source.index(first) : source.index("void main")]
+
+
+def test_shader_srgb_encode_and_decode_match_the_exact_curves(gl_ctx):
+    """The drawing shader's pow-free sRGB curves, run on this OpenGL (transform feedback over 4,096 values),
+    against the exact piecewise curves: encoding within a tenth of an 8-bit step, decoding within 1e-4 relative."""
+    from quatrig.render.skinning import SKINNED_FS
+
+    funcs = _glsl_functions(SKINNED_FS, "vec3 to_srgb")
+    x = np.linspace(0.0, 1.0, 4096).astype(np.float32)
+    with gl_ctx:  # make it current: the renderers of other tests leave no context current
+        prog = gl_ctx.program(vertex_shader=f"""#version 330 core
+in float x;
+out float enc;
+out float dec;
+{funcs}
+void main() {{ enc = to_srgb(vec3(x)).x; dec = from_srgb(vec3(x)).x; gl_Position = vec4(0.0); }}
+""", varyings=["enc", "dec"])  # fmt: skip
+        src = gl_ctx.buffer(x.tobytes())
+        out = gl_ctx.buffer(reserve=x.nbytes * 2)
+        vao = gl_ctx.vertex_array(prog, [(src, "f", "x")])
+        try:
+            vao.transform(out, vertices=len(x))
+            enc, dec = np.frombuffer(out.read(), np.float32).reshape(-1, 2).T.astype(np.float64)
+        finally:
+            for obj in (vao, out, src, prog):
+                obj.release()
+    xs = x.astype(np.float64)
+    exact_enc = np.where(xs < 0.0031308, xs * 12.92, 1.055 * xs ** (1 / 2.4) - 0.055)
+    exact_dec = _srgb_to_linear(xs)
+    assert np.abs(enc - exact_enc).max() * 255 < 0.1
+    assert (np.abs(dec - exact_dec) / np.maximum(exact_dec, 1e-3)).max() < 1e-4
+    assert np.abs(dec - exact_dec).max() < 2e-6 + 1e-4 * exact_dec.max()
+
+
+@pytest.mark.parametrize("distinct", [False, True], ids=["one pose", "own poses"])
+def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, distinct):
+    """A software renderer draws the characters of a mesh in flushed chunks (to rasterize some while drawing
+    the next): the picture is the one of one draw call, pixel for pixel, whether all share a pose or not."""
+    from quatrig.anim.demos import wave
+
+    clip = wave(fps=10)
+    frames = clip.to_frames(10.0)
+    clips = [FrameClip(frames.skeleton, np.roll(frames.rotations, 7 * k * distinct, axis=0), frames.translations,
+                       fps=10.0) for k in range(6)]  # fmt: skip
+    if not distinct:
+        clips = [clips[0]] * 6
+    body = Character(clip, body=True).meshes
+    scene = Scene([Character(c, meshes=body, offset=(1.2 * k, 0.0, 0.0)) for k, c in enumerate(clips)])
+    cam = scene.camera_for(W / H, times=[1.0])
+    renderer.render(scene, 1.0, cam)
+    drawer = renderer.renderer.skinned
+    triangles = drawer.gpu(body[0]).n_indices // 3
+    saved = drawer.flush_triangles
+    try:
+        drawer.flush_triangles = None
+        whole = renderer.render(scene, 1.0, cam)
+        drawer.flush_triangles = triangles  # one character per draw call, a flush after each
+        chunked = renderer.render(scene, 1.0, cam)
+    finally:
+        drawer.flush_triangles = saved
+    assert np.array_equal(whole, chunked)
+    assert (np.abs(whole.astype(int) - renderer.render(Scene(show_grid=False), 1.0, cam)).max(-1) > 24).mean() > 0.05

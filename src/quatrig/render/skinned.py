@@ -28,6 +28,36 @@ __all__ = ["SkinnedMeshDrawer", "GpuMesh", "mesh_normals", "cache_friendly"]
 _SRGB8_ALPHA8 = 0x8C43  # GL_SRGB8_ALPHA8: the sampler decodes sRGB to linear
 _ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 
+#: On a software renderer, the triangles drawn between two ``glFlush``: llvmpipe rasterizes nothing until
+#: a flush hands it the binned scene, so one frame's front end (the draw calls, on the calling thread) and its
+#: rasterization (on llvmpipe's threads) run one after the other.  Flushing every ~30,000 triangles lets
+#: the threads rasterize the characters already drawn while the next ones are being drawn.
+FLUSH_TRIANGLES = 30_000
+
+
+def gl_flush():
+    """``glFlush`` of the current context (moderngl has none): a callable, or None when libGL is not found."""
+    global _GL_FLUSH
+    if _GL_FLUSH is False:
+        import ctypes
+        import ctypes.util
+
+        _GL_FLUSH = None
+        for name in ("libGL.so.1", ctypes.util.find_library("GL"), ctypes.util.find_library("OpenGL")):
+            if not name:
+                continue
+            try:
+                _GL_FLUSH = ctypes.CDLL(name).glFlush
+                _GL_FLUSH.restype = None
+                _GL_FLUSH.argtypes = []
+                break
+            except (OSError, AttributeError):
+                continue
+    return _GL_FLUSH
+
+
+_GL_FLUSH: object = False  # not looked up yet
+
 
 def mesh_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
     """(V, 3) smooth unit normals: area-weighted face normals summed at each vertex (for meshes without any)."""
@@ -232,6 +262,9 @@ class SkinnedMeshDrawer:
         #: a pose drawn by at least this many characters is skinned once by transform feedback, then drawn
         #: instanced; poses drawn fewer times are skinned in the drawing shader (one instanced call per mesh)
         self.share_min = 2
+        #: triangles drawn between two flushes (:data:`FLUSH_TRIANGLES` on a software renderer, else None:
+        #: one instanced call per mesh, flushed with the frame)
+        self.flush_triangles = FLUSH_TRIANGLES if self.software else None
 
     def draw_program(self, mask: bool = False):
         """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
@@ -320,6 +353,8 @@ class SkinnedMeshDrawer:
             poses[key][3].append((model, colour))
         bases = self.upload_palettes([j[1] for j in poses.values()])
         eye_pos = np.asarray(eye, dtype=np.float64)
+        light = np.asarray(light_dir, dtype=np.float64)
+        light = light / max(float(np.linalg.norm(light)), 1e-12)  # the shader takes it as unit length
         # draw calls: ("skin", gpu mesh, dqs, [(model, colour, palette base)]) — skinned while drawn — and
         # ("pass", gpu mesh, slot, [(model, colour)]) — skinned beforehand by transform feedback into ``slot``
         calls: list = []
@@ -364,7 +399,7 @@ class SkinnedMeshDrawer:
                     ready.add(id(prog))
                     prog["view_proj"].write(vp)
                     prog["eye"].value = tuple(float(v) for v in eye)
-                    prog["light_dir"].value = tuple(float(v) for v in light_dir)
+                    prog["light_dir"].value = tuple(float(v) for v in light)
                     prog["opacity"].value = float(opacity)
                     if prog.get("base_texture", None) is not None:
                         prog["base_texture"].value = 2
@@ -384,22 +419,32 @@ class SkinnedMeshDrawer:
                     ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
                     fbo.depth_mask = False
                 colours = [c if c is not None else g.base_color for _, c, *_ in inst]
+                per = len(inst)  # characters per draw call, each call flushed (a software renderer)
+                flush = gl_flush() if self.flush_triangles and not blended else None
+                if flush is not None:
+                    per = max(1, -(-self.flush_triangles // max(g.n_indices // 3, 1)))
                 if kind == "skin":
                     rows = instance_rows([m for m, *_ in inst], colours, [b for *_, b in inst])
                     vao = g.skin_vao(ctx, prog, x)
-                    for k in range(0, len(rows), MAX_INSTANCES):
-                        chunk = rows[k : k + MAX_INSTANCES]
+                    for k in range(0, len(rows), min(per, MAX_INSTANCES)):
+                        chunk = rows[k : k + min(per, MAX_INSTANCES)]
                         self._set_skinning(prog, x, chunk)
                         vao.render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(chunk))
+                        if flush is not None and k + len(chunk) < len(rows):
+                            flush()
                 else:
                     data = np.empty((len(inst), 20), dtype=np.float32)
                     data[:, :16] = np.asarray([m for m, _ in inst], dtype=np.float64).transpose(0, 2, 1).reshape(-1, 16)
                     data[:, 16:] = colours
-                    raw = data.tobytes()
-                    if len(raw) > x["inst"].size:
-                        x["inst"].orphan(max(len(raw), 2 * x["inst"].size))
-                    x["inst"].write(raw)
-                    x["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(inst))
+                    for k in range(0, len(data), per):
+                        # the vertices of a draw call are fetched by the call: its instance rows can be replaced
+                        raw = data[k : k + per].tobytes()
+                        if len(raw) > x["inst"].size:
+                            x["inst"].orphan(max(len(raw), 2 * x["inst"].size))
+                        x["inst"].write(raw)
+                        x["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(data[k : k + per]))
+                        if flush is not None and k + per < len(data):
+                            flush()
                 if blended:
                     fbo.depth_mask = True
                     ctx.disable(moderngl.BLEND)
