@@ -89,7 +89,8 @@ def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720
                 r.render(scene, float(t), cam)
             else:
                 r.draw(scene, float(t), cam)
-                r.ctx.finish()
+                with r.ctx:  # current: a finish with no current context waits for nothing
+                    r.ctx.finish()
             dts.append(time.perf_counter() - t0)
         out["read" if read else "draw"] = np.array(dts)
     # CPU time of this process per frame (Python + llvmpipe's threads): what the frames cost, however loaded
