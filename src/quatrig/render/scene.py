@@ -729,12 +729,14 @@ class Scene:
             # half-width of the waist: Blender's 0.1·length, kept between 1.6 % and 2.8 % of the figure size
             half = np.clip(0.1 * length, np.minimum(lay.bone_min[keep], 0.3 * length), lay.bone_max[keep])
             width = half / (0.1 * np.maximum(length, 1e-12))
-            bm = bone_frames(head, tail, rot[bp], width)
-            bc = lay.bone_color[keep]
             jpos = pos[lay.joint]
-            jm = _translate_scale(jpos, lay.joint_radius)
-            jc = lay.joint_color
             bmode, jmode = mode[lay.bone_char[keep]], mode[lay.joint_char]
+            # instances only for the bones and joints drawn (a character's mesh hides its bones)
+            bd, jd = bmode > 0, jmode > 0
+            bm = bone_frames(head[bd], tail[bd], rot[bp[bd]], width[bd]) if bd.any() else np.zeros((0, 4, 4))
+            bc = lay.bone_color[keep][bd]
+            jm = _translate_scale(jpos[jd], lay.joint_radius[jd])
+            jc = lay.joint_color[jd]
             sh = np.concatenate([
                 np.concatenate([head, tail, lay.bone_shadow[keep, None]], axis=1),
                 np.concatenate([jpos, jpos, lay.joint_radius[:, None]], axis=1),
@@ -758,9 +760,8 @@ class Scene:
             if self.show_names:
                 white = np.ones(4)
                 names = [(jpos[k], lay.joint_names[k], white, lay.joint_priority[k]) for k in range(len(jpos))]
-            # the shadows above come from every bone; hidden bones are dropped from the drawn instances only
-            bm, bc, jm, jc = bm[bmode > 0], bc[bmode > 0], jm[jmode > 0], jc[jmode > 0]
-            bone_front, joint_front = bmode[bmode > 0] == 2, jmode[jmode > 0] == 2
+            # the shadows above come from every bone; hidden bones only have no instances
+            bone_front, joint_front = bmode[bd] == 2, jmode[jd] == 2
             if bone_front.any() or joint_front.any():  # thin bones over the mesh (it stays visible)
                 bm, jm, bc, jc = bm.copy(), jm.copy(), bc.copy(), jc.copy()
                 bm[bone_front, :3, 0] *= 0.4
@@ -769,8 +770,8 @@ class Scene:
                 # over a mesh drawn in the figure's colour (the body) the bones are lighter; over a textured
                 # or coloured mesh they keep the figure's colour
                 plain = np.array([bool(ch.meshes) and all(_plain(m) for m in ch.meshes) for ch in self.characters])
-                lb = bone_front & plain[lay.bone_char[keep][bmode > 0]]
-                lj = joint_front & plain[lay.joint_char[jmode > 0]]
+                lb = bone_front & plain[lay.bone_char[keep][bd]]
+                lj = joint_front & plain[lay.joint_char[jd]]
                 bc[lb, :3] = 0.55 + 0.45 * bc[lb, :3]
                 jc[lj, :3] = 0.7 + 0.3 * jc[lj, :3]
         else:
