@@ -3,8 +3,9 @@
 Targets (issue 5): >= 60 fps for one character, >= 30 fps for 20.  Skinned meshes (issue 10, GPU skinning):
 CesiumMan >= 60 fps, 20 skinned characters >= 30 fps — DQS and LBS, the joint palette computed on the CPU
 and uploaded every frame, the vertices skinned in the vertex shader.  "draw" is one frame's work finished
-on the GPU (ctx.finish): FK look-up, instancing, background copy, shadows, meshes; "draw+read" also
-reads the image back to numpy, as writing a video does.  FK of the frames is evaluated once upfront,
+on the GPU (ctx.finish): FK look-up, instancing, background copy, shadows, meshes; "draw+read" is one
+image of ``OffscreenRenderer.frames`` read back to numpy, as writing a video does (each frame's CPU half
+made while the driver still rasterizes the one before).  FK of the frames is evaluated once upfront,
 as ``render_file`` does.  Each row is timed per frame; the fps shown is 1 / median frame time, and
 "best" is 1 / the fastest frame (what an idle machine gives: other jobs share the 2 cores here).
 Run alone: ``python benchmarks/bench_render.py``.
@@ -81,18 +82,21 @@ def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720
     r.render(scene, 0.0, cam)  # warm up: shaders, buffers, the cached background
     out = {}
     cpu0 = time.process_time()
-    for read in (False, True):
-        dts = []
-        for t in times:
-            t0 = time.perf_counter()
-            if read:
-                r.render(scene, float(t), cam)
-            else:
-                r.draw(scene, float(t), cam)
-                with r.ctx:  # current: a finish with no current context waits for nothing
-                    r.ctx.finish()
-            dts.append(time.perf_counter() - t0)
-        out["read" if read else "draw"] = np.array(dts)
+    dts = []
+    for t in times:
+        t0 = time.perf_counter()
+        r.draw(scene, float(t), cam)
+        with r.ctx:  # current: a finish with no current context waits for nothing
+            r.ctx.finish()
+        dts.append(time.perf_counter() - t0)
+    out["draw"] = np.array(dts)
+    dts = []
+    t0 = time.perf_counter()
+    for _ in r.frames(scene, times, cam):  # as render_file writes a video: the next frame made during this one
+        t1 = time.perf_counter()
+        dts.append(t1 - t0)
+        t0 = t1
+    out["read"] = np.array(dts)
     # CPU time of this process per frame (Python + llvmpipe's threads): what the frames cost, however loaded
     # the machine is (wall-clock fps on 2 busy cores swing 3x between runs; this moves by ~10 %)
     out["cpu"] = (time.process_time() - cpu0) / (2 * len(times))

@@ -6,7 +6,7 @@ import os
 
 from ..errors import RenderError
 
-__all__ = ["create_offscreen_context", "has_display", "INSTALL_HINT"]
+__all__ = ["create_offscreen_context", "has_display", "software_renderer", "gl_flush", "INSTALL_HINT"]
 
 INSTALL_HINT = (
     "install Mesa's EGL/OpenGL drivers (Debian/Ubuntu: apt-get install libegl1 libgl1-mesa-dri) "
@@ -52,3 +52,33 @@ def has_display() -> bool:
     if sys.platform in ("darwin", "win32"):
         return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def software_renderer(ctx) -> bool:
+    """True when ``ctx`` renders in software (Mesa's llvmpipe, softpipe or swrast): the CPU does the GPU's work."""
+    renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
+    return any(k in renderer for k in ("llvmpipe", "softpipe", "swrast", "software"))
+
+
+def gl_flush():
+    """``glFlush`` of the current context (moderngl has none): a callable, or None when libGL is not found."""
+    global _GL_FLUSH
+    if _GL_FLUSH is False:
+        import ctypes
+        import ctypes.util
+
+        _GL_FLUSH = None
+        for name in ("libGL.so.1", ctypes.util.find_library("GL"), ctypes.util.find_library("OpenGL")):
+            if not name:
+                continue
+            try:
+                _GL_FLUSH = ctypes.CDLL(name).glFlush
+                _GL_FLUSH.restype = None
+                _GL_FLUSH.argtypes = []
+                break
+            except (OSError, AttributeError):
+                continue
+    return _GL_FLUSH
+
+
+_GL_FLUSH: object = False  # not looked up yet

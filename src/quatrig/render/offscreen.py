@@ -47,11 +47,12 @@ class OffscreenRenderer:
     def aspect(self) -> float:
         return self.size[0] / self.size[1]
 
-    def draw(self, scene: Scene, time: float, camera: Camera | None = None) -> None:
-        """Render into the internal framebuffer (no read-back)."""
+    def draw(self, scene: Scene, time: float, camera: Camera | None = None, frame=None) -> None:
+        """Render into the internal framebuffer (no read-back); ``frame``: made beforehand by
+        :meth:`Renderer.prepare <quatrig.render.renderer.Renderer.prepare>` for these arguments."""
         cam = camera if camera is not None else scene.default_camera(self.aspect)
         with self.ctx:  # several standalone contexts may live in one process: make ours current
-            self.renderer.render(scene, time, cam, self.fbo, self.size, samples=self.samples)
+            self.renderer.render(scene, time, cam, self.fbo, self.size, samples=self.samples, frame=frame)
 
     def read(self, out: np.ndarray | None = None) -> np.ndarray:
         """(H, W, 3) uint8 image of the last :meth:`draw`, top row first (into ``out`` when given)."""
@@ -71,13 +72,25 @@ class OffscreenRenderer:
         """Images at each of ``times`` (FK evaluated once for all of them).
 
         ``camera`` is a :class:`Camera`, or anything with ``at(time) -> Camera`` (a moving camera).
-        Each image is a new array.
+        Each image is a new array.  The scene's instances for the next image are made while the driver still
+        draws this one (on a software renderer, its threads rasterize meanwhile).
         """
         times = np.asarray(times, dtype=np.float64).reshape(-1)
         cam = camera if camera is not None else scene.default_camera(self.aspect)
         scene.precompute(times)
-        for t in times:
-            yield self.render(scene, float(t), cam.at(float(t)) if hasattr(cam, "at") else cam)
+
+        def camera_at(t: float):
+            return cam.at(t) if hasattr(cam, "at") else cam
+
+        prepare = self.renderer.prepare
+        frame = prepare(scene, float(times[0]), camera_at(float(times[0])), self.size) if len(times) else None
+        for k, t in enumerate(times):
+            c = camera_at(float(t))
+            self.draw(scene, float(t), c, frame=frame)
+            # the next frame's CPU half while the driver finishes this one (llvmpipe rasterizes on its threads)
+            if k + 1 < len(times):
+                frame = prepare(scene, float(times[k + 1]), camera_at(float(times[k + 1])), self.size)
+            yield self.read()
 
     def release(self) -> None:
         """Free the GL objects (the context too when this renderer made it)."""

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import meshes, shaders
 from .camera import Camera
+from .context import gl_flush, software_renderer
 from .scene import Scene, parse_color
 from .text import GlyphAtlas
 
@@ -125,6 +126,8 @@ class Renderer:
         )
         self._atlases: dict[int, tuple[GlyphAtlas, object]] = {}
         self._skinned = None
+        #: a software renderer (llvmpipe): the frame's commands are flushed as soon as they are issued
+        self.software = software_renderer(ctx)
 
     @property
     def skinned(self):
@@ -265,12 +268,22 @@ class Renderer:
             m["key"] = key
         return m["fbo"]
 
+    @staticmethod
+    def prepare(scene: Scene, time: float, camera: Camera, size: tuple[int, int]):
+        """The CPU half of a frame: ``scene``'s instances at ``time`` (a :class:`~quatrig.render.scene.Frame`)
+        for ``camera`` at ``size`` (w, h) pixels — what :meth:`render` draws.  Made apart so that a sequence of
+        frames can prepare the next while the driver still rasterizes this one."""
+        pixel = 2.0 * camera.distance * np.tan(camera.fov / 2.0) / max(int(size[1]), 1)
+        return scene.frame(time, pixel_size=pixel)
+
     def render(self, scene: Scene, time: float, camera: Camera, framebuffer, size: tuple[int, int],
-               samples: int = 0) -> None:  # fmt: skip
+               samples: int = 0, frame=None) -> None:  # fmt: skip
         """Draw ``scene`` at ``time`` seen through ``camera`` into ``framebuffer`` of ``size`` (w, h) pixels.
 
         ``framebuffer`` is single-sampled; ``samples`` > 1 antialiases the figures (drawn multisampled and
-        averaged over their screen box).
+        averaged over their screen box).  ``frame``: the frame :meth:`prepare` made for these arguments
+        (default: made here).  On a software renderer the commands are flushed at the end, so the
+        rasterizer threads start on them at once.
         """
         ctx, mgl = self.ctx, self._mgl
         w, h = size
@@ -279,7 +292,8 @@ class Renderer:
         if self.flip:
             vp = np.diag([1.0, -1.0, 1.0, 1.0]) @ vp
         pixel = 2.0 * camera.distance * np.tan(camera.fov / 2.0) / max(h, 1)
-        frame = scene.frame(time, pixel_size=pixel)
+        if frame is None:
+            frame = self.prepare(scene, time, camera, size)
 
         # 1. background and ground: cached per camera, copied
         bg = self._background(scene, camera, vp, size)
@@ -322,6 +336,10 @@ class Renderer:
         items += [(lb.position, lb.text, parse_color(lb.color), lb.size, "center", (0.0, 0.0)) for lb in frame.labels]
         if items:
             self.draw_text(items, vp, (w, h), screen_space=False)
+        if self.software:  # hand the last commands to llvmpipe's threads now, not at the read-back
+            flush = gl_flush()
+            if flush is not None:
+                flush()
 
     def _draw_meshes(self, frame, camera: Camera, vp: np.ndarray, pixel: float) -> None:
         ctx, mgl = self.ctx, self._mgl

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import RenderError
+from .context import gl_flush, software_renderer
 from .skinning import (
     INSTANCE_VEC4,
     MAX_INSTANCES,
@@ -33,30 +34,6 @@ _ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 #: rasterization (on llvmpipe's threads) run one after the other.  Flushing every ~30,000 triangles lets
 #: the threads rasterize the characters already drawn while the next ones are being drawn.
 FLUSH_TRIANGLES = 30_000
-
-
-def gl_flush():
-    """``glFlush`` of the current context (moderngl has none): a callable, or None when libGL is not found."""
-    global _GL_FLUSH
-    if _GL_FLUSH is False:
-        import ctypes
-        import ctypes.util
-
-        _GL_FLUSH = None
-        for name in ("libGL.so.1", ctypes.util.find_library("GL"), ctypes.util.find_library("OpenGL")):
-            if not name:
-                continue
-            try:
-                _GL_FLUSH = ctypes.CDLL(name).glFlush
-                _GL_FLUSH.restype = None
-                _GL_FLUSH.argtypes = []
-                break
-            except (OSError, AttributeError):
-                continue
-    return _GL_FLUSH
-
-
-_GL_FLUSH: object = False  # not looked up yet
 
 
 def mesh_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
@@ -256,9 +233,8 @@ class SkinnedMeshDrawer:
         self.palette = None
         self._palette_rows = 0
         self._white = ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
-        renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
         #: a software renderer (llvmpipe): sRGB textures are decoded in the shader, after filtering
-        self.software = any(k in renderer for k in ("llvmpipe", "softpipe", "swrast", "software"))
+        self.software = software_renderer(ctx)
         #: a pose drawn by at least this many characters is skinned once by transform feedback, then drawn
         #: instanced; poses drawn fewer times are skinned in the drawing shader (one instanced call per mesh)
         self.share_min = 2
@@ -377,12 +353,15 @@ class SkinnedMeshDrawer:
             g.tf_vao(ctx, prog, dqs).transform(slot["out"], mode=moderngl.POINTS, vertices=g.n_vertices)
             calls.append(("pass", g, slot, inst))
 
-        def distance(entry) -> float:
-            return float(np.sum((np.asarray(entry[0], dtype=np.float64)[:3, 3] - eye_pos) ** 2))
+        def near_to_far(inst: list) -> tuple[float, list]:
+            d = np.sum((np.asarray([e[0] for e in inst], dtype=np.float64)[:, :3, 3] - eye_pos) ** 2, axis=1)
+            order = np.argsort(d, kind="stable")
+            return float(d[order[0]]), [inst[i] for i in order]
 
         # near to far, the calls and the instances in each: hidden fragments fail the early depth test
-        calls = [(kind, g, x, sorted(inst, key=distance)) for kind, g, x, inst in calls]
-        calls.sort(key=lambda c: distance(c[3][0]))
+        ordered = [(near_to_far(inst), kind, g, x) for kind, g, x, inst in calls]
+        ordered.sort(key=lambda c: c[0][0])
+        calls = [(kind, g, x, inst) for (_, inst), kind, g, x in ordered]
         vp = np.ascontiguousarray(np.asarray(view_proj, np.float32).T).tobytes()
         ready: set = set()
         ctx.enable(moderngl.DEPTH_TEST)
