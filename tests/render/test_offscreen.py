@@ -226,3 +226,26 @@ def test_axes_keep_a_minimum_length_on_screen():
     ln = lambda f: np.linalg.norm(f.tube_models[:, :3, 1], axis=1)  # noqa: E731
     assert np.allclose(ln(near), 0.07 * scene.characters[0].size, rtol=1e-5)
     assert np.allclose(ln(far), 28 * 0.05, rtol=1e-5)
+
+
+def test_frames_made_ahead_are_the_frames_rendered_one_by_one(renderer):
+    """frames() prepares each frame's instances while the one before is still drawn: the images are those of
+    render() at each time, with a moving camera, skinned bodies and bones alike."""
+    from quatrig.render.camera import Camera
+
+    clip = _moving_clip()
+    scene = Scene([Character(clip, color=RED), Character(clip, body=True, offset=(1.5, 0.0, 0.0))])
+    base = scene.default_camera(W / H)
+
+    class Orbit:
+        def at(self, t: float) -> Camera:
+            return Camera(yaw=base.yaw + 0.4 * t, pitch=base.pitch, target=base.target, distance=base.distance)
+
+    times = np.arange(6) / 8.0
+    ahead = list(renderer.frames(scene, times, Orbit()))
+    one_by_one = [renderer.render(scene, float(t), Orbit().at(float(t))) for t in times]
+    assert len(ahead) == len(times)
+    for a, b in zip(ahead, one_by_one, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(ahead[0], ahead[-1])
+    assert ahead[0] is not ahead[1] and not np.shares_memory(ahead[0], ahead[1])  # each image its own array
