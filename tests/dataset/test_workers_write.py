@@ -108,6 +108,36 @@ def test_bvh_scan_threads_follow_the_environment():
     assert int(default.stdout) == max(1, min(4, len(os.sched_getaffinity(0))))
 
 
+def _worker_threads() -> tuple:
+    import numba
+    from numba.np.ufunc import parallel
+
+    from quatrig.io.bvh import _numbers
+
+    env = os.environ.get("NUMBA_NUM_THREADS")
+    return env, numba.config.NUMBA_NUM_THREADS, parallel.NUM_THREADS, _numbers._threads()
+
+
+def test_pool_workers_run_one_thread_and_importing_the_preload_elsewhere_changes_nothing():
+    """The forkserver's preload module gives the pool's workers one numba thread and one BVH scan thread;
+    imported anywhere else (pytest's doctest collection imports every module) it leaves the process alone."""
+    pytest.importorskip("numba")
+    from concurrent.futures import ProcessPoolExecutor
+
+    from quatrig.dataset._worker import init_worker
+
+    ctx = _build._pool_context()
+    with ProcessPoolExecutor(1, mp_context=ctx, initializer=init_worker) as ex:
+        assert ex.submit(_worker_threads).result() == ("1", 1, 1, 1)
+    env = child_env()
+    for k in ("NUMBA_NUM_THREADS", "QUATRIG_BVH_THREADS"):
+        env.pop(k, None)
+    code = ("import os, quatrig.dataset._preload as p; e = os.environ.get; "
+            "print(e('NUMBA_NUM_THREADS'), e('QUATRIG_BVH_THREADS'), p.in_forkserver())")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["None", "None", "False"]
+
+
 def test_distributed_malloc_setting_is_recognised(monkeypatch):
     from quatrig.dataset._worker import slow_malloc
 

@@ -1,15 +1,30 @@
 """Imported once by the process pool's forkserver, so that every worker forked from it starts with numba
 (one thread, fork-safe threading layer chosen, nothing run), the FK kernel and zarr already loaded: ~1-2 s of
-CPU per worker otherwise, paid again by every build."""
+CPU per worker otherwise, paid again by every build.
+
+Only there: imported anywhere else (a documentation tool, ``pytest --doctest-modules``) it does nothing, so
+that it never sets :data:`~quatrig.dataset._worker.WORKER_ENV` (one numba thread) in a process that did not
+ask for it.
+"""
 
 from __future__ import annotations
 
 import os
+import sys
 
 from ._worker import WORKER_ENV
 
-for _k, _v in WORKER_ENV.items():
-    os.environ.setdefault(_k, _v)
+
+def in_forkserver() -> bool:
+    """True when this module is being imported by ``multiprocessing``'s forkserver as a preload module
+    (its ``main`` is on the call stack)."""
+    frame = sys._getframe(1)
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "main" and code.co_filename.replace("\\", "/").endswith("multiprocessing/forkserver.py"):
+            return True
+        frame = frame.f_back
+    return False
 
 
 def _load() -> None:
@@ -28,4 +43,7 @@ def _load() -> None:
         pass
 
 
-_load()
+if in_forkserver():
+    for _k, _v in WORKER_ENV.items():  # before numba is imported: it sizes its thread pool at import
+        os.environ.setdefault(_k, _v)
+    _load()
