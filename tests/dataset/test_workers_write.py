@@ -109,13 +109,15 @@ def test_bvh_scan_threads_follow_the_environment():
 
 
 def _worker_threads() -> tuple:
+    preloaded = sys.modules.get("quatrig.dataset._preload")  # inherited from the forkserver, not imported here
     import numba
     from numba.np.ufunc import parallel
 
     from quatrig.io.bvh import _numbers
 
     env = os.environ.get("NUMBA_NUM_THREADS")
-    return env, numba.config.NUMBA_NUM_THREADS, parallel.NUM_THREADS, _numbers._threads()
+    active = bool(preloaded is not None and preloaded.ACTIVE)
+    return active, env, numba.config.NUMBA_NUM_THREADS, parallel.NUM_THREADS, _numbers._threads()
 
 
 def test_pool_workers_run_one_thread_and_importing_the_preload_elsewhere_changes_nothing():
@@ -128,7 +130,7 @@ def test_pool_workers_run_one_thread_and_importing_the_preload_elsewhere_changes
 
     ctx = _build._pool_context()
     with ProcessPoolExecutor(1, mp_context=ctx, initializer=init_worker) as ex:
-        assert ex.submit(_worker_threads).result() == ("1", 1, 1, 1)
+        assert ex.submit(_worker_threads).result() == (True, "1", 1, 1, 1)  # preloaded, one thread each
     env = child_env()
     for k in ("NUMBA_NUM_THREADS", "QUATRIG_BVH_THREADS"):
         env.pop(k, None)

@@ -228,10 +228,13 @@ void main() {{ enc = to_srgb(vec3(x)).x; dec = from_srgb(vec3(x)).x; gl_Position
     assert np.abs(dec - exact_dec).max() < 2e-6 + 1e-4 * exact_dec.max()
 
 
+@pytest.mark.parametrize("per", [1, 4], ids=["1 a call", "4 + 2"])
 @pytest.mark.parametrize("distinct", [False, True], ids=["one pose", "own poses"])
-def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, distinct):
+def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, distinct, per, monkeypatch):
     """A software renderer draws the characters of a mesh in flushed chunks (to rasterize some while drawing
-    the next): the picture is the one of one draw call, pixel for pixel, whether all share a pose or not."""
+    the next): the picture is the one of one draw call, pixel for pixel, whether all share a pose or not, and
+    there is a flush between every two chunks."""
+    import quatrig.render.skinned as skinned
     from quatrig.anim.demos import wave
 
     clip = wave(fps=10)
@@ -246,13 +249,24 @@ def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, dist
     renderer.render(scene, 1.0, cam)
     drawer = renderer.renderer.skinned
     triangles = drawer.gpu(body[0]).n_indices // 3
+    real = skinned.gl_flush()
+    assert real is not None, "glFlush not found: the chunks would not be flushed"
+    flushes = []
+
+    def counting():
+        flushes.append(1)
+        real()
+
+    monkeypatch.setattr(skinned, "gl_flush", lambda: counting)
     saved = drawer.flush_triangles
     try:
         drawer.flush_triangles = None
         whole = renderer.render(scene, 1.0, cam)
-        drawer.flush_triangles = triangles  # one character per draw call, a flush after each
+        assert not flushes
+        drawer.flush_triangles = per * triangles  # `per` characters a draw call, a flush after each but the last
         chunked = renderer.render(scene, 1.0, cam)
     finally:
         drawer.flush_triangles = saved
+    assert len(flushes) == -(-6 // per) - 1
     assert np.array_equal(whole, chunked)
     assert (np.abs(whole.astype(int) - renderer.render(Scene(show_grid=False), 1.0, cam)).max(-1) > 24).mean() > 0.05

@@ -16,8 +16,14 @@ from ._worker import WORKER_ENV
 
 
 def in_forkserver() -> bool:
-    """True when this module is being imported by ``multiprocessing``'s forkserver as a preload module
-    (its ``main`` is on the call stack)."""
+    """Whether this module is being imported by ``multiprocessing``'s forkserver as a preload module.
+
+    Returns
+    -------
+    bool
+        True when the forkserver's ``main`` is on the call stack (its workers, forked from it, inherit
+        this module as it was imported there).
+    """
     frame = sys._getframe(1)
     while frame is not None:
         code = frame.f_code
@@ -43,7 +49,11 @@ def _load() -> None:
         pass
 
 
-if in_forkserver():
+#: Whether the import was the forkserver's (the environment set and the kernels loaded); a pool worker
+#: forked from the forkserver sees the forkserver's value
+ACTIVE = in_forkserver()
+
+if ACTIVE:
     for _k, _v in WORKER_ENV.items():  # before numba is imported: it sizes its thread pool at import
         os.environ.setdefault(_k, _v)
     _load()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 
 from ..errors import RenderError
 
@@ -55,29 +56,48 @@ def has_display() -> bool:
 
 
 def software_renderer(ctx) -> bool:
-    """True when ``ctx`` renders in software (Mesa's llvmpipe, softpipe or swrast): the CPU does the GPU's work."""
+    """Whether ``ctx`` renders in software (Mesa's llvmpipe, softpipe or swrast: the CPU does the GPU's work).
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+
+    Returns
+    -------
+    bool
+        True when the context's ``GL_RENDERER`` names a software rasterizer.
+    """
     renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
     return any(k in renderer for k in ("llvmpipe", "softpipe", "swrast", "software"))
 
 
-def gl_flush():
-    """``glFlush`` of the current context (moderngl has none): a callable, or None when libGL is not found."""
+def gl_flush() -> Callable[[], None] | None:
+    """``glFlush`` of the current context, which moderngl does not expose.
+
+    Returns
+    -------
+    callable or None
+        The C function (no arguments; it flushes whatever context is current on the calling thread), found in
+        libGL (glvnd or Mesa's, shared by EGL and GLX contexts) or libOpenGL; None when neither loads.
+    """
     global _GL_FLUSH
     if _GL_FLUSH is False:
         import ctypes
         import ctypes.util
 
         _GL_FLUSH = None
-        for name in ("libGL.so.1", ctypes.util.find_library("GL"), ctypes.util.find_library("OpenGL")):
+        names = ("libGL.so.1", ctypes.util.find_library("GL"), "libOpenGL.so.0", ctypes.util.find_library("OpenGL"))
+        for name in names:
             if not name:
                 continue
             try:
-                _GL_FLUSH = ctypes.CDLL(name).glFlush
-                _GL_FLUSH.restype = None
-                _GL_FLUSH.argtypes = []
-                break
+                fn = ctypes.CDLL(name).glFlush
             except (OSError, AttributeError):
                 continue
+            fn.restype = None
+            fn.argtypes = []
+            _GL_FLUSH = fn
+            break
     return _GL_FLUSH
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from .camera import Camera
 from .context import create_offscreen_context
 from .renderer import Renderer
-from .scene import Scene
+from .scene import Frame, Scene
 
 __all__ = ["OffscreenRenderer"]
 
@@ -47,7 +47,7 @@ class OffscreenRenderer:
     def aspect(self) -> float:
         return self.size[0] / self.size[1]
 
-    def draw(self, scene: Scene, time: float, camera: Camera | None = None, frame=None) -> None:
+    def draw(self, scene: Scene, time: float, camera: Camera | None = None, frame: Frame | None = None) -> None:
         """Render into the internal framebuffer (no read-back); ``frame``: made beforehand by
         :meth:`Renderer.prepare <quatrig.render.renderer.Renderer.prepare>` for these arguments."""
         cam = camera if camera is not None else scene.default_camera(self.aspect)
@@ -73,7 +73,8 @@ class OffscreenRenderer:
 
         ``camera`` is a :class:`Camera`, or anything with ``at(time) -> Camera`` (a moving camera).
         Each image is a new array.  The scene's instances for the next image are made while the driver still
-        draws this one (on a software renderer, its threads rasterize meanwhile).
+        draws this one (on a software renderer, its threads rasterize meanwhile): change the scene between
+        images and the next one may show it half changed — make a new iterator instead.
         """
         times = np.asarray(times, dtype=np.float64).reshape(-1)
         cam = camera if camera is not None else scene.default_camera(self.aspect)
@@ -83,13 +84,16 @@ class OffscreenRenderer:
             return cam.at(t) if hasattr(cam, "at") else cam
 
         prepare = self.renderer.prepare
-        frame = prepare(scene, float(times[0]), camera_at(float(times[0])), self.size) if len(times) else None
+        if not len(times):
+            return
+        c = camera_at(float(times[0]))
+        frame = prepare(scene, float(times[0]), c, self.size)
         for k, t in enumerate(times):
-            c = camera_at(float(t))
             self.draw(scene, float(t), c, frame=frame)
             # the next frame's CPU half while the driver finishes this one (llvmpipe rasterizes on its threads)
             if k + 1 < len(times):
-                frame = prepare(scene, float(times[k + 1]), camera_at(float(times[k + 1])), self.size)
+                c = camera_at(float(times[k + 1]))
+                frame = prepare(scene, float(times[k + 1]), c, self.size)
             yield self.read()
 
     def release(self) -> None:

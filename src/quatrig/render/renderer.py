@@ -16,7 +16,7 @@ import numpy as np
 from . import meshes, shaders
 from .camera import Camera
 from .context import gl_flush, software_renderer
-from .scene import Scene, parse_color
+from .scene import Frame, Scene, parse_color
 from .text import GlyphAtlas
 
 __all__ = ["Renderer"]
@@ -269,15 +269,29 @@ class Renderer:
         return m["fbo"]
 
     @staticmethod
-    def prepare(scene: Scene, time: float, camera: Camera, size: tuple[int, int]):
-        """The CPU half of a frame: ``scene``'s instances at ``time`` (a :class:`~quatrig.render.scene.Frame`)
-        for ``camera`` at ``size`` (w, h) pixels — what :meth:`render` draws.  Made apart so that a sequence of
-        frames can prepare the next while the driver still rasterizes this one."""
+    def prepare(scene: Scene, time: float, camera: Camera, size: tuple[int, int]) -> Frame:
+        """The CPU half of a frame — what :meth:`render` draws — made apart so that a sequence of frames can
+        prepare the next while the driver still rasterizes this one.
+
+        Parameters
+        ----------
+        scene : Scene
+        time : float
+            Seconds.
+        camera : Camera
+        size : (int, int)
+            Width and height in pixels (the height sets the pixel size that local axes keep a minimum of).
+
+        Returns
+        -------
+        Frame
+            The scene's world-space instances at ``time``.
+        """
         pixel = 2.0 * camera.distance * np.tan(camera.fov / 2.0) / max(int(size[1]), 1)
         return scene.frame(time, pixel_size=pixel)
 
     def render(self, scene: Scene, time: float, camera: Camera, framebuffer, size: tuple[int, int],
-               samples: int = 0, frame=None) -> None:  # fmt: skip
+               samples: int = 0, frame: Frame | None = None) -> None:  # fmt: skip
         """Draw ``scene`` at ``time`` seen through ``camera`` into ``framebuffer`` of ``size`` (w, h) pixels.
 
         ``framebuffer`` is single-sampled; ``samples`` > 1 antialiases the figures (drawn multisampled and

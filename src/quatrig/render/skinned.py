@@ -29,10 +29,11 @@ __all__ = ["SkinnedMeshDrawer", "GpuMesh", "mesh_normals", "cache_friendly"]
 _SRGB8_ALPHA8 = 0x8C43  # GL_SRGB8_ALPHA8: the sampler decodes sRGB to linear
 _ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 
-#: On a software renderer, the triangles drawn between two ``glFlush``: llvmpipe rasterizes nothing until
-#: a flush hands it the binned scene, so one frame's front end (the draw calls, on the calling thread) and its
-#: rasterization (on llvmpipe's threads) run one after the other.  Flushing every ~30,000 triangles lets
-#: the threads rasterize the characters already drawn while the next ones are being drawn.
+#: On a software renderer, the triangles of a flushed chunk: a mesh's characters are drawn a chunk of whole
+#: characters at a time — the fewest whose triangles reach this many — with a ``glFlush`` after each.  llvmpipe
+#: rasterizes nothing until a flush hands it the binned scene, so one frame's front end (the draw calls, on the
+#: calling thread) and its rasterization (on llvmpipe's threads) ran one after the other; chunked, the threads
+#: rasterize the characters already drawn while the next ones are being drawn.
 FLUSH_TRIANGLES = 30_000
 
 
@@ -238,8 +239,8 @@ class SkinnedMeshDrawer:
         #: a pose drawn by at least this many characters is skinned once by transform feedback, then drawn
         #: instanced; poses drawn fewer times are skinned in the drawing shader (one instanced call per mesh)
         self.share_min = 2
-        #: triangles drawn between two flushes (:data:`FLUSH_TRIANGLES` on a software renderer, else None:
-        #: one instanced call per mesh, flushed with the frame)
+        #: triangles of a flushed chunk of characters (:data:`FLUSH_TRIANGLES` on a software renderer, else
+        #: None: one instanced call per mesh, flushed with the frame)
         self.flush_triangles = FLUSH_TRIANGLES if self.software else None
 
     def draw_program(self, mask: bool = False):
