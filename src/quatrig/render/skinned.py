@@ -406,8 +406,9 @@ class SkinnedMeshDrawer:
                 if kind == "skin":
                     rows = instance_rows([m for m, *_ in inst], colours, [b for *_, b in inst])
                     vao = g.skin_vao(ctx, prog, x)
-                    for k in range(0, len(rows), min(per, MAX_INSTANCES)):
-                        chunk = rows[k : k + min(per, MAX_INSTANCES)]
+                    step = min(per, MAX_INSTANCES)
+                    for k in range(0, len(rows), step):
+                        chunk = rows[k : k + step]
                         self._set_skinning(prog, x, chunk)
                         vao.render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(chunk))
                         if flush is not None and k + len(chunk) < len(rows):
@@ -418,12 +419,13 @@ class SkinnedMeshDrawer:
                     data[:, 16:] = colours
                     for k in range(0, len(data), per):
                         # the vertices of a draw call are fetched by the call: its instance rows can be replaced
-                        raw = data[k : k + per].tobytes()
+                        chunk = data[k : k + per]
+                        raw = chunk.tobytes()
                         if len(raw) > x["inst"].size:
                             x["inst"].orphan(max(len(raw), 2 * x["inst"].size))
                         x["inst"].write(raw)
-                        x["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(data[k : k + per]))
-                        if flush is not None and k + per < len(data):
+                        x["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(chunk))
+                        if flush is not None and k + len(chunk) < len(data):
                             flush()
                 if blended:
                     fbo.depth_mask = True
