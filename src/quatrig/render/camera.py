@@ -177,12 +177,15 @@ class Camera:
         self.yaw += d_yaw
         self.pitch = float(np.clip(self.pitch + d_pitch, -np.radians(89), np.radians(89)))
 
+    def view_height(self) -> float:
+        """World height the view spans at the target: 2 d tan(fov / 2) (divide by pixels for a pixel's size)."""
+        return 2.0 * self.distance * float(np.tan(self.fov / 2.0))
+
     def pan(self, dx: float, dy: float) -> None:
         """Move the target in the view plane by fractions of the view height."""
         v = self.view()
         right, up = v[0, :3], v[1, :3]
-        scale = 2.0 * self.distance * np.tan(self.fov / 2.0)
-        self.target = self.target + scale * (-dx * right + dy * up)
+        self.target = self.target + self.view_height() * (-dx * right + dy * up)
 
     def zoom(self, factor: float) -> None:
         """Multiply the distance by ``factor`` (< 1 moves closer)."""

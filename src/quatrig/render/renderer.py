@@ -287,8 +287,7 @@ class Renderer:
         Frame
             The scene's world-space instances at ``time``.
         """
-        pixel = 2.0 * camera.distance * np.tan(camera.fov / 2.0) / max(int(size[1]), 1)
-        return scene.frame(time, pixel_size=pixel)
+        return scene.frame(time, pixel_size=camera.view_height() / max(int(size[1]), 1))
 
     def render(self, scene: Scene, time: float, camera: Camera, framebuffer, size: tuple[int, int],
                samples: int = 0, frame: Frame | None = None) -> None:  # fmt: skip
@@ -305,7 +304,7 @@ class Renderer:
         vp = camera.view_projection(w / h)
         if self.flip:
             vp = np.diag([1.0, -1.0, 1.0, 1.0]) @ vp
-        pixel = 2.0 * camera.distance * np.tan(camera.fov / 2.0) / max(h, 1)
+        pixel = camera.view_height() / max(h, 1)
         if frame is None:
             frame = self.prepare(scene, time, camera, size)
 
