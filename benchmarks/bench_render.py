@@ -2,13 +2,14 @@
 
 Targets (issue 5): >= 60 fps for one character, >= 30 fps for 20.  Skinned meshes (issue 10, GPU skinning):
 CesiumMan >= 60 fps, 20 skinned characters >= 30 fps — DQS and LBS, the joint palette computed on the CPU
-and uploaded every frame, the vertices skinned in the vertex shader.  "draw" is one frame's work finished
-on the GPU (ctx.finish): FK look-up, instancing, background copy, shadows, meshes; "draw+read" is one
-image of ``OffscreenRenderer.frames`` read back to numpy, as writing a video does (each frame's CPU half
-made while the driver still rasterizes the one before).  FK of the frames is evaluated once upfront,
-as ``render_file`` does.  Each row is timed per frame; the fps shown is 1 / median frame time, and
-"best" is 1 / the fastest frame (what an idle machine gives: other jobs share the 2 cores here).
-Run alone: ``python benchmarks/bench_render.py``.
+and uploaded every frame, the vertices skinned in the vertex shader (20 in one pose: once, by transform
+feedback; 20 in their own poses on a software renderer: by the CPU kernels, with the shader's rows beside).
+"draw" is one frame's work finished on the GPU (ctx.finish): FK look-up, instancing, background copy,
+shadows, meshes; "draw+read" is one image of ``OffscreenRenderer.frames`` read back to numpy, as writing a
+video does (each frame's CPU half made while the driver still rasterizes the one before).  FK of the frames
+is evaluated once upfront, as ``render_file`` does.  Each row is timed per frame; the fps shown is 1 / median
+frame time, and "best" is 1 / the fastest frame (what an idle machine gives: other jobs share the 2 cores
+here).  Run alone: ``python benchmarks/bench_render.py``.
 """
 
 from __future__ import annotations
@@ -64,11 +65,13 @@ def _skinned_scene(n_chars: int, what: str, skin: str, distinct: bool = False):
     return scene, clip
 
 
-def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720), skinned=None) -> dict:
+def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720), skinned=None,
+            cpu_skinning: bool | None = None) -> dict:  # fmt: skip
     """Per-frame times (seconds) of drawing, and of drawing plus reading back, at ``samples``.
 
     ``skinned``: (what, skin, distinct) — 'CesiumMan' or 'body' meshes skinned by 'dqs' or 'lbs', each figure in
-    its own pose or not; None: bones only.
+    its own pose or not; None: bones only.  ``cpu_skinning``: poses drawn once skinned by the CPU kernels (True)
+    or in the drawing shader (False); None: the drawer's choice for this renderer.
     """
     from quatrig.render.offscreen import OffscreenRenderer
 
@@ -80,7 +83,10 @@ def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720
     times = clip.start + (np.arange(frames) / 60.0) % max(clip.duration, 1e-9)
     scene.precompute(times)
     r.render(scene, 0.0, cam)  # warm up: shaders, buffers, the cached background
-    out = {}
+    if cpu_skinning is not None:
+        r.renderer.skinned.cpu_skinning = cpu_skinning
+        r.render(scene, 0.0, cam)
+    out = {"cpu_skinning": r.renderer.skinned.cpu_skinning if skinned is not None else None}
     cpu0 = time.process_time()
     dts = []
     for t in times:
@@ -130,25 +136,33 @@ def main() -> None:
     print()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"GPU-skinned meshes, 1280x720, default samples ({default}); load average {load:.1f}")
-    print(f"{'mesh':>10} {'chars':>5} {'skin':>5} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} {'(best)':>7} "
-          f"{'target':>7} {'ratio':>6} {'ms/frame':>9} {'CPU ms':>7}")  # fmt: skip
-    rows = (("CesiumMan", 1, 60.0, False), ("CesiumMan", 20, 30.0, False), ("CesiumMan", 20, 30.0, True),
-            ("body", 1, 60.0, False), ("body", 20, 30.0, False), ("body", 20, 30.0, True))  # fmt: skip
-    for what, n_chars, target, distinct in rows:
+    print(f"{'mesh':>10} {'chars':>5} {'skin':>5} {'skinned by':>11} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} "
+          f"{'(best)':>7} {'target':>7} {'ratio':>6} {'ms/frame':>9} {'CPU ms':>7}")  # fmt: skip
+    # (mesh, characters, target, each in its own pose, skinned by the CPU kernels: None = the renderer's choice)
+    rows = (("CesiumMan", 1, 60.0, False, None), ("CesiumMan", 20, 30.0, False, None),
+            ("CesiumMan", 20, 30.0, True, None), ("CesiumMan", 20, 30.0, True, False),
+            ("body", 1, 60.0, False, None), ("body", 20, 30.0, False, None), ("body", 20, 30.0, True, None),
+            ("body", 20, 30.0, True, False))  # fmt: skip
+    for what, n_chars, target, distinct, cpu in rows:
         for skin in ("dqs", "lbs"):
-            m = measure(n_chars, default, frames=60, skinned=(what, skin, distinct))
+            m = measure(n_chars, default, frames=60, skinned=(what, skin, distinct), cpu_skinning=cpu)
             if not m:
                 print(f"{what:>10} (not in the corpus: skipped)")
                 break
             d, r = m["draw"], m["read"]
             fd, fr = 1 / np.median(d), 1 / np.median(r)
             label = f"{n_chars}{'*' if distinct else ''}"
-            print(f"{what:>10} {label:>5} {skin:>5} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} {1 / r.min():>7.1f} "
-                  f"{target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f} {m['cpu'] * 1e3:>7.1f}")  # fmt: skip
+            by = ("CPU kernels" if m["cpu_skinning"] else "shader") if distinct else ("shader" if n_chars == 1
+                                                                                     else "TF, once")  # fmt: skip
+            print(f"{what:>10} {label:>5} {skin:>5} {by:>11} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} "
+                  f"{1 / r.min():>7.1f} {target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f} "
+                  f"{m['cpu'] * 1e3:>7.1f}")  # fmt: skip
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"load average at the end: {load:.1f}; CPU ms = this process's CPU time per frame (all its threads); "
-        "20* = each figure in its own pose (skinned while drawn, one instanced call), else one pose drawn 20 times"
+        "20* = each figure in its own pose, else one pose drawn 20 times (skinned once by transform feedback, "
+        "drawn instanced); a pose drawn once is skinned by the CPU kernels on a software renderer, else in the "
+        "drawing shader (the 'shader' rows of 20* force the shader)"
     )
 
 

@@ -163,10 +163,13 @@ def test_twist_scene_renders_side_by_side_with_volume_labels(renderer):
     assert orange > 0.005 and blue > 0.005
 
 
-def test_characters_in_their_own_poses_drawn_instanced_match_the_transform_feedback_path(renderer):
-    """Six bodies, each in its own pose: one instanced call skinning in the drawing shader (the default for
-    poses drawn once) gives the picture of six transform-feedback passes drawn one by one."""
+@pytest.mark.parametrize("cpu", [False, True], ids=["skinned in the shader", "skinned by the CPU kernels"])
+def test_characters_in_their_own_poses_match_the_transform_feedback_path(renderer, cpu, monkeypatch):
+    """Six bodies, each in its own pose: one instanced call skinning in the drawing shader (poses drawn once,
+    on a GPU), or the CPU kernels' vertices drawn by one multi-draw (on a software renderer), gives the
+    picture of six transform-feedback passes drawn one by one."""
     from quatrig.anim.demos import wave
+    from quatrig.render.skinned import SkinnedMeshDrawer
 
     clip = wave(fps=10)
     frames = clip.to_frames(10.0)
@@ -176,19 +179,47 @@ def test_characters_in_their_own_poses_drawn_instanced_match_the_transform_feedb
     scene = Scene([Character(c, meshes=body, offset=(1.2 * k, 0.0, 0.0)) for k, c in enumerate(clips)],
                   show_grid=False, show_shadows=False)  # fmt: skip
     cam = scene.camera_for(W / H, times=[1.0])
+    drawer = renderer.renderer.skinned  # in the renderer's context
+    kernel = []
+    real = SkinnedMeshDrawer.cpu_skin
+    monkeypatch.setattr(SkinnedMeshDrawer, "cpu_skin", lambda *a, **k: kernel.append(1) or real(*a, **k))
+    monkeypatch.setattr(drawer, "cpu_skinning", cpu)
     instanced = renderer.render(scene, 1.0, cam).astype(int)
-    drawer = renderer.renderer.skinned  # made by the first render, in its context
+    assert len(kernel) == cpu  # one kernel call for the six poses, or none
     drawer.share_min = 1  # every pose skinned by transform feedback first
     try:
         passes = renderer.render(scene, 1.0, cam).astype(int)
     finally:
         drawer.share_min = 2
+    assert len(kernel) == cpu
     shared = Scene([Character(clips[0], meshes=body, offset=(1.2 * k, 0.0, 0.0)) for k in range(6)],
                    show_grid=False, show_shadows=False)  # fmt: skip
     same_pose = renderer.render(shared, 1.0, cam).astype(int)
     differ = np.mean(np.any(np.abs(instanced - passes) > 24, -1))
     assert differ < 0.002, differ  # float rounding moves a few edge pixels, no more
     assert np.mean(np.any(np.abs(instanced - same_pose) > 24, -1)) > 20 * max(differ, 1e-4)  # the poses show
+
+
+def test_one_mesh_skinned_both_ways_by_the_cpu_keeps_each_pose(renderer, monkeypatch):
+    """Characters of one mesh in their own poses, some LBS and some DQS: the CPU path puts every pose in the
+    mesh's one crowd buffer; the picture is the one the drawing shader gives."""
+    from quatrig.anim.demos import wave
+
+    clip = wave(fps=10)
+    frames = clip.to_frames(10.0)
+    body = Character(clip, body=True).meshes
+    scene = Scene([Character(FrameClip(frames.skeleton, np.roll(frames.rotations, 5 * k, axis=0), frames.translations,
+                                       fps=10.0), meshes=body, offset=(1.2 * k, 0.0, 0.0), skin=("lbs", "dqs")[k % 2])
+                   for k in range(5)], show_grid=False, show_shadows=False)  # fmt: skip
+    cam = scene.camera_for(W / H, times=[1.0])
+    drawer = renderer.renderer.skinned
+    monkeypatch.setattr(drawer, "cpu_skinning", True)
+    cpu = renderer.render(scene, 1.0, cam).astype(int)
+    monkeypatch.setattr(drawer, "cpu_skinning", False)
+    shader = renderer.render(scene, 1.0, cam).astype(int)
+    assert np.mean(np.any(np.abs(cpu - shader) > 24, -1)) < 0.002
+    empty = renderer.render(Scene(show_grid=False, show_shadows=False), 1.0, cam)
+    assert np.mean(np.any(np.abs(cpu - empty) > 24, -1)) > 0.05
 
 
 def _glsl_functions(source: str, first: str) -> str:
@@ -229,12 +260,15 @@ void main() {{ enc = to_srgb(vec3(x)).x; dec = from_srgb(vec3(x)).x; gl_Position
 
 
 @pytest.mark.parametrize("per", [1, 4], ids=["1 a call", "4 + 2"])
-@pytest.mark.parametrize("distinct", [False, True], ids=["one pose", "own poses"])
+@pytest.mark.parametrize("distinct", [False, True, "cpu"], ids=["one pose", "own poses", "own poses, CPU-skinned"])
 def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, distinct, per, monkeypatch):
     """A software renderer draws the characters of a mesh in flushed chunks (to rasterize some while drawing
-    the next): the picture is the one of one draw call, pixel for pixel, whether all share a pose or not, and
-    there is a flush between every two chunks."""
+    the next): the picture is the one of one draw call, pixel for pixel, whether all share a pose or not
+    (skinned in the shader or by the CPU), and there is a flush between every two chunks."""
     import quatrig.render.skinned as skinned
+
+    monkeypatch.setattr(renderer.renderer.skinned, "cpu_skinning", distinct == "cpu")
+    distinct = bool(distinct)
     from quatrig.anim.demos import wave
 
     clip = wave(fps=10)

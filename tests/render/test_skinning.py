@@ -231,6 +231,12 @@ def _check_instances(drawer, mesh, wp: WorldPose, models: np.ndarray) -> None:
         assert np.abs(gn - cn).max() < 2e-4, method  # uniform scales: the unit normals are the CPU's
         # and the poses really differ: an instance with another's palette would fail
         assert np.abs(want[0] - want[1] + models[1, :3, 3] - models[0, :3, 3]).max() / extent > 100 * REL
+        # the CPU kernels a software renderer skins with instead (float32, the shader's very inputs)
+        kp, kn = drawer.cpu_skin(drawer.gpu(mesh), list(pal), dqs=method == "dqs")
+        assert kp.dtype == np.float32 and kp.shape == cp.shape
+        unit = extent / float(np.max(models[:, 0, 0]))
+        assert np.abs(kp - cp).max() / unit < 2 * REL, method
+        assert np.abs(kn - cn).max() < 2e-4, method
 
 
 def test_instances_in_their_own_poses_equal_the_cpu_deform(drawer):
@@ -269,3 +275,19 @@ def test_body_of_a_rig_lying_in_its_rest_pose_is_bound_in_the_first_frame():
     head = up.index("Head")
     assert np.sum((mesh.joints[:, 0] == head) & (mesh.weights[:, 0] == 1)) > 100  # the head ellipsoid
     assert skinning.body_of(sk).n_vertices != mesh.n_vertices  # without the clip: capsules on the lying rig
+
+
+def test_software_renderers_skin_characters_in_their_own_poses_on_the_cpu(gl_ctx, monkeypatch):
+    """llvmpipe runs vertex shaders on one thread and the numba kernels on every core: there the drawer skins
+    poses drawn once on the CPU; a GPU (or no numba: QUATRIG_NUMBA=0) skins them in the drawing shader."""
+    from quatrig import _kernels
+    from quatrig.render.context import software_renderer
+
+    with gl_ctx:
+        d = SkinnedMeshDrawer(gl_ctx)
+        assert d.cpu_skinning == (software_renderer(gl_ctx) and _kernels.numba_enabled())
+        d.release()
+        monkeypatch.setenv("QUATRIG_NUMBA", "0")
+        d = SkinnedMeshDrawer(gl_ctx)
+        assert not d.cpu_skinning
+        d.release()

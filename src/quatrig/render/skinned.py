@@ -37,6 +37,20 @@ _ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 FLUSH_TRIANGLES = 30_000
 
 
+def _numba_ready() -> bool:
+    from .. import _kernels
+
+    return _kernels.numba_enabled()
+
+
+def _model_rows(inst: list, colours: list) -> np.ndarray:
+    """(N, 20) float32 instance rows of the drawing shader: the placement (column-major) and the colour."""
+    data = np.empty((len(inst), 20), dtype=np.float32)
+    data[:, :16] = np.asarray([e[0] for e in inst], dtype=np.float64).transpose(0, 2, 1).reshape(-1, 16)
+    data[:, 16:] = colours
+    return data
+
+
 def mesh_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
     """(V, 3) smooth unit normals: area-weighted face normals summed at each vertex (for meshes without any)."""
     p = np.asarray(positions, dtype=np.float64)
@@ -143,6 +157,17 @@ class GpuMesh:
         if str(getattr(mat, "alpha_mode", "OPAQUE")).upper() != "BLEND":  # blended triangles keep their order
             idx = cache_friendly(idx, pos).reshape(-1)
         self.index = ctx.buffer(np.ascontiguousarray(idx, np.uint32).tobytes())
+        # what the CPU skinning kernels need: the shader's very inputs (float32; pivot = slot 0, the heaviest)
+        dp, dn = (pos, nrm)
+        if dqs_input is not None:
+            dp, dn = dqs_input()
+        self.cpu_inputs = {
+            "lbs": (np.ascontiguousarray(pos, f32), np.ascontiguousarray(nrm, f32)),
+            "dqs": (np.ascontiguousarray(dp, f32), np.ascontiguousarray(dn, f32)),
+            "joints": np.ascontiguousarray(joints, np.int64),
+            "weights": np.ascontiguousarray(weights, f32),
+            "pivots": np.zeros(len(pos), np.int64),
+        }
         self.texture = None
         self.decode_in_shader = False
         tex = getattr(mat, "texture", None)
@@ -167,6 +192,8 @@ class GpuMesh:
             self.texture = t
         self._vaos: dict = {}
         self._slots: list[dict] = []
+        self._crowd: dict = {}
+        self._uv = np.ascontiguousarray(uv, np.float32)
 
     def attributes(self, program, dqs: bool) -> list:
         """The (buffer, format, names...) list binding this mesh's vertices to ``program``."""
@@ -209,9 +236,41 @@ class GpuMesh:
             self._slots.append({"out": out, "inst": inst, "vao": vao})
         return self._slots[k]
 
+    def crowd(self, ctx, n: int, draw_program) -> dict:
+        """Buffers of ``n`` CPU-skinned characters (at most ``n`` poses) of this mesh and the vertex array
+        drawing them with ``draw_program``: pose k's skinned vertices at vertex k·V (``pos``, ``normal``; ``uv``
+        repeated), one instance row (model, colour) per character (``inst``) and one indirect draw command per
+        character (``cmd``: count, 1, first index 0, base vertex, base instance)."""
+        c = self._crowd
+        if c.get("capacity", 0) < n:
+            self._release_crowd()
+            cap = max(n, 2 * c.get("capacity", 0), 4)
+            nv = self.n_vertices
+            c.update(capacity=cap, vaos={},
+                     pos=ctx.buffer(reserve=cap * nv * 12), normal=ctx.buffer(reserve=cap * nv * 12),
+                     inst=ctx.buffer(reserve=cap * 80, dynamic=True), cmd=ctx.buffer(reserve=cap * 20, dynamic=True),
+                     uv=ctx.buffer(np.tile(self._uv, (cap, 1)).tobytes()))  # fmt: skip
+        key = id(draw_program)
+        if key not in c["vaos"]:
+            content = [(c["pos"], "3f", "in_pos"), (c["normal"], "3f", "in_normal"),
+                       (c["inst"], "16f 4f/i", "in_model", "in_color")]  # fmt: skip
+            if "in_uv" in set(draw_program):
+                content.append((c["uv"], "2f", "in_uv"))
+            c["vaos"][key] = ctx.vertex_array(draw_program, content, index_buffer=self.index, index_element_size=4)
+        return c
+
+    def _release_crowd(self) -> None:
+        c = self._crowd
+        for v in c.pop("vaos", {}).values():
+            v.release()
+        for name in ("pos", "normal", "inst", "cmd", "uv"):
+            if name in c:
+                c.pop(name).release()
+
     def release(self) -> None:
         for v in self._vaos.values():
             v.release()
+        self._release_crowd()
         for slot in self._slots:
             for obj in slot.values():
                 obj.release()
@@ -242,6 +301,11 @@ class SkinnedMeshDrawer:
         #: triangles of a flushed chunk of characters (:data:`FLUSH_TRIANGLES` on a software renderer, else
         #: None: one instanced call per mesh, flushed with the frame)
         self.flush_triangles = FLUSH_TRIANGLES if self.software else None
+        #: skin characters in their own poses on the CPU (the numba kernels of :meth:`SkinnedMesh.deform`, on
+        #: every core) and draw the skinned vertices, instead of skinning them in the drawing vertex shader.
+        #: On a software renderer (llvmpipe) by default: its vertex shaders run on one thread, the kernels on
+        #: all; a GPU skins in the shader.
+        self.cpu_skinning = self.software and _numba_ready()
 
     def draw_program(self, mask: bool = False):
         """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
@@ -337,8 +401,14 @@ class SkinnedMeshDrawer:
         calls: list = []
         direct: dict = {}
         used: dict[int, int] = {}
-        for (mesh, _, dqs, inst), base in zip(poses.values(), bases, strict=True):
+        on_cpu: dict = {}  # gpu mesh -> (gpu mesh, {dqs: (palettes, their characters)}): skinned by the CPU
+        for (mesh, palette, dqs, inst), base in zip(poses.values(), bases, strict=True):
             g = self.gpu(mesh)
+            if len(inst) < self.share_min and self.cpu_skinning:
+                entry = on_cpu.setdefault(id(g), (g, {}))[1].setdefault(dqs, ([], []))
+                entry[0].append(palette)
+                entry[1].append(inst)
+                continue
             if len(inst) < self.share_min:
                 key = (id(g), dqs)
                 if key not in direct:
@@ -353,6 +423,17 @@ class SkinnedMeshDrawer:
             self._set_skinning(prog, dqs, instance_rows(np.eye(4)[None], [g.base_color], [base]))
             g.tf_vao(ctx, prog, dqs).transform(slot["out"], mode=moderngl.POINTS, vertices=g.n_vertices)
             calls.append(("pass", g, slot, inst))
+        for g, methods in on_cpu.values():
+            # every pose of the mesh in one crowd buffer (pose k at vertex k·V), a draw call per skinning method
+            characters = sum(len(inst) for _, insts in methods.values() for inst in insts)  # ≥ poses
+            crowd = g.crowd(ctx, characters, self.draw_program(g.alpha_mode == 1))
+            k0 = 0
+            for dqs, (palettes, insts) in methods.items():
+                positions, normals = self.cpu_skin(g, palettes, dqs)
+                crowd["pos"].write(positions, offset=k0 * positions[0].nbytes)
+                crowd["normal"].write(normals, offset=k0 * normals[0].nbytes)
+                calls.append(("crowd", g, crowd, [(m, c, k0 + k) for k, inst in enumerate(insts) for m, c in inst]))
+                k0 += len(palettes)
 
         def near_to_far(inst: list) -> tuple[float, list]:
             d = np.sum((np.asarray([e[0] for e in inst], dtype=np.float64)[:, :3, 3] - eye_pos) ** 2, axis=1)
@@ -368,6 +449,17 @@ class SkinnedMeshDrawer:
         ctx.enable(moderngl.DEPTH_TEST)
         fbo = ctx.fbo
         see_through = opacity < 1.0
+        flush = gl_flush() if self.flush_triangles else None
+        pending = 0  # triangles drawn since the last flush
+
+        def flushed(triangles: int) -> None:
+            # before drawing ``triangles`` more: flush once a chunk's worth is waiting (never after the last)
+            nonlocal pending
+            if pending >= self.flush_triangles:
+                flush()
+                pending = 0
+            pending += triangles
+
         for blend_pass in (False, True):
             for kind, g, x, inst in calls:
                 blended = g.alpha_mode == 2 or see_through
@@ -400,9 +492,10 @@ class SkinnedMeshDrawer:
                     fbo.depth_mask = False
                 colours = [c if c is not None else g.base_color for _, c, *_ in inst]
                 per = len(inst)  # characters per draw call, each call flushed (a software renderer)
-                flush = gl_flush() if self.flush_triangles and not blended else None
-                if flush is not None:
-                    per = max(1, -(-self.flush_triangles // max(g.n_indices // 3, 1)))
+                chunked = flush is not None and not blended
+                triangles = g.n_indices // 3
+                if chunked:
+                    per = max(1, -(-self.flush_triangles // max(triangles, 1)))
                 if kind == "skin":
                     rows = instance_rows([m for m, *_ in inst], colours, [b for *_, b in inst])
                     vao = g.skin_vao(ctx, prog, x)
@@ -410,13 +503,26 @@ class SkinnedMeshDrawer:
                     for k in range(0, len(rows), step):
                         chunk = rows[k : k + step]
                         self._set_skinning(prog, x, chunk)
+                        if chunked:
+                            flushed(len(chunk) * triangles)
                         vao.render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(chunk))
-                        if flush is not None and k + len(chunk) < len(rows):
-                            flush()
+                elif kind == "crowd":  # pose k's vertices at k·V: a draw command per character
+                    nv = g.n_vertices
+                    x["inst"].write(_model_rows(inst, colours).tobytes())
+                    cmd = np.zeros((len(inst), 5), np.uint32)
+                    cmd[:, 0] = g.n_indices
+                    cmd[:, 1] = 1
+                    cmd[:, 3] = [k * nv for *_, k in inst]
+                    cmd[:, 4] = np.arange(len(inst))
+                    x["cmd"].write(cmd.tobytes())
+                    vao = x["vaos"][id(prog)]
+                    for k in range(0, len(inst), per):
+                        n = min(per, len(inst) - k)
+                        if chunked:
+                            flushed(n * triangles)
+                        vao.render_indirect(x["cmd"], moderngl.TRIANGLES, count=n, first=k)
                 else:
-                    data = np.empty((len(inst), 20), dtype=np.float32)
-                    data[:, :16] = np.asarray([m for m, _ in inst], dtype=np.float64).transpose(0, 2, 1).reshape(-1, 16)
-                    data[:, 16:] = colours
+                    data = _model_rows(inst, colours)
                     for k in range(0, len(data), per):
                         # the vertices of a draw call are fetched by the call: its instance rows can be replaced
                         chunk = data[k : k + per]
@@ -424,13 +530,41 @@ class SkinnedMeshDrawer:
                         if len(raw) > x["inst"].size:
                             x["inst"].orphan(max(len(raw), 2 * x["inst"].size))
                         x["inst"].write(raw)
+                        if chunked:
+                            flushed(len(chunk) * triangles)
                         x["vao"].render(moderngl.TRIANGLES, vertices=g.n_indices, instances=len(chunk))
-                        if flush is not None and k + len(chunk) < len(data):
-                            flush()
                 if blended:
                     fbo.depth_mask = True
                     ctx.disable(moderngl.BLEND)
         ctx.disable(moderngl.CULL_FACE)
+
+    def cpu_skin(self, g: GpuMesh, palettes, dqs: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(N, V, 3) float32 skinned positions and unit normals of ``g``'s mesh in N poses, ``palettes``
+        (J, 5, 4) each — what the skinning vertex shader computes, by the CPU kernels (into arrays kept for
+        the next frame: valid until the next call)."""
+        from ..mesh import _kernels
+
+        n = len(palettes)
+        c = g.cpu_inputs
+        pal = c.get("palettes")
+        if pal is None or pal.shape[0] < n or pal.shape[1:] != palettes[0].shape:
+            size = max(n, 2 * (0 if pal is None else pal.shape[0]))
+            pal = c["palettes"] = np.empty((size, *palettes[0].shape), np.float32)
+            c["out"] = np.empty((2, size, g.n_vertices, 3), np.float32)
+            c["x"] = np.empty((size, pal.shape[1], 3, 4), np.float32)
+            c["q"] = np.empty((size, pal.shape[1], 8), np.float32)
+        np.stack(palettes, out=pal[:n])
+        out_p, out_n = c["out"][0, :n], c["out"][1, :n]
+        pos, nrm = c["dqs" if dqs else "lbs"]
+        if dqs:
+            q = c["q"][:n]
+            q.reshape(n, -1, 2, 4)[...] = pal[:n, :, 3:]
+            _kernels.dqs_nb(q, pos, nrm, c["joints"], c["weights"], c["pivots"], out_p, out_n)
+        else:
+            x = c["x"][:n]
+            x[...] = pal[:n, :, :3]
+            _kernels.lbs_nb(x, pos, nrm, c["joints"], c["weights"], out_p, out_n)
+        return out_p, out_n
 
     def capture(self, mesh, palette: np.ndarray, dqs: bool, model=None) -> tuple[np.ndarray, np.ndarray]:
         """GPU-skinned world positions (V, 3) and unit normals (V, 3), read back by transform feedback.
