@@ -163,11 +163,12 @@ def test_twist_scene_renders_side_by_side_with_volume_labels(renderer):
     assert orange > 0.005 and blue > 0.005
 
 
+@pytest.mark.parametrize("cull", [False, True], ids=["all triangles", "front triangles"])
 @pytest.mark.parametrize("cpu", [False, True], ids=["skinned in the shader", "skinned by the CPU kernels"])
-def test_characters_in_their_own_poses_match_the_transform_feedback_path(renderer, cpu, monkeypatch):
+def test_characters_in_their_own_poses_match_the_transform_feedback_path(renderer, cpu, cull, monkeypatch):
     """Six bodies, each in its own pose: one instanced call skinning in the drawing shader (poses drawn once,
-    on a GPU), or the CPU kernels' vertices drawn by one multi-draw (on a software renderer), gives the
-    picture of six transform-feedback passes drawn one by one."""
+    on a GPU), or the CPU kernels' vertices drawn by one multi-draw (on a software renderer; all triangles or
+    only those facing the camera), gives the picture of six transform-feedback passes drawn one by one."""
     from quatrig.anim.demos import wave
     from quatrig.render.skinned import SkinnedMeshDrawer
 
@@ -184,13 +185,14 @@ def test_characters_in_their_own_poses_match_the_transform_feedback_path(rendere
     real = SkinnedMeshDrawer.cpu_skin
     monkeypatch.setattr(SkinnedMeshDrawer, "cpu_skin", lambda *a, **k: kernel.append(1) or real(*a, **k))
     monkeypatch.setattr(drawer, "cpu_skinning", cpu)
+    monkeypatch.setattr(drawer, "cull_back_faces", cull)
     instanced = renderer.render(scene, 1.0, cam).astype(int)
     assert len(kernel) == cpu  # one kernel call for the six poses, or none
-    drawer.share_min = 1  # every pose skinned by transform feedback first
-    try:
-        passes = renderer.render(scene, 1.0, cam).astype(int)
-    finally:
-        drawer.share_min = 2
+    monkeypatch.setattr(drawer, "cpu_skinning", False)
+    monkeypatch.setattr(drawer, "share_min", 1)  # every pose skinned by transform feedback first
+    passes = renderer.render(scene, 1.0, cam).astype(int)
+    monkeypatch.setattr(drawer, "cpu_skinning", cpu)
+    monkeypatch.setattr(drawer, "share_min", 2)
     assert len(kernel) == cpu
     shared = Scene([Character(clips[0], meshes=body, offset=(1.2 * k, 0.0, 0.0)) for k in range(6)],
                    show_grid=False, show_shadows=False)  # fmt: skip
@@ -260,15 +262,14 @@ void main() {{ enc = to_srgb(vec3(x)).x; dec = from_srgb(vec3(x)).x; gl_Position
 
 
 @pytest.mark.parametrize("per", [1, 4], ids=["1 a call", "4 + 2"])
-@pytest.mark.parametrize("distinct", [False, True, "cpu"], ids=["one pose", "own poses", "own poses, CPU-skinned"])
-def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, distinct, per, monkeypatch):
+@pytest.mark.parametrize("how", ["shader", "cpu", "cpu, front triangles"])
+@pytest.mark.parametrize("distinct", [False, True], ids=["one pose", "own poses"])
+def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, distinct, how, per, monkeypatch):
     """A software renderer draws the characters of a mesh in flushed chunks (to rasterize some while drawing
-    the next): the picture is the one of one draw call, pixel for pixel, whether all share a pose or not
-    (skinned in the shader or by the CPU), and there is a flush between every two chunks."""
+    the next): the picture is the one of one draw call, pixel for pixel, whether all share a pose or not and
+    however they are skinned (in the shader, by the CPU: all triangles or the front ones), and there is a
+    flush between every two chunks."""
     import quatrig.render.skinned as skinned
-
-    monkeypatch.setattr(renderer.renderer.skinned, "cpu_skinning", distinct == "cpu")
-    distinct = bool(distinct)
     from quatrig.anim.demos import wave
 
     clip = wave(fps=10)
@@ -281,7 +282,9 @@ def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, dist
     scene = Scene([Character(c, meshes=body, offset=(1.2 * k, 0.0, 0.0)) for k, c in enumerate(clips)])
     cam = scene.camera_for(W / H, times=[1.0])
     renderer.render(scene, 1.0, cam)
-    drawer = renderer.renderer.skinned
+    drawer = renderer.renderer.skinned  # made by the first render, in its context
+    monkeypatch.setattr(drawer, "cpu_skinning", how != "shader")
+    monkeypatch.setattr(drawer, "cull_back_faces", how == "cpu, front triangles")
     triangles = drawer.gpu(body[0]).n_indices // 3
     real = skinned.gl_flush()
     assert real is not None, "glFlush not found: the chunks would not be flushed"
@@ -301,6 +304,40 @@ def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, dist
         chunked = renderer.render(scene, 1.0, cam)
     finally:
         drawer.flush_triangles = saved
-    assert len(flushes) == -(-6 // per) - 1
+    if how == "cpu, front triangles":  # chunks: characters whose front triangles (~half) reach the flush size
+        assert (0 < len(flushes) < 5) if per == 1 else not flushes
+    else:
+        assert len(flushes) == -(-6 // per) - 1
     assert np.array_equal(whole, chunked)
     assert (np.abs(whole.astype(int) - renderer.render(Scene(show_grid=False), 1.0, cam)).max(-1) > 24).mean() > 0.05
+
+
+@pytest.mark.parametrize("flip", [True, False], ids=["drawn upside down (offscreen)", "drawn upright (window)"])
+def test_front_triangles_give_the_picture_of_all_triangles(renderer, flip, monkeypatch):
+    """Culled on the CPU by OpenGL's own test, with the front face either way round: not a pixel changes."""
+    from quatrig.anim.demos import wave
+
+    clip = wave(fps=10)
+    frames = clip.to_frames(10.0)
+    body = Character(clip, body=True).meshes
+    clips = [FrameClip(frames.skeleton, np.roll(frames.rotations, 4 * k, axis=0), frames.translations, fps=10.0)
+             for k in range(4)]  # fmt: skip
+    scene = Scene([Character(c, meshes=body, offset=(1.2 * k, 0.0, 0.6 * k)) for k, c in enumerate(clips)])
+    cam = scene.camera_for(W / H, times=[1.0])
+    renderer.render(scene, 1.0, cam)
+    drawer = renderer.renderer.skinned
+    monkeypatch.setattr(renderer.renderer, "flip", flip)
+    monkeypatch.setattr(drawer, "cpu_skinning", True)
+    culled = []
+    import quatrig.render.skinned as skinned
+
+    front = skinned.front_triangles
+    monkeypatch.setattr(skinned, "front_triangles", lambda *a, **k: culled.append(1) or front(*a, **k))
+    monkeypatch.setattr(drawer, "cull_back_faces", True)
+    some = renderer.render(scene, 1.0, cam)
+    assert culled
+    monkeypatch.setattr(drawer, "cull_back_faces", False)
+    every = renderer.render(scene, 1.0, cam)
+    assert len(culled) == 1
+    assert np.array_equal(some, every)
+    assert (np.abs(every.astype(int) - renderer.render(Scene(show_grid=False), 1.0, cam)).max(-1) > 24).mean() > 0.05

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import RenderError
 from .context import gl_flush, software_renderer
+from .culling import clip_rows, front_triangles
 from .skinning import (
     INSTANCE_VEC4,
     MAX_INSTANCES,
@@ -167,6 +168,7 @@ class GpuMesh:
             "joints": np.ascontiguousarray(joints, np.int64),
             "weights": np.ascontiguousarray(weights, f32),
             "pivots": np.zeros(len(pos), np.int64),
+            "triangles": np.ascontiguousarray(idx.reshape(-1, 3), np.uint32),
         }
         self.texture = None
         self.decode_in_shader = False
@@ -246,7 +248,10 @@ class GpuMesh:
             self._release_crowd()
             cap = max(n, 2 * c.get("capacity", 0), 4)
             nv = self.n_vertices
-            c.update(capacity=cap, vaos={},
+            tri = self.cpu_inputs["triangles"]
+            index = ctx.buffer(reserve=(cap + 1) * tri.nbytes, dynamic=True)
+            index.write(tri)
+            c.update(capacity=cap, vaos={}, index=index,
                      pos=ctx.buffer(reserve=cap * nv * 12), normal=ctx.buffer(reserve=cap * nv * 12),
                      inst=ctx.buffer(reserve=cap * 80, dynamic=True), cmd=ctx.buffer(reserve=cap * 20, dynamic=True),
                      uv=ctx.buffer(np.tile(self._uv, (cap, 1)).tobytes()))  # fmt: skip
@@ -256,14 +261,22 @@ class GpuMesh:
                        (c["inst"], "16f 4f/i", "in_model", "in_color")]  # fmt: skip
             if "in_uv" in set(draw_program):
                 content.append((c["uv"], "2f", "in_uv"))
-            c["vaos"][key] = ctx.vertex_array(draw_program, content, index_buffer=self.index, index_element_size=4)
+            c["vaos"][key] = ctx.vertex_array(draw_program, content, index_buffer=c["index"], index_element_size=4)
         return c
+
+    def cull_buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3T) uint32 and (n,) int64 arrays kept for :func:`~quatrig.render.culling.front_triangles`."""
+        c = self._crowd
+        if c.get("cull_out") is None or len(c["cull_out"]) < n:
+            c["cull_out"] = np.empty((max(n, 4), self.n_indices), np.uint32)
+            c["cull_counts"] = np.empty(max(n, 4), np.int64)
+        return c["cull_out"][:n], c["cull_counts"][:n]
 
     def _release_crowd(self) -> None:
         c = self._crowd
         for v in c.pop("vaos", {}).values():
             v.release()
-        for name in ("pos", "normal", "inst", "cmd", "uv"):
+        for name in ("pos", "normal", "inst", "cmd", "uv", "index"):
             if name in c:
                 c.pop(name).release()
 
@@ -296,16 +309,21 @@ class SkinnedMeshDrawer:
         #: a software renderer (llvmpipe): sRGB textures are decoded in the shader, after filtering
         self.software = software_renderer(ctx)
         #: a pose drawn by at least this many characters is skinned once by transform feedback, then drawn
-        #: instanced; poses drawn fewer times are skinned in the drawing shader (one instanced call per mesh)
+        #: instanced; poses drawn fewer times are skinned in the drawing shader (one instanced call per mesh);
+        #: neither with :attr:`cpu_skinning`
         self.share_min = 2
         #: triangles of a flushed chunk of characters (:data:`FLUSH_TRIANGLES` on a software renderer, else
         #: None: one instanced call per mesh, flushed with the frame)
         self.flush_triangles = FLUSH_TRIANGLES if self.software else None
-        #: skin characters in their own poses on the CPU (the numba kernels of :meth:`SkinnedMesh.deform`, on
-        #: every core) and draw the skinned vertices, instead of skinning them in the drawing vertex shader.
-        #: On a software renderer (llvmpipe) by default: its vertex shaders run on one thread, the kernels on
-        #: all; a GPU skins in the shader.
+        #: skin every pose on the CPU (the numba kernels of :meth:`SkinnedMesh.deform`, on every core) and
+        #: draw the skinned vertices, instead of skinning in the vertex shader (poses drawn once) or by
+        #: transform feedback (shared poses).  On a software renderer (llvmpipe) by default: it runs vertex
+        #: shaders on one thread, and the CPU's vertices let :attr:`cull_back_faces` drop half the triangles
+        #: before llvmpipe sets them up; a GPU skins in its shaders.
         self.cpu_skinning = self.software and _numba_ready()
+        #: with :attr:`cpu_skinning`: submit only the triangles that face the camera
+        #: (:mod:`~quatrig.render.culling`, OpenGL's own test; the same picture, half the triangle set-up)
+        self.cull_back_faces = True
 
     def draw_program(self, mask: bool = False):
         """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
@@ -377,7 +395,10 @@ class SkinnedMeshDrawer:
         skinned in the drawing vertex shader: all such characters of one mesh are one instanced draw call,
         ``gl_InstanceID`` picking each one's palette and placement.  A pose shared by several characters is
         skinned once by transform feedback and its skinned vertices are drawn instanced (the vertex shader
-        does the blending once, not once per character).  Opaque and masked meshes first, near to far, then
+        does the blending once, not once per character).  With :attr:`cpu_skinning` (a software renderer)
+        every pose is skinned by the CPU kernels instead, all poses of a mesh in one call, and its characters
+        are drawn by multi-draw commands (base vertex: the pose, base instance: the placement), each with
+        only its front triangles (:attr:`cull_back_faces`).  Opaque and masked meshes first, near to far, then
         blended ones (no depth writes).  Single-sided materials cull back faces; the colour replaces the
         material's base colour factor when given (the generated body).
         """
@@ -404,7 +425,7 @@ class SkinnedMeshDrawer:
         on_cpu: dict = {}  # gpu mesh -> (gpu mesh, {dqs: (palettes, their characters)}): skinned by the CPU
         for (mesh, palette, dqs, inst), base in zip(poses.values(), bases, strict=True):
             g = self.gpu(mesh)
-            if len(inst) < self.share_min and self.cpu_skinning:
+            if self.cpu_skinning:
                 entry = on_cpu.setdefault(id(g), (g, {}))[1].setdefault(dqs, ([], []))
                 entry[0].append(palette)
                 entry[1].append(inst)
@@ -423,17 +444,35 @@ class SkinnedMeshDrawer:
             self._set_skinning(prog, dqs, instance_rows(np.eye(4)[None], [g.base_color], [base]))
             g.tf_vao(ctx, prog, dqs).transform(slot["out"], mode=moderngl.POINTS, vertices=g.n_vertices)
             calls.append(("pass", g, slot, inst))
+        vp64 = np.asarray(view_proj, dtype=np.float64)
+        ccw = ctx.front_face == "ccw"
         for g, methods in on_cpu.values():
-            # every pose of the mesh in one crowd buffer (pose k at vertex k·V), a draw call per skinning method
+            # every pose of the mesh in one crowd buffer (pose k at vertex k·V), every character's front triangles
+            # in its own row of the crowd's index buffer, a draw call per skinning method
             characters = sum(len(inst) for _, insts in methods.values() for inst in insts)  # ≥ poses
             crowd = g.crowd(ctx, characters, self.draw_program(g.alpha_mode == 1))
-            k0 = 0
+            cull = self.cull_back_faces and not (g.double_sided or opacity < 1.0)
+            k0 = c0 = 0
             for dqs, (palettes, insts) in methods.items():
                 positions, normals = self.cpu_skin(g, palettes, dqs)
                 crowd["pos"].write(positions, offset=k0 * positions[0].nbytes)
                 crowd["normal"].write(normals, offset=k0 * normals[0].nbytes)
-                calls.append(("crowd", g, crowd, [(m, c, k0 + k) for k, inst in enumerate(insts) for m, c in inst]))
+                chars = [(m, c, k) for k, inst in enumerate(insts) for m, c in inst]
+                if cull:  # row 1 + c of the index buffer: character c's front triangles
+                    pose = np.array([k for *_, k in chars], np.int64)
+                    rows = clip_rows(vp64, np.stack([m for m, *_ in chars]))
+                    out, counts = front_triangles(positions, pose, g.cpu_inputs["triangles"], rows, ccw,
+                                                  *g.cull_buffers(len(chars)))  # fmt: skip
+                    crowd["index"].write(out[: len(chars)], offset=(1 + c0) * out[0].nbytes)
+                    first = (1 + c0 + np.arange(len(chars))) * out.shape[1]
+                    chars = [
+                        (m, c, k0 + k, int(f), 3 * int(n)) for (m, c, k), f, n in zip(chars, first, counts, strict=True)
+                    ]
+                else:  # row 0: all the triangles
+                    chars = [(m, c, k0 + k, 0, g.n_indices) for m, c, k in chars]
+                calls.append(("crowd", g, crowd, chars))
                 k0 += len(palettes)
+                c0 += len(chars)
 
         def near_to_far(inst: list) -> tuple[float, list]:
             d = np.sum((np.asarray([e[0] for e in inst], dtype=np.float64)[:, :3, 3] - eye_pos) ** 2, axis=1)
@@ -510,17 +549,21 @@ class SkinnedMeshDrawer:
                     nv = g.n_vertices
                     x["inst"].write(_model_rows(inst, colours).tobytes())
                     cmd = np.zeros((len(inst), 5), np.uint32)
-                    cmd[:, 0] = g.n_indices
+                    cmd[:, 0] = [e[4] for e in inst]  # indices: the character's front triangles, or all
                     cmd[:, 1] = 1
-                    cmd[:, 3] = [k * nv for *_, k in inst]
-                    cmd[:, 4] = np.arange(len(inst))
+                    cmd[:, 2] = [e[3] for e in inst]  # its row of the index buffer
+                    cmd[:, 3] = [e[2] * nv for e in inst]  # its pose's vertices
+                    cmd[:, 4] = np.arange(len(inst))  # its instance row (placement, colour)
                     x["cmd"].write(cmd.tobytes())
                     vao = x["vaos"][id(prog)]
-                    for k in range(0, len(inst), per):
-                        n = min(per, len(inst) - k)
-                        if chunked:
-                            flushed(n * triangles)
-                        vao.render_indirect(x["cmd"], moderngl.TRIANGLES, count=n, first=k)
+                    start = drawn = 0  # chunks: the fewest characters whose (front) triangles reach the flush size
+                    for k, e in enumerate(inst):
+                        drawn += e[4] // 3
+                        if k + 1 == len(inst) or (chunked and drawn >= self.flush_triangles):
+                            if chunked:
+                                flushed(drawn)
+                            vao.render_indirect(x["cmd"], moderngl.TRIANGLES, count=k + 1 - start, first=start)
+                            start, drawn = k + 1, 0
                 else:
                     data = _model_rows(inst, colours)
                     for k in range(0, len(data), per):
