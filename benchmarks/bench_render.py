@@ -3,7 +3,7 @@
 Targets (issue 5): >= 60 fps for one character, >= 30 fps for 20.  Skinned meshes (issue 10, GPU skinning):
 CesiumMan >= 60 fps, 20 skinned characters >= 30 fps — DQS and LBS, the joint palette computed on the CPU
 and uploaded every frame, the vertices skinned in the vertex shader (20 in one pose: once, by transform
-feedback; 20 in their own poses on a software renderer: by the CPU kernels, with the shader's rows beside).
+feedback; on a software renderer: by the CPU kernels, front triangles only, with the GPU paths' rows beside).
 "draw" is one frame's work finished on the GPU (ctx.finish): FK look-up, instancing, background copy,
 shadows, meshes; "draw+read" is one image of ``OffscreenRenderer.frames`` read back to numpy, as writing a
 video does (each frame's CPU half made while the driver still rasterizes the one before).  FK of the frames
@@ -139,10 +139,9 @@ def main() -> None:
     print(f"{'mesh':>10} {'chars':>5} {'skin':>5} {'skinned by':>11} {'draw fps':>9} {'(best)':>7} {'draw+read':>10} "
           f"{'(best)':>7} {'target':>7} {'ratio':>6} {'ms/frame':>9} {'CPU ms':>7}")  # fmt: skip
     # (mesh, characters, target, each in its own pose, skinned by the CPU kernels: None = the renderer's choice)
-    rows = (("CesiumMan", 1, 60.0, False, None), ("CesiumMan", 20, 30.0, False, None),
-            ("CesiumMan", 20, 30.0, True, None), ("CesiumMan", 20, 30.0, True, False),
-            ("body", 1, 60.0, False, None), ("body", 20, 30.0, False, None), ("body", 20, 30.0, True, None),
-            ("body", 20, 30.0, True, False))  # fmt: skip
+    rows = [(what, n, 60.0 if n == 1 else 30.0, distinct, cpu) for what in ("CesiumMan", "body")
+            for n, distinct, cpu in ((1, False, None), (20, False, None), (20, False, False), (20, True, None),
+                                     (20, True, False))]  # fmt: skip
     for what, n_chars, target, distinct, cpu in rows:
         for skin in ("dqs", "lbs"):
             m = measure(n_chars, default, frames=60, skinned=(what, skin, distinct), cpu_skinning=cpu)
@@ -152,17 +151,20 @@ def main() -> None:
             d, r = m["draw"], m["read"]
             fd, fr = 1 / np.median(d), 1 / np.median(r)
             label = f"{n_chars}{'*' if distinct else ''}"
-            by = ("CPU kernels" if m["cpu_skinning"] else "shader") if distinct else ("shader" if n_chars == 1
-                                                                                     else "TF, once")  # fmt: skip
+            if m["cpu_skinning"]:
+                by = "CPU kernels"
+            else:
+                by = "TF, once" if n_chars > 1 and not distinct else "shader"
             print(f"{what:>10} {label:>5} {skin:>5} {by:>11} {fd:>9.1f} {1 / d.min():>7.1f} {fr:>10.1f} "
                   f"{1 / r.min():>7.1f} {target:>7.0f} {fr / target:>5.2f}x {np.median(r) * 1e3:>9.1f} "
                   f"{m['cpu'] * 1e3:>7.1f}")  # fmt: skip
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"load average at the end: {load:.1f}; CPU ms = this process's CPU time per frame (all its threads); "
-        "20* = each figure in its own pose, else one pose drawn 20 times (skinned once by transform feedback, "
-        "drawn instanced); a pose drawn once is skinned by the CPU kernels on a software renderer, else in the "
-        "drawing shader (the 'shader' rows of 20* force the shader)"
+        "20* = each figure in its own pose, else one pose drawn 20 times; skinned by: the CPU kernels (the "
+        "default on a software renderer: every pose, front triangles only), or on the GPU — a pose drawn once "
+        "in the drawing shader, a shared pose once by transform feedback (the default on a GPU; forced on the "
+        "rows that say so here)"
     )
 
 
