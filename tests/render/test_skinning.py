@@ -285,7 +285,8 @@ def test_software_renderers_skin_characters_in_their_own_poses_on_the_cpu(gl_ctx
 
     with gl_ctx:
         d = SkinnedMeshDrawer(gl_ctx)
-        assert d.cpu_skinning == (software_renderer(gl_ctx) and _kernels.numba_enabled())
+        multi_draw = gl_ctx.version_code >= 430  # glMultiDrawElementsIndirect with base instances
+        assert d.cpu_skinning == (software_renderer(gl_ctx) and multi_draw and _kernels.numba_enabled())
         d.release()
         monkeypatch.setenv("QUATRIG_NUMBA", "0")
         d = SkinnedMeshDrawer(gl_ctx)

@@ -320,7 +320,7 @@ class SkinnedMeshDrawer:
         #: transform feedback (shared poses).  On a software renderer (llvmpipe) by default: it runs vertex
         #: shaders on one thread, and the CPU's vertices let :attr:`cull_back_faces` drop half the triangles
         #: before llvmpipe sets them up; a GPU skins in its shaders.
-        self.cpu_skinning = self.software and _numba_ready()
+        self.cpu_skinning = self.software and ctx.version_code >= 430 and _numba_ready()  # multi-draw indirect
         #: with :attr:`cpu_skinning`: submit only the triangles that face the camera
         #: (:mod:`~quatrig.render.culling`, OpenGL's own test; the same picture, half the triangle set-up)
         self.cull_back_faces = True
