@@ -181,6 +181,8 @@ def test_characters_in_their_own_poses_match_the_transform_feedback_path(rendere
                   show_grid=False, show_shadows=False)  # fmt: skip
     cam = scene.camera_for(W / H, times=[1.0])
     drawer = renderer.renderer.skinned  # in the renderer's context
+    if cpu:
+        _cpu_path(drawer)
     kernel = []
     real = SkinnedMeshDrawer.cpu_skin
     monkeypatch.setattr(SkinnedMeshDrawer, "cpu_skin", lambda *a, **k: kernel.append(1) or real(*a, **k))
@@ -215,6 +217,7 @@ def test_one_mesh_skinned_both_ways_by_the_cpu_keeps_each_pose(renderer, monkeyp
                    for k in range(5)], show_grid=False, show_shadows=False)  # fmt: skip
     cam = scene.camera_for(W / H, times=[1.0])
     drawer = renderer.renderer.skinned
+    _cpu_path(drawer)
     monkeypatch.setattr(drawer, "cpu_skinning", True)
     cpu = renderer.render(scene, 1.0, cam).astype(int)
     monkeypatch.setattr(drawer, "cpu_skinning", False)
@@ -222,6 +225,41 @@ def test_one_mesh_skinned_both_ways_by_the_cpu_keeps_each_pose(renderer, monkeyp
     assert np.mean(np.any(np.abs(cpu - shader) > 24, -1)) < 0.002
     empty = renderer.render(Scene(show_grid=False, show_shadows=False), 1.0, cam)
     assert np.mean(np.any(np.abs(cpu - empty) > 24, -1)) > 0.05
+
+
+def _cpu_path(drawer) -> None:
+    """Skip unless this context can draw the CPU-skinned path (OpenGL 4.3 multi-draw, numba)."""
+    from quatrig import _kernels
+
+    if drawer.ctx.version_code < 430 or not _kernels.numba_enabled():
+        pytest.skip("the CPU-skinned path needs OpenGL 4.3 and numba")
+
+
+@pytest.mark.parametrize("counts", [(2, 9, 3), (5, 1, 12)], ids=["2, 9, 3 characters", "5, 1, 12 characters"])
+def test_the_crowd_buffers_follow_the_number_of_characters(renderer, counts, monkeypatch):
+    """Frames with more, then fewer characters (the buffers grow, then are reused): each picture is the one the
+    drawing shader gives."""
+    from quatrig.anim.demos import wave
+
+    clip = wave(fps=10)
+    frames = clip.to_frames(10.0)
+    body = Character(clip, body=True).meshes
+    clips = [FrameClip(frames.skeleton, np.roll(frames.rotations, 3 * k, axis=0), frames.translations, fps=10.0)
+             for k in range(max(counts))]  # fmt: skip
+    renderer.render(Scene([Character(clips[0], meshes=body)]), 1.0, Scene().default_camera(W / H))
+    drawer = renderer.renderer.skinned
+    _cpu_path(drawer)
+    for n in counts:
+        scene = Scene([Character(clips[k], meshes=body, offset=(1.0 * (k % 4), 0.0, 1.0 * (k // 4))) for k in range(n)],
+                      show_grid=False, show_shadows=False)  # fmt: skip
+        cam = scene.camera_for(W / H, times=[1.0])
+        monkeypatch.setattr(drawer, "cpu_skinning", True)
+        cpu = renderer.render(scene, 1.0, cam).astype(int)
+        monkeypatch.setattr(drawer, "cpu_skinning", False)
+        shader = renderer.render(scene, 1.0, cam).astype(int)
+        assert np.mean(np.any(np.abs(cpu - shader) > 24, -1)) < 0.002, n
+        empty = renderer.render(Scene(show_grid=False, show_shadows=False), 1.0, cam)
+        assert np.mean(np.any(np.abs(cpu - empty) > 24, -1)) > 0.02, n
 
 
 def _glsl_functions(source: str, first: str) -> str:
@@ -283,6 +321,8 @@ def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, dist
     cam = scene.camera_for(W / H, times=[1.0])
     renderer.render(scene, 1.0, cam)
     drawer = renderer.renderer.skinned  # made by the first render, in its context
+    if how != "shader":
+        _cpu_path(drawer)
     monkeypatch.setattr(drawer, "cpu_skinning", how != "shader")
     monkeypatch.setattr(drawer, "cull_back_faces", how == "cpu, front triangles")
     triangles = drawer.gpu(body[0]).n_indices // 3
@@ -326,16 +366,19 @@ def test_front_triangles_give_the_picture_of_all_triangles(renderer, flip, monke
     cam = scene.camera_for(W / H, times=[1.0])
     renderer.render(scene, 1.0, cam)
     drawer = renderer.renderer.skinned
+    _cpu_path(drawer)
     monkeypatch.setattr(renderer.renderer, "flip", flip)
     monkeypatch.setattr(drawer, "cpu_skinning", True)
     culled = []
     import quatrig.render.skinned as skinned
 
     front = skinned.front_triangles
-    monkeypatch.setattr(skinned, "front_triangles", lambda *a, **k: culled.append(1) or front(*a, **k))
+    monkeypatch.setattr(skinned, "front_triangles", lambda *a, **k: culled.append(front(*a, **k)) or culled[-1])
     monkeypatch.setattr(drawer, "cull_back_faces", True)
     some = renderer.render(scene, 1.0, cam)
     assert culled
+    kept = culled[0][1].sum() / (4 * drawer.gpu(body[0]).n_indices // 3)
+    assert 0.3 < kept < 0.7, kept  # about half of a closed mesh faces away
     monkeypatch.setattr(drawer, "cull_back_faces", False)
     every = renderer.render(scene, 1.0, cam)
     assert len(culled) == 1

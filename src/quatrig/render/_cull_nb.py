@@ -4,6 +4,8 @@ cache finds them again in a new process."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..dualquat._kernels import numba_module
 
 nb = numba_module()
@@ -19,38 +21,44 @@ _SIG_TASK = _t.void(
     _t.Array(_u4, 2, "C", readonly=True),  # triangles (T, 3)
     _t.Array(_f8, 3, "C", readonly=True),  # clip rows x, y, w of each draw (N, 3, 4)
     _f8,  # +1: counter-clockwise triangles face the viewer, -1: clockwise
-    _f8,  # relative tolerance²
+    _f8,  # tolerance (see culling.TOLERANCE)
     _i8,  # the draw
-    _t.Array(_f8, 3, "C"),  # scratch (N, V, 3)
+    _t.Array(_f8, 3, "C"),  # scratch (N, V, 3): u, v, w
     _t.Array(_u4, 2, "C"),  # out (N, 3T)
     _t.Array(_i8, 1, "C"),  # counts (N,)
 )
 
 
 @nb.njit(_SIG_TASK, cache=True, nogil=True)
-def facing_task(pos, pose, tri, rows, sign, tol2, k, scratch, out, counts):
-    """Draw k: its vertices to (x, y, w) clip coordinates, then every triangle kept unless it surely faces away."""
+def facing_task(pos, pose, tri, rows, sign, tol, k, scratch, out, counts):
+    """Draw k: its vertices to normalized device coordinates (u, v) and w, then every triangle kept unless it
+    surely faces away (see :mod:`quatrig.render.culling` for the bound)."""
     p = pos[pose[k]]
     a = rows[k]
     h = scratch[k]
     for v in range(p.shape[0]):
         x, y, z = float(p[v, 0]), float(p[v, 1]), float(p[v, 2])
-        for r in range(3):
-            h[v, r] = a[r, 0] * x + a[r, 1] * y + a[r, 2] * z + a[r, 3]
+        cx = a[0, 0] * x + a[0, 1] * y + a[0, 2] * z + a[0, 3]
+        cy = a[1, 0] * x + a[1, 1] * y + a[1, 2] * z + a[1, 3]
+        cw = a[2, 0] * x + a[2, 1] * y + a[2, 2] * z + a[2, 3]
+        h[v, 2] = cw
+        if cw > 0.0:
+            h[v, 0] = cx / cw
+            h[v, 1] = cy / cw
     m = 0
     o = out[k]
     for t in range(tri.shape[0]):
         i0, i1, i2 = tri[t, 0], tri[t, 1], tri[t, 2]
-        x0, y0, w0 = h[i0, 0], h[i0, 1], h[i0, 2]
-        x1, y1, w1 = h[i1, 0], h[i1, 1], h[i1, 2]
-        x2, y2, w2 = h[i2, 0], h[i2, 1], h[i2, 2]
-        if w0 > 0.0 and w1 > 0.0 and w2 > 0.0:
-            det = sign * (x0 * (y1 * w2 - w1 * y2) - y0 * (x1 * w2 - w1 * x2) + w0 * (x1 * y2 - y1 * x2))
-            if det < 0.0:
-                n0 = x0 * x0 + y0 * y0 + w0 * w0
-                n1 = x1 * x1 + y1 * y1 + w1 * w1
-                n2 = x2 * x2 + y2 * y2 + w2 * w2
-                if det * det > tol2 * n0 * n1 * n2:
+        if h[i0, 2] > 0.0 and h[i1, 2] > 0.0 and h[i2, 2] > 0.0:
+            u0, v0 = h[i0, 0], h[i0, 1]
+            e1u, e1v = h[i1, 0] - u0, h[i1, 1] - v0
+            e2u, e2v = h[i2, 0] - u0, h[i2, 1] - v0
+            area = sign * (e1u * e2v - e1v * e2u)
+            if area < 0.0:
+                big = max(1.0, abs(u0), abs(v0), abs(h[i1, 0]), abs(h[i1, 1]), abs(h[i2, 0]), abs(h[i2, 1]))
+                l1 = np.sqrt(e1u * e1u + e1v * e1v)
+                l2 = np.sqrt(e2u * e2u + e2v * e2v)
+                if -area > tol * big * (l1 + l2):
                     continue
         o[3 * m] = i0
         o[3 * m + 1] = i1
@@ -60,7 +68,7 @@ def facing_task(pos, pose, tri, rows, sign, tol2, k, scratch, out, counts):
 
 
 @nb.njit(_t.void(*_SIG_TASK.args[:6], *_SIG_TASK.args[7:]), parallel=True, cache=True, nogil=True)
-def facing_all(pos, pose, tri, rows, sign, tol2, scratch, out, counts):
+def facing_all(pos, pose, tri, rows, sign, tol, scratch, out, counts):
     """Every draw, one task each, from prange."""
     for k in nb.prange(rows.shape[0]):
-        facing_task(pos, pose, tri, rows, sign, tol2, k, scratch, out, counts)
+        facing_task(pos, pose, tri, rows, sign, tol, k, scratch, out, counts)

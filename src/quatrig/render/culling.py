@@ -4,25 +4,29 @@ A software renderer (llvmpipe) runs its vertex shaders, clipping and triangle se
 for every submitted triangle, culled or not.  When the CPU has the skinned vertices anyway (see
 :attr:`~quatrig.render.skinned.SkinnedMeshDrawer.cpu_skinning`), dropping the triangles that face away before
 submitting them halves that work (about half of a closed mesh faces away) and leaves the picture unchanged:
-the test is OpenGL's own, made in homogeneous clip coordinates.
+the test is OpenGL's own, made in float64 from the same vertices.
 
 For a draw with clip-space rows x, y, w (rows 0, 1 and 3 of ``view_proj · model``), vertex i goes to
-hᵢ = (xᵢ, yᵢ, wᵢ) and a triangle with every wᵢ > 0 faces the viewer when s·det[h₀ h₁ h₂] > 0 (s = +1 when
-counter-clockwise triangles are front faces, -1 when clockwise): the determinant has the sign of the
-triangle's signed area in normalized device coordinates (Olano and Greer, "Triangle scan conversion using 2D
-homogeneous coordinates", 1997).  A triangle is dropped only when that sign is surely negative (|det| above
-a relative tolerance): near edge-on triangles and triangles reaching behind the eye are kept, and OpenGL
-decides them as before.
+(xᵢ, yᵢ, wᵢ). A triangle with every wᵢ > 0 faces the viewer when its signed area A in normalized device
+coordinates (uᵢ, vᵢ) = (xᵢ, yᵢ) / wᵢ, times s, is positive (s = +1 when counter-clockwise triangles are
+front faces, -1 when clockwise): OpenGL's rule, in window coordinates, which differ from these by a positive
+scale. A triangle is dropped only when s·A < -TOLERANCE·M·(|e₁| + |e₂|), with e₁, e₂ its edges from vertex 0
+and M = max(1, |uᵢ|, |vᵢ|): far beyond what float32 rounding of the coordinates (~6·10⁻⁸·M each) can move
+the area. Nearly edge-on triangles and triangles reaching behind the eye are kept, and OpenGL decides them as
+before, so the picture is the same.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import RenderError
+
 __all__ = ["front_triangles", "clip_rows", "TOLERANCE", "NUMBA_TRIANGLES"]
 
-#: |det[h₀ h₁ h₂]| ≤ TOLERANCE·|h₀||h₁||h₂| counts as edge-on: kept, for OpenGL to decide
-TOLERANCE = 1e-6
+#: a back face is dropped when its signed area is below -TOLERANCE·M·(|e₁| + |e₂|) (module notes): ~1,600
+#: times the float32 rounding of its coordinates; what stays is near edge-on, for OpenGL to decide
+TOLERANCE = 1e-4
 #: triangles × draws from which the numba kernel runs (measured here: 4,672 triangles, one draw, numpy 2.8 ms,
 #: numba 0.08 ms; 20 draws 65 ms and 0.9 ms)
 NUMBA_TRIANGLES = 256
@@ -50,7 +54,7 @@ def front_triangles(positions, pose, triangles, rows, ccw: bool = True, out=None
     ccw : bool
         Counter-clockwise triangles (in window coordinates) are front faces (OpenGL's default).
     out : (N, 3T) uint32 array, optional
-        Draw k's kept triangles go to ``out[k, :3 * counts[k]]``.
+        Draw k's kept triangles go to ``out[k, :3 * counts[k]]`` (C-contiguous).
     counts : (N,) int64 array, optional
 
     Returns
@@ -75,9 +79,25 @@ def front_triangles(positions, pose, triangles, rows, ccw: bool = True, out=None
     pose = np.ascontiguousarray(pose, dtype=np.int64)
     tri = np.ascontiguousarray(triangles, dtype=np.uint32)
     rows = np.ascontiguousarray(rows, dtype=np.float64)
+    if pos.ndim != 3 or pos.shape[2] != 3:
+        raise RenderError(f"expected positions of shape (P, V, 3), got {pos.shape}")
+    if tri.ndim != 2 or tri.shape[1] != 3:
+        raise RenderError(f"expected triangles of shape (T, 3), got {tri.shape}")
+    if rows.ndim != 3 or rows.shape[1:] != (3, 4):
+        raise RenderError(f"expected rows of shape (N, 3, 4), got {rows.shape}")
     n, t = len(rows), len(tri)
+    if pose.shape != (n,):
+        raise RenderError(f"expected pose of shape ({n},), one per row, got {pose.shape}")
+    if n and (pose.min() < 0 or pose.max() >= len(pos)):
+        raise RenderError(f"pose must index the {len(pos)} poses, got {pose.min()} … {pose.max()}")
+    if t and int(tri.max()) >= pos.shape[1]:
+        raise RenderError(f"triangles refer to vertex {int(tri.max())} of {pos.shape[1]}")
     out = np.empty((n, 3 * t), np.uint32) if out is None else out
     counts = np.empty(n, np.int64) if counts is None else counts
+    for name, a, shape, dt in (("out", out, (n, 3 * t), np.uint32), ("counts", counts, (n,), np.int64)):
+        if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != dt or not a.flags.c_contiguous:
+            got = f"{a.dtype} {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
+            raise RenderError(f"expected {name} as a C-contiguous {np.dtype(dt)} array of shape {shape}, got {got}")
     from .. import _kernels
 
     run = _front_nb if n * t >= NUMBA_TRIANGLES and _kernels.numba_enabled() else _front_np
@@ -90,16 +110,22 @@ def _front_nb(pos, pose, tri, rows, sign: float, out, counts) -> None:
     from . import _cull_nb
 
     scratch = np.empty((len(rows), pos.shape[1], 3))
-    _cull_nb.facing_all(pos, pose, tri, rows, sign, TOLERANCE**2, scratch, out, counts)
+    _cull_nb.facing_all(pos, pose, tri, rows, sign, TOLERANCE, scratch, out, counts)
 
 
 def _front_np(pos, pose, tri, rows, sign: float, out, counts) -> None:
     """The numpy path, the same test."""
     h = np.einsum("nab,nvb->nva", rows[..., :3], pos[pose].astype(np.float64)) + rows[:, None, :, 3]
-    g = h[:, tri.astype(np.int64)]  # (N, T, 3 vertices, x y w)
-    det = sign * np.linalg.det(g)
-    norms = np.prod(np.einsum("ntvi,ntvi->ntv", g, g), axis=2)
-    away = np.all(g[..., 2] > 0, axis=2) & (det < 0) & (det * det > TOLERANCE**2 * norms)
+    w = h[..., 2]
+    ahead = w > 0
+    uv = h[..., :2] / np.where(ahead, w, 1.0)[..., None]
+    t = tri.astype(np.int64)
+    p0, p1, p2 = uv[:, t[:, 0]], uv[:, t[:, 1]], uv[:, t[:, 2]]
+    e1, e2 = p1 - p0, p2 - p0
+    area = sign * (e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0])
+    big = np.maximum(1.0, np.abs(np.stack([p0, p1, p2], axis=-1)).max(axis=(-1, -2)))
+    bound = TOLERANCE * big * (np.linalg.norm(e1, axis=-1) + np.linalg.norm(e2, axis=-1))
+    away = np.all(ahead[:, t], axis=2) & (area < 0) & (-area > bound)
     for k in range(len(rows)):  # a loop over draws (characters), not triangles
         kept = tri[~away[k]]
         counts[k] = len(kept)

@@ -150,18 +150,17 @@ class GpuMesh:
         }
         # two-phase DQS: the bind vertices after the non-rigid residual of the inverse binds (the CPU's own)
         dqs_input = getattr(mesh, "_dqs_input", None)
+        dp, dn = pos, nrm  # what DQS starts from: these (repaired normals) unless the binds are not rigid
         if dqs_input is not None:
-            dp, dn = dqs_input()
-            if dp is not mesh.positions:
+            two_phase = dqs_input()
+            if two_phase[0] is not mesh.positions:
+                dp, dn = two_phase
                 self.buffers["dqs_pos"] = ctx.buffer(np.ascontiguousarray(dp, f32).tobytes())
                 self.buffers["dqs_normal"] = ctx.buffer(np.ascontiguousarray(dn, f32).tobytes())
         if str(getattr(mat, "alpha_mode", "OPAQUE")).upper() != "BLEND":  # blended triangles keep their order
             idx = cache_friendly(idx, pos).reshape(-1)
         self.index = ctx.buffer(np.ascontiguousarray(idx, np.uint32).tobytes())
         # what the CPU skinning kernels need: the shader's very inputs (float32; pivot = slot 0, the heaviest)
-        dp, dn = (pos, nrm)
-        if dqs_input is not None:
-            dp, dn = dqs_input()
         self.cpu_inputs = {
             "lbs": (np.ascontiguousarray(pos, f32), np.ascontiguousarray(nrm, f32)),
             "dqs": (np.ascontiguousarray(dp, f32), np.ascontiguousarray(dn, f32)),
@@ -241,8 +240,9 @@ class GpuMesh:
     def crowd(self, ctx, n: int, draw_program) -> dict:
         """Buffers of ``n`` CPU-skinned characters (at most ``n`` poses) of this mesh and the vertex array
         drawing them with ``draw_program``: pose k's skinned vertices at vertex k·V (``pos``, ``normal``; ``uv``
-        repeated), one instance row (model, colour) per character (``inst``) and one indirect draw command per
-        character (``cmd``: count, 1, first index 0, base vertex, base instance)."""
+        repeated), one instance row (model, colour) per character (``inst``), one indirect draw command per
+        character (``cmd``: count, 1, first index, base vertex, base instance) and the index buffer (``index``:
+        row 0 every triangle, row 1 + c character c's front triangles)."""
         c = self._crowd
         if c.get("capacity", 0) < n:
             self._release_crowd()
@@ -268,8 +268,9 @@ class GpuMesh:
         """(n, 3T) uint32 and (n,) int64 arrays kept for :func:`~quatrig.render.culling.front_triangles`."""
         c = self._crowd
         if c.get("cull_out") is None or len(c["cull_out"]) < n:
-            c["cull_out"] = np.empty((max(n, 4), self.n_indices), np.uint32)
-            c["cull_counts"] = np.empty(max(n, 4), np.int64)
+            size = max(n, 2 * (0 if c.get("cull_out") is None else len(c["cull_out"])), 4)
+            c["cull_out"] = np.empty((size, self.n_indices), np.uint32)
+            c["cull_counts"] = np.empty(size, np.int64)
         return c["cull_out"][:n], c["cull_counts"][:n]
 
     def _release_crowd(self) -> None:
@@ -284,6 +285,7 @@ class GpuMesh:
         for v in self._vaos.values():
             v.release()
         self._release_crowd()
+        self._crowd.clear()
         for slot in self._slots:
             for obj in slot.values():
                 obj.release()
@@ -396,7 +398,7 @@ class SkinnedMeshDrawer:
         ``gl_InstanceID`` picking each one's palette and placement.  A pose shared by several characters is
         skinned once by transform feedback and its skinned vertices are drawn instanced (the vertex shader
         does the blending once, not once per character).  With :attr:`cpu_skinning` (a software renderer)
-        every pose is skinned by the CPU kernels instead, all poses of a mesh in one call, and its characters
+        every pose is skinned by the CPU kernels instead (a call per mesh and skinning method), and its characters
         are drawn by multi-draw commands (base vertex: the pose, base instance: the placement), each with
         only its front triangles (:attr:`cull_back_faces`).  Opaque and masked meshes first, near to far, then
         blended ones (no depth writes).  Single-sided materials cull back faces; the colour replaces the
@@ -425,7 +427,7 @@ class SkinnedMeshDrawer:
         on_cpu: dict = {}  # gpu mesh -> (gpu mesh, {dqs: (palettes, their characters)}): skinned by the CPU
         for (mesh, palette, dqs, inst), base in zip(poses.values(), bases, strict=True):
             g = self.gpu(mesh)
-            if self.cpu_skinning:
+            if self.cpu_skinning and _numba_ready():
                 entry = on_cpu.setdefault(id(g), (g, {}))[1].setdefault(dqs, ([], []))
                 entry[0].append(palette)
                 entry[1].append(inst)
