@@ -86,7 +86,7 @@ def measure(n_chars: int, samples: int | None, frames: int = 90, size=(1280, 720
     if cpu_skinning is not None:
         r.renderer.skinned.cpu_skinning = cpu_skinning
         r.render(scene, 0.0, cam)
-    out = {"cpu_skinning": r.renderer.skinned.cpu_skinning if skinned is not None else None}
+    out = {"cpu_skinning": r.renderer.skinned.uses_cpu(n_chars) if skinned is not None else None}
     cpu0 = time.process_time()
     dts = []
     for t in times:

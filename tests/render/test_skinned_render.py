@@ -182,7 +182,7 @@ def test_characters_in_their_own_poses_match_the_transform_feedback_path(rendere
     cam = scene.camera_for(W / H, times=[1.0])
     drawer = renderer.renderer.skinned  # in the renderer's context
     if cpu:
-        _cpu_path(drawer)
+        _cpu_path(drawer, monkeypatch)
     kernel = []
     real = SkinnedMeshDrawer.cpu_skin
     monkeypatch.setattr(SkinnedMeshDrawer, "cpu_skin", lambda *a, **k: kernel.append(1) or real(*a, **k))
@@ -217,7 +217,7 @@ def test_one_mesh_skinned_both_ways_by_the_cpu_keeps_each_pose(renderer, monkeyp
                    for k in range(5)], show_grid=False, show_shadows=False)  # fmt: skip
     cam = scene.camera_for(W / H, times=[1.0])
     drawer = renderer.renderer.skinned
-    _cpu_path(drawer)
+    _cpu_path(drawer, monkeypatch)
     monkeypatch.setattr(drawer, "cpu_skinning", True)
     cpu = renderer.render(scene, 1.0, cam).astype(int)
     monkeypatch.setattr(drawer, "cpu_skinning", False)
@@ -227,12 +227,15 @@ def test_one_mesh_skinned_both_ways_by_the_cpu_keeps_each_pose(renderer, monkeyp
     assert np.mean(np.any(np.abs(cpu - empty) > 24, -1)) > 0.05
 
 
-def _cpu_path(drawer) -> None:
-    """Skip unless this context can draw the CPU-skinned path (OpenGL 4.3 multi-draw, numba)."""
+def _cpu_path(drawer, monkeypatch=None) -> None:
+    """Skip unless this context can draw the CPU-skinned path (OpenGL 4.3 multi-draw, numba); take it from one
+    character on (``monkeypatch`` given)."""
     from quatrig import _kernels
 
     if drawer.ctx.version_code < 430 or not _kernels.numba_enabled():
         pytest.skip("the CPU-skinned path needs OpenGL 4.3 and numba")
+    if monkeypatch is not None:
+        monkeypatch.setattr(drawer, "cpu_skinning_min", 1)
 
 
 @pytest.mark.parametrize("counts", [(2, 9, 3), (5, 1, 12)], ids=["2, 9, 3 characters", "5, 1, 12 characters"])
@@ -248,7 +251,7 @@ def test_the_crowd_buffers_follow_the_number_of_characters(renderer, counts, mon
              for k in range(max(counts))]  # fmt: skip
     renderer.render(Scene([Character(clips[0], meshes=body)]), 1.0, Scene().default_camera(W / H))
     drawer = renderer.renderer.skinned
-    _cpu_path(drawer)
+    _cpu_path(drawer, monkeypatch)
     for n in counts:
         scene = Scene([Character(clips[k], meshes=body, offset=(1.0 * (k % 4), 0.0, 1.0 * (k // 4))) for k in range(n)],
                       show_grid=False, show_shadows=False)  # fmt: skip
@@ -322,7 +325,7 @@ def test_characters_drawn_in_flushed_chunks_give_the_same_picture(renderer, dist
     renderer.render(scene, 1.0, cam)
     drawer = renderer.renderer.skinned  # made by the first render, in its context
     if how != "shader":
-        _cpu_path(drawer)
+        _cpu_path(drawer, monkeypatch)
     monkeypatch.setattr(drawer, "cpu_skinning", how != "shader")
     monkeypatch.setattr(drawer, "cull_back_faces", how == "cpu, front triangles")
     triangles = drawer.gpu(body[0]).n_indices // 3
@@ -366,7 +369,7 @@ def test_front_triangles_give_the_picture_of_all_triangles(renderer, flip, monke
     cam = scene.camera_for(W / H, times=[1.0])
     renderer.render(scene, 1.0, cam)
     drawer = renderer.renderer.skinned
-    _cpu_path(drawer)
+    _cpu_path(drawer, monkeypatch)
     monkeypatch.setattr(renderer.renderer, "flip", flip)
     monkeypatch.setattr(drawer, "cpu_skinning", True)
     culled = []

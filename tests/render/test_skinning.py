@@ -277,18 +277,19 @@ def test_body_of_a_rig_lying_in_its_rest_pose_is_bound_in_the_first_frame():
     assert skinning.body_of(sk).n_vertices != mesh.n_vertices  # without the clip: capsules on the lying rig
 
 
-def test_software_renderers_skin_characters_in_their_own_poses_on_the_cpu(gl_ctx, monkeypatch):
+def test_software_renderers_skin_crowds_on_the_cpu(gl_ctx, monkeypatch):
     """llvmpipe runs vertex shaders on one thread and the numba kernels on every core: there the drawer skins
-    poses drawn once on the CPU; a GPU (or no numba: QUATRIG_NUMBA=0) skins them in the drawing shader."""
+    crowds (from ``cpu_skinning_min`` meshes a frame) on the CPU; a few characters, a GPU, or no numba
+    (QUATRIG_NUMBA=0, read at each frame) are skinned in the shaders."""
     from quatrig import _kernels
     from quatrig.render.context import software_renderer
 
     with gl_ctx:
         d = SkinnedMeshDrawer(gl_ctx)
-        multi_draw = gl_ctx.version_code >= 430  # glMultiDrawElementsIndirect with base instances
-        assert d.cpu_skinning == (software_renderer(gl_ctx) and multi_draw and _kernels.numba_enabled())
-        d.release()
+        able = software_renderer(gl_ctx) and gl_ctx.version_code >= 430  # glMultiDrawElementsIndirect
+        assert d.cpu_skinning == able
+        assert d.cpu_skinning_min > 1 and not d.uses_cpu(d.cpu_skinning_min - 1)
+        assert d.uses_cpu(d.cpu_skinning_min) == (able and _kernels.numba_enabled())
         monkeypatch.setenv("QUATRIG_NUMBA", "0")
-        d = SkinnedMeshDrawer(gl_ctx)
-        assert not d.cpu_skinning
+        assert not d.uses_cpu(100)
         d.release()

@@ -322,10 +322,21 @@ class SkinnedMeshDrawer:
         #: transform feedback (shared poses).  On a software renderer (llvmpipe) by default: it runs vertex
         #: shaders on one thread, and the CPU's vertices let :attr:`cull_back_faces` drop half the triangles
         #: before llvmpipe sets them up; a GPU skins in its shaders.
-        self.cpu_skinning = self.software and ctx.version_code >= 430 and _numba_ready()  # multi-draw indirect
+        self.cpu_skinning = self.software and ctx.version_code >= 430  # glMultiDrawElementsIndirect
+        #: with :attr:`cpu_skinning`: the CPU path from this many items (a character's skinned meshes) in a
+        #: frame.  It pays for
+        #: crowds (20 CesiumMan in their own poses: 31.7 / 34.1 fps against 29.4 / 28.2 in the shader); for a
+        #: few characters the shader is as fast, and a process then never loads the numba kernels (~1 s; a
+        #: first compile ~10 s)
+        self.cpu_skinning_min = 8
         #: with :attr:`cpu_skinning`: submit only the triangles that face the camera
         #: (:mod:`~quatrig.render.culling`, OpenGL's own test; the same picture, half the triangle set-up)
         self.cull_back_faces = True
+
+    def uses_cpu(self, items: int) -> bool:
+        """Whether a frame of ``items`` skinned meshes is skinned by the CPU kernels (:attr:`cpu_skinning`,
+        :attr:`cpu_skinning_min`, and numba there: ``QUATRIG_NUMBA`` is read each time)."""
+        return self.cpu_skinning and items >= self.cpu_skinning_min and _numba_ready()
 
     def draw_program(self, mask: bool = False):
         """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
@@ -397,12 +408,12 @@ class SkinnedMeshDrawer:
         skinned in the drawing vertex shader: all such characters of one mesh are one instanced draw call,
         ``gl_InstanceID`` picking each one's palette and placement.  A pose shared by several characters is
         skinned once by transform feedback and its skinned vertices are drawn instanced (the vertex shader
-        does the blending once, not once per character).  With :attr:`cpu_skinning` (a software renderer)
-        every pose is skinned by the CPU kernels instead (a call per mesh and skinning method), and its characters
-        are drawn by multi-draw commands (base vertex: the pose, base instance: the placement), each with
-        only its front triangles (:attr:`cull_back_faces`).  Opaque and masked meshes first, near to far, then
-        blended ones (no depth writes).  Single-sided materials cull back faces; the colour replaces the
-        material's base colour factor when given (the generated body).
+        does the blending once, not once per character).  With :attr:`cpu_skinning` (a software renderer),
+        from :attr:`cpu_skinning_min` items, every pose is skinned by the CPU kernels instead (a call per mesh
+        and skinning method), and its characters are drawn by multi-draw commands (base vertex: the pose, base
+        instance: the placement), each with only its front triangles (:attr:`cull_back_faces`).  Opaque and
+        masked meshes first, near to far, then blended ones (no depth writes).  Single-sided materials cull
+        back faces; the colour replaces the material's base colour factor when given (the generated body).
         """
         import moderngl
 
@@ -425,9 +436,10 @@ class SkinnedMeshDrawer:
         direct: dict = {}
         used: dict[int, int] = {}
         on_cpu: dict = {}  # gpu mesh -> (gpu mesh, {dqs: (palettes, their characters)}): skinned by the CPU
+        on_the_cpu = self.uses_cpu(len(items))
         for (mesh, palette, dqs, inst), base in zip(poses.values(), bases, strict=True):
             g = self.gpu(mesh)
-            if self.cpu_skinning and _numba_ready():
+            if on_the_cpu:
                 entry = on_cpu.setdefault(id(g), (g, {}))[1].setdefault(dqs, ([], []))
                 entry[0].append(palette)
                 entry[1].append(inst)
