@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _kernels as _core
 from ..errors import RenderError
 from .context import gl_flush, software_renderer
 from .culling import clip_rows, front_triangles
@@ -36,12 +37,6 @@ _ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 #: calling thread) and its rasterization (on llvmpipe's threads) ran one after the other; chunked, the threads
 #: rasterize the characters already drawn while the next ones are being drawn.
 FLUSH_TRIANGLES = 30_000
-
-
-def _numba_ready() -> bool:
-    from .. import _kernels
-
-    return _kernels.numba_enabled()
 
 
 def _model_rows(inst: list, colours: list) -> np.ndarray:
@@ -194,6 +189,8 @@ class GpuMesh:
         self._vaos: dict = {}
         self._slots: list[dict] = []
         self._crowd: dict = {}
+        #: arrays the CPU path reuses from frame to frame (palettes, skinned vertices, culled triangles)
+        self.scratch: dict = {}
         self._uv = np.ascontiguousarray(uv, np.float32)
 
     def attributes(self, program, dqs: bool) -> list:
@@ -266,7 +263,7 @@ class GpuMesh:
 
     def cull_buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3T) uint32 and (n,) int64 arrays kept for :func:`~quatrig.render.culling.front_triangles`."""
-        c = self._crowd
+        c = self.scratch
         if c.get("cull_out") is None or len(c["cull_out"]) < n:
             size = max(n, 2 * (0 if c.get("cull_out") is None else len(c["cull_out"])), 4)
             c["cull_out"] = np.empty((size, self.n_indices), np.uint32)
@@ -286,6 +283,7 @@ class GpuMesh:
             v.release()
         self._release_crowd()
         self._crowd.clear()
+        self.scratch.clear()
         for slot in self._slots:
             for obj in slot.values():
                 obj.release()
@@ -324,10 +322,9 @@ class SkinnedMeshDrawer:
         #: before llvmpipe sets them up; a GPU skins in its shaders.
         self.cpu_skinning = self.software and ctx.version_code >= 430  # glMultiDrawElementsIndirect
         #: with :attr:`cpu_skinning`: the CPU path from this many items (a character's skinned meshes) in a
-        #: frame.  It pays for
-        #: crowds (20 CesiumMan in their own poses: 31.7 / 34.1 fps against 29.4 / 28.2 in the shader); for a
-        #: few characters the shader is as fast, and a process then never loads the numba kernels (~1 s; a
-        #: first compile ~10 s)
+        #: frame.  It pays for crowds (20 CesiumMan in their own poses: 31.7 / 34.1 fps against 29.4 / 28.2 in
+        #: the shader); for a few characters the shader is as fast, and a process then never loads the numba
+        #: kernels (~1 s; a first compile ~10 s)
         self.cpu_skinning_min = 8
         #: with :attr:`cpu_skinning`: submit only the triangles that face the camera
         #: (:mod:`~quatrig.render.culling`, OpenGL's own test; the same picture, half the triangle set-up)
@@ -336,7 +333,7 @@ class SkinnedMeshDrawer:
     def uses_cpu(self, items: int) -> bool:
         """Whether a frame of ``items`` skinned meshes is skinned by the CPU kernels (:attr:`cpu_skinning`,
         :attr:`cpu_skinning_min`, and numba there: ``QUATRIG_NUMBA`` is read each time)."""
-        return self.cpu_skinning and items >= self.cpu_skinning_min and _numba_ready()
+        return self.cpu_skinning and items >= self.cpu_skinning_min and _core.numba_enabled()
 
     def draw_program(self, mask: bool = False):
         """The program drawing skinned vertices (instanced: a model matrix and a colour per character);
@@ -602,7 +599,7 @@ class SkinnedMeshDrawer:
         from ..mesh import _kernels
 
         n = len(palettes)
-        c = g.cpu_inputs
+        c = g.scratch
         pal = c.get("palettes")
         if pal is None or pal.shape[0] < n or pal.shape[1:] != palettes[0].shape:
             size = max(n, 2 * (0 if pal is None else pal.shape[0]))
@@ -612,15 +609,16 @@ class SkinnedMeshDrawer:
             c["q"] = np.empty((size, pal.shape[1], 8), np.float32)
         np.stack(palettes, out=pal[:n])
         out_p, out_n = c["out"][0, :n], c["out"][1, :n]
-        pos, nrm = c["dqs" if dqs else "lbs"]
+        i = g.cpu_inputs
+        pos, nrm = i["dqs" if dqs else "lbs"]
         if dqs:
             q = c["q"][:n]
             q.reshape(n, -1, 2, 4)[...] = pal[:n, :, 3:]
-            _kernels.dqs_nb(q, pos, nrm, c["joints"], c["weights"], c["pivots"], out_p, out_n)
+            _kernels.dqs_nb(q, pos, nrm, i["joints"], i["weights"], i["pivots"], out_p, out_n)
         else:
             x = c["x"][:n]
             x[...] = pal[:n, :, :3]
-            _kernels.lbs_nb(x, pos, nrm, c["joints"], c["weights"], out_p, out_n)
+            _kernels.lbs_nb(x, pos, nrm, i["joints"], i["weights"], out_p, out_n)
         return out_p, out_n
 
     def capture(self, mesh, palette: np.ndarray, dqs: bool, model=None) -> tuple[np.ndarray, np.ndarray]:
