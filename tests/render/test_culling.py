@@ -96,8 +96,15 @@ def test_front_triangles_writes_into_given_arrays():
     pos, pose, tri, models, vp = _scene(9, n_draws=40, t=600)
     out = np.zeros((40, 3 * len(tri)), np.uint32)
     counts = np.zeros(40, np.int64)
-    o, c = culling.front_triangles(pos, pose, tri, culling.clip_rows(vp, models), out=out, counts=counts)
+    work = np.zeros((40, pos.shape[1], 3))
+    rows = culling.clip_rows(vp, models)
+    o, c = culling.front_triangles(pos, pose, tri, rows, out=out, counts=counts, work=work)
     assert o is out and c is counts and counts.min() > 0
+    assert np.any(work != 0)  # the numba path projected the vertices into it
+    alone = culling.front_triangles(pos, pose, tri, rows)[1]
+    assert np.array_equal(alone, counts)
+    with pytest.raises(RenderError, match="expected work as a C-contiguous float64 array"):
+        culling.front_triangles(pos, pose, tri, rows, work=np.zeros((40, 3, 3)))
 
 
 def test_bad_inputs_are_refused_before_the_kernel_runs():

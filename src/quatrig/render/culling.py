@@ -38,7 +38,7 @@ def clip_rows(view_proj, models) -> np.ndarray:
     return np.ascontiguousarray(m[..., [0, 1, 3], :])
 
 
-def front_triangles(positions, pose, triangles, rows, ccw: bool = True, out=None, counts=None):
+def front_triangles(positions, pose, triangles, rows, ccw: bool = True, out=None, counts=None, work=None):
     """The triangles each draw may show: those OpenGL would not cull as back faces.
 
     Parameters
@@ -56,6 +56,8 @@ def front_triangles(positions, pose, triangles, rows, ccw: bool = True, out=None
     out : (N, 3T) uint32 array, optional
         Draw k's kept triangles go to ``out[k, :3 * counts[k]]`` (C-contiguous).
     counts : (N,) int64 array, optional
+    work : (N, V, 3) float64 array, optional
+        Scratch for the numba path (each draw's projected vertices), to reuse from call to call.
 
     Returns
     -------
@@ -100,17 +102,24 @@ def front_triangles(positions, pose, triangles, rows, ccw: bool = True, out=None
             raise RenderError(f"expected {name} as a C-contiguous {np.dtype(dt)} array of shape {shape}, got {got}")
     from .. import _kernels
 
-    run = _front_nb if n * t >= NUMBA_TRIANGLES and _kernels.numba_enabled() else _front_np
-    run(pos, pose, tri, rows, 1.0 if ccw else -1.0, out, counts)
+    sign = 1.0 if ccw else -1.0
+    if n * t >= NUMBA_TRIANGLES and _kernels.numba_enabled():
+        shape = (n, pos.shape[1], 3)
+        if work is not None and not (isinstance(work, np.ndarray) and work.shape == shape
+                                     and work.dtype == np.float64 and work.flags.c_contiguous):  # fmt: skip
+            raise RenderError(f"expected work as a C-contiguous float64 array of shape {shape}")
+        _front_nb(pos, pose, tri, rows, sign, out, counts, work)
+    else:
+        _front_np(pos, pose, tri, rows, sign, out, counts)
     return out, counts
 
 
-def _front_nb(pos, pose, tri, rows, sign: float, out, counts) -> None:
-    """The numba path: a task per draw (its vertices to clip rows, then its triangles)."""
+def _front_nb(pos, pose, tri, rows, sign: float, out, counts, work=None) -> None:
+    """The numba path: a task per draw (its vertices to normalized device coordinates, then its triangles)."""
     from . import _cull_nb
 
-    scratch = np.empty((len(rows), pos.shape[1], 3))
-    _cull_nb.facing_all(pos, pose, tri, rows, sign, TOLERANCE, scratch, out, counts)
+    work = np.empty((len(rows), pos.shape[1], 3)) if work is None else work
+    _cull_nb.facing_all(pos, pose, tri, rows, sign, TOLERANCE, work, out, counts)
 
 
 def _front_np(pos, pose, tri, rows, sign: float, out, counts) -> None:

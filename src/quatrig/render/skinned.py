@@ -261,14 +261,16 @@ class GpuMesh:
             c["vaos"][key] = ctx.vertex_array(draw_program, content, index_buffer=c["index"], index_element_size=4)
         return c
 
-    def cull_buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """(n, 3T) uint32 and (n,) int64 arrays kept for :func:`~quatrig.render.culling.front_triangles`."""
+    def cull_buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, 3T) uint32, (n,) int64 and (n, V, 3) float64 arrays kept for
+        :func:`~quatrig.render.culling.front_triangles` (``out``, ``counts``, ``work``)."""
         c = self.scratch
         if c.get("cull_out") is None or len(c["cull_out"]) < n:
             size = max(n, 2 * (0 if c.get("cull_out") is None else len(c["cull_out"])), 4)
             c["cull_out"] = np.empty((size, self.n_indices), np.uint32)
             c["cull_counts"] = np.empty(size, np.int64)
-        return c["cull_out"][:n], c["cull_counts"][:n]
+            c["cull_work"] = np.empty((size, self.n_vertices, 3))
+        return c["cull_out"][:n], c["cull_counts"][:n], c["cull_work"][:n]
 
     def _release_crowd(self) -> None:
         c = self._crowd
