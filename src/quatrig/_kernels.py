@@ -55,12 +55,13 @@ __all__ = [
 #: Below it the numpy path is faster than starting the kernel's threads, and needs no compilation.
 NUMBA_THRESHOLD = 8192
 
-#: Work (elements, joint-frames or bytes) from which a call imports numba when nothing in the process has
-#: yet: importing numba and loading a cached kernel costs ~0.3-0.5 s, compiling one on a cold cache
-#: ~1-2 s, while the numpy paths run 2-40 M elements/s.  Below it, a process that has not imported numba
+#: Work (elements, joint-frames, vertex-frames or bytes) from which a call imports numba when nothing in the
+#: process has yet: importing numba and loading a cached kernel costs ~0.3-0.5 s, compiling one on a cold
+#: cache ~1-2 s (the skinning kernels: ~1.2 s to load, ~15 s to compile), while the numpy paths run 2-40 M
+#: elements/s (skinning 1-3 M vertex-frames/s).  Below it, a process that has not imported numba
 #: stays on numpy (a CLI call on a 10 MB file pays no compilation); once numba is imported (by a large
 #: call, or by the user), every call from :data:`NUMBA_THRESHOLD` on uses the kernels.
-FIRST_USE = {"fk": 2_000_000, "sample": 1_000_000}
+FIRST_USE = {"fk": 2_000_000, "sample": 1_000_000, "skin": 4_000_000}
 
 _state: dict = {}
 

@@ -64,3 +64,34 @@ def test_deform_uses_the_kernels_for_large_inputs(rng, monkeypatch):
     monkeypatch.setenv("QUATRIG_NUMBA", "0")
     m.deform(wp)
     assert seen[-1] == "lbs_np"
+
+
+def test_a_fresh_process_skins_a_short_clip_without_bringing_in_numba():
+    """numba's skinning kernels take ~1 s to load and ~15 s to compile the first time: a process that has not
+    imported numba deforms on numpy until its skinning work pays for that (FIRST_USE["skin"], counted over
+    calls), then on the kernels."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from quatrig import _kernels\n"
+        "from quatrig.figures import humanoid\n"
+        "from quatrig.mesh import body_mesh\n"
+        "sk = humanoid(); body = body_mesh(sk)\n"
+        "poses = sk.fk(np.tile(sk.rest_rotations, (40, 1, 1)))\n"
+        "a = body.deform(poses, 'dqs', normals=True)\n"  # 40 x 3,796 = 151,840 vertex-frames
+        "first = 'numba' in sys.modules\n"
+        "n = -(-_kernels.FIRST_USE['skin'] // (40 * body.n_vertices))\n"
+        "for _ in range(n):\n"
+        "    b = body.deform(poses, 'dqs', normals=True)\n"
+        "print(first, 'numba' in sys.modules, float(abs(a[0] - b[0]).max()))\n"
+    )
+    env = dict(os.environ)
+    env.pop("QUATRIG_NUMBA", None)
+    res = subprocess.run([sys.executable, "-c", code], check=True, timeout=300, env=env, capture_output=True,
+                         text=True)  # fmt: skip
+    first, later, diff = res.stdout.split()
+    assert (first, later) == ("False", "True")
+    assert float(diff) < 1e-12  # numpy and the kernels agree

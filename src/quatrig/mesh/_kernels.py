@@ -145,11 +145,13 @@ def dqs_nb(q, pos, nrm, jnt, wgt, piv, out_p, out_n) -> None:
 
 
 def _use_numba(frames: int, nv: int) -> bool:
-    return frames * nv >= _core.NUMBA_THRESHOLD and _core.numba_enabled()
+    """From NUMBA_THRESHOLD vertex-frames, once numba is in the process or the work pays for bringing it in
+    (``FIRST_USE["skin"]``, counted over this process's skinning on numpy: :func:`quatrig._kernels.numba_worth`)."""
+    return _core.numba_worth(frames * nv, _core.NUMBA_THRESHOLD, _core.FIRST_USE["skin"], "skin")
 
 
 def lbs(x, pos, nrm, jnt, wgt, out_p, out_n=None) -> None:
-    """LBS of F frames: numba for ≥ NUMBA_THRESHOLD vertex-frames (and numba available), else numpy."""
+    """LBS of F frames: numba for ≥ NUMBA_THRESHOLD vertex-frames (see :func:`_use_numba`), else numpy."""
     if _use_numba(x.shape[0], len(pos)):
         lbs_nb(x, pos, nrm, jnt, wgt, out_p, out_n)
     else:
@@ -157,7 +159,7 @@ def lbs(x, pos, nrm, jnt, wgt, out_p, out_n=None) -> None:
 
 
 def dqs(q, pos, nrm, jnt, wgt, piv, out_p, out_n=None) -> None:
-    """DQS of F frames: numba for ≥ NUMBA_THRESHOLD vertex-frames (and numba available), else numpy."""
+    """DQS of F frames: numba for ≥ NUMBA_THRESHOLD vertex-frames (see :func:`_use_numba`), else numpy."""
     if _use_numba(q.shape[0], len(pos)):
         dqs_nb(q, pos, nrm, jnt, wgt, piv, out_p, out_n)
     else:
