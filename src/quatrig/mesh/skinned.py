@@ -20,6 +20,7 @@ import numpy as np
 from .. import dualquat
 from ..errors import QuatrigError
 from ..quat import to_matrix
+from ..quat._validate import check_out
 
 __all__ = ["SkinnedMesh", "Material", "ALPHA_MODES", "SKINNING_METHODS"]
 
@@ -608,9 +609,7 @@ def _outputs(out, shape: tuple, dtype: np.dtype, normals: bool) -> tuple:
     if len(arrays) != (2 if normals else 1):
         raise QuatrigError(f"out must be {'a pair of arrays (positions, normals)' if normals else 'one array'}")
     for a in arrays:
-        if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != dtype or not a.flags.c_contiguous:
-            got = f"{a.dtype} {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
-            raise QuatrigError(f"expected out as a C-contiguous {dtype} array of shape {shape}, got {got}")
+        check_out(a, "out", shape, dtype, QuatrigError)
     return arrays if normals else (arrays[0], None)
 
 

@@ -27,6 +27,16 @@ def as_array(x, last: int, name: str, *, finite: bool = True, dtype=np.float64) 
     return a
 
 
+def check_out(a, name: str, shape: tuple, dtype, error: type[Exception] = QuatError) -> np.ndarray:
+    """``a`` itself if it is a C-contiguous ndarray of ``shape`` and ``dtype`` (an ``out=`` buffer a kernel
+    writes into), else raise ``error`` naming ``name``, the expected and the given."""
+    dtype = np.dtype(dtype)
+    if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != dtype or not a.flags.c_contiguous:
+        got = f"{a.dtype} {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
+        raise error(f"expected {name} as a C-contiguous {dtype} array of shape {shape}, got {got}")
+    return a
+
+
 #: Squared norms outside [_TINY2, _HUGE2] are rescaled (rotation inputs): |q|² would under/overflow.
 _TINY2 = 1e-280
 _HUGE2 = 1e280

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import RenderError
+from ..quat._validate import check_out
 
 __all__ = ["front_triangles", "clip_rows", "TOLERANCE", "NUMBA_TRIANGLES"]
 
@@ -94,20 +95,14 @@ def front_triangles(positions, pose, triangles, rows, ccw: bool = True, out=None
         raise RenderError(f"pose must index the {len(pos)} poses, got {pose.min()} … {pose.max()}")
     if t and int(tri.max()) >= pos.shape[1]:
         raise RenderError(f"triangles refer to vertex {int(tri.max())} of {pos.shape[1]}")
-    out = np.empty((n, 3 * t), np.uint32) if out is None else out
-    counts = np.empty(n, np.int64) if counts is None else counts
-    for name, a, shape, dt in (("out", out, (n, 3 * t), np.uint32), ("counts", counts, (n,), np.int64)):
-        if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != dt or not a.flags.c_contiguous:
-            got = f"{a.dtype} {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
-            raise RenderError(f"expected {name} as a C-contiguous {np.dtype(dt)} array of shape {shape}, got {got}")
+    out = np.empty((n, 3 * t), np.uint32) if out is None else check_out(out, "out", (n, 3 * t), np.uint32, RenderError)
+    counts = np.empty(n, np.int64) if counts is None else check_out(counts, "counts", (n,), np.int64, RenderError)
+    if work is not None:
+        check_out(work, "work", (n, pos.shape[1], 3), np.float64, RenderError)
     from .. import _kernels
 
     sign = 1.0 if ccw else -1.0
     if n * t >= NUMBA_TRIANGLES and _kernels.numba_enabled():
-        shape = (n, pos.shape[1], 3)
-        if work is not None and not (isinstance(work, np.ndarray) and work.shape == shape
-                                     and work.dtype == np.float64 and work.flags.c_contiguous):  # fmt: skip
-            raise RenderError(f"expected work as a C-contiguous float64 array of shape {shape}")
         _front_nb(pos, pose, tri, rows, sign, out, counts, work)
     else:
         _front_np(pos, pose, tri, rows, sign, out, counts)
