@@ -6,10 +6,11 @@ functions so that numba's on-disk cache finds them again in a new process (a jit
 calls another dispatcher is keyed by that dispatcher's identity and recompiled every time).
 Each has one explicit signature per dtype.
 
-Measured on this machine (2 shared cores, single-thread A/B in one process): LBS as a sum of
-per-influence transforms Σ wᵢ (Xᵢ v) with the influence loop unrolled by 4 ran 1.5× faster than
-blending the 3×4 matrices first; fastmath contract+reassoc gave DQS 1.6×.  Influence counts that are
-multiples of 4 (glTF's sets) take the unrolled path, others a plain loop.
+Measured on this machine (2 cores, A/B in one process): LBS as a sum of per-influence transforms
+of the weighted vertex, Σ Xᵢ [wᵢ v; wᵢ], ran 1.5× faster than blending the 3×4 matrices first and
+1.25× (float64) to 1.4× (float32) faster than Σ wᵢ (Xᵢ v) unrolled by 4 (see ``_LBS_OPTS``);
+fastmath contract+reassoc gave DQS 1.6×.  DQS influence counts that are multiples of 4 (glTF's sets)
+take an unrolled path, others a plain loop.
 """
 
 from __future__ import annotations
@@ -29,6 +30,11 @@ j1 = _t.Array(i8, 1, "C", readonly=True)
 #: FMA contraction and reassociation of the influence sums (measured 1.5–1.8× here); IEEE sqrt, division
 #: and NaN handling are kept, so answers differ from the numpy path by rounding only
 _OPTS = {"cache": True, "nogil": True, "fastmath": {"contract", "reassoc", "nsz"}}
+#: LBS: FMA contraction only.  Measured here (10,000 vertices × 4 influences, 1,000 frames, 2 threads): the
+#: weight multiplied into the vertex first (Σ Xᵢ [wᵢ v; wᵢ]) with contraction alone, 153 / 165 M vertex-frames/s
+#: (float64 / float32 out); the same with reassociation too, 158 / 143 (LLVM then packs float32 scalars into
+#: vectors one by one); the transform of v first (Σ wᵢ (Xᵢ v), unrolled by 4) with reassociation, 122 / 120
+_LBS_OPTS = {"cache": True, "nogil": True, "fastmath": {"contract"}}
 
 
 def _types(f):
@@ -46,57 +52,82 @@ def _sigs(args):
     return [_t.void(*args(_types(f))) for f in (_t.float64, _t.float32)]
 
 
-@nb.njit(_sigs(lambda T: (T.r4, i8, T.r2, T.r2, j2, T.r2, T.w3, T.w3, b1, i8, i8, T.f)), **_OPTS)
-def lbs_task(x, fr, pos, nrm, jnt, wgt, out_p, out_n, do_n, v0, v1, one):
-    """Vertices v0 … v1 of frame fr: v' = Σ wᵢ Xᵢ [v; 1], n' = normalize(Σ wᵢ Rᵢ n)."""
+@nb.njit(_sigs(lambda T: (T.r4, i8, T.r2, j2, T.r2, T.w3, i8, i8, T.f)), **_LBS_OPTS)
+def lbs_normals(x, fr, nrm, jnt, wgt, out_n, v0, v1, one):
+    """Normals of vertices v0 … v1 of frame fr: n' = normalize(Σ Rᵢ (wᵢ n)) (a zero sum stays zero)."""
     xf = x[fr]
     kk = jnt.shape[1]
     zero = one - one
-    by4 = kk % 4 == 0
+    for v in range(v0, v1):
+        nx, ny, nz = nrm[v, 0], nrm[v, 1], nrm[v, 2]
+        mx = my = mz = zero
+        for k in range(kk):
+            j = jnt[v, k]
+            w = wgt[v, k]
+            qx, qy, qz = w * nx, w * ny, w * nz
+            mx += xf[j, 0, 0] * qx + xf[j, 0, 1] * qy + xf[j, 0, 2] * qz
+            my += xf[j, 1, 0] * qx + xf[j, 1, 1] * qy + xf[j, 1, 2] * qz
+            mz += xf[j, 2, 0] * qx + xf[j, 2, 1] * qy + xf[j, 2, 2] * qz
+        ln = np.sqrt(mx * mx + my * my + mz * mz)
+        if ln > zero:
+            mx /= ln
+            my /= ln
+            mz /= ln
+        out_n[fr, v, 0] = mx
+        out_n[fr, v, 1] = my
+        out_n[fr, v, 2] = mz
+
+
+@nb.njit(_sigs(lambda T: (T.r4, i8, T.r2, T.r2, j2, T.r2, T.w3, T.w3, b1, i8, i8, T.f)), **_LBS_OPTS)
+def lbs_task(x, fr, pos, nrm, jnt, wgt, out_p, out_n, do_n, v0, v1, one):
+    """Vertices v0 … v1 of frame fr: v' = Σ Xᵢ [wᵢ v; wᵢ], n' = normalize(Σ Rᵢ (wᵢ n))."""
+    xf = x[fr]
+    kk = jnt.shape[1]
     for v in range(v0, v1):
         px, py, pz = pos[v, 0], pos[v, 1], pos[v, 2]
-        o0 = o1 = o2 = zero
-        if by4:
-            for g in range(0, kk, 4):
-                for k in range(g, g + 4):
-                    j = jnt[v, k]
-                    w = wgt[v, k]
-                    o0 += w * (xf[j, 0, 0] * px + xf[j, 0, 1] * py + xf[j, 0, 2] * pz + xf[j, 0, 3])
-                    o1 += w * (xf[j, 1, 0] * px + xf[j, 1, 1] * py + xf[j, 1, 2] * pz + xf[j, 1, 3])
-                    o2 += w * (xf[j, 2, 0] * px + xf[j, 2, 1] * py + xf[j, 2, 2] * pz + xf[j, 2, 3])
-        else:
-            for k in range(kk):
-                j = jnt[v, k]
-                w = wgt[v, k]
-                o0 += w * (xf[j, 0, 0] * px + xf[j, 0, 1] * py + xf[j, 0, 2] * pz + xf[j, 0, 3])
-                o1 += w * (xf[j, 1, 0] * px + xf[j, 1, 1] * py + xf[j, 1, 2] * pz + xf[j, 1, 3])
-                o2 += w * (xf[j, 2, 0] * px + xf[j, 2, 1] * py + xf[j, 2, 2] * pz + xf[j, 2, 3])
+        o0 = px - px  # (not a zero from outside the loop: measured ~20 % slower)
+        o1 = o2 = o0
+        for k in range(kk):
+            j = jnt[v, k]
+            w = wgt[v, k]
+            qx, qy, qz = w * px, w * py, w * pz
+            o0 += xf[j, 0, 0] * qx + xf[j, 0, 1] * qy + xf[j, 0, 2] * qz + w * xf[j, 0, 3]
+            o1 += xf[j, 1, 0] * qx + xf[j, 1, 1] * qy + xf[j, 1, 2] * qz + w * xf[j, 1, 3]
+            o2 += xf[j, 2, 0] * qx + xf[j, 2, 1] * qy + xf[j, 2, 2] * qz + w * xf[j, 2, 3]
         out_p[fr, v, 0] = o0
         out_p[fr, v, 1] = o1
         out_p[fr, v, 2] = o2
-        if do_n:
-            nx, ny, nz = nrm[v, 0], nrm[v, 1], nrm[v, 2]
-            mx = my = mz = zero
-            for k in range(kk):
-                j = jnt[v, k]
-                w = wgt[v, k]
-                mx += w * (xf[j, 0, 0] * nx + xf[j, 0, 1] * ny + xf[j, 0, 2] * nz)
-                my += w * (xf[j, 1, 0] * nx + xf[j, 1, 1] * ny + xf[j, 1, 2] * nz)
-                mz += w * (xf[j, 2, 0] * nx + xf[j, 2, 1] * ny + xf[j, 2, 2] * nz)
-            ln = np.sqrt(mx * mx + my * my + mz * mz)
-            if ln > zero:
-                mx /= ln
-                my /= ln
-                mz /= ln
-            out_n[fr, v, 0] = mx
-            out_n[fr, v, 1] = my
-            out_n[fr, v, 2] = mz
+    if do_n:
+        lbs_normals(x, fr, nrm, jnt, wgt, out_n, v0, v1, one)
 
 
-@nb.njit(_sigs(lambda T: (T.r4, T.r2, T.r2, j2, T.r2, T.w3, T.w3, b1, i8, T.f)), parallel=True, **_OPTS)
+@nb.njit(_sigs(lambda T: (T.r4, T.r2, T.r2, j2, T.r2, T.w3, T.w3, b1, i8, T.f)), parallel=True, **_LBS_OPTS)
 def lbs_all(x, pos, nrm, jnt, wgt, out_p, out_n, do_n, block, one):
-    """Every frame of x (F, J, 3, 4): tasks are (frame, block of vertices), run from prange."""
+    """Every frame of x (F, J, 3, 4), from prange: a task per frame when ``block`` covers every vertex (its
+    loop written out here, as :func:`lbs_task`'s: measured 1.25× faster than calling it), else a task per
+    (frame, block of vertices)."""
     nv = pos.shape[0]
+    kk = jnt.shape[1]
+    if block >= nv:
+        for fr in nb.prange(x.shape[0]):
+            xf = x[fr]
+            for v in range(nv):
+                px, py, pz = pos[v, 0], pos[v, 1], pos[v, 2]
+                o0 = px - px
+                o1 = o2 = o0
+                for k in range(kk):
+                    j = jnt[v, k]
+                    w = wgt[v, k]
+                    qx, qy, qz = w * px, w * py, w * pz
+                    o0 += xf[j, 0, 0] * qx + xf[j, 0, 1] * qy + xf[j, 0, 2] * qz + w * xf[j, 0, 3]
+                    o1 += xf[j, 1, 0] * qx + xf[j, 1, 1] * qy + xf[j, 1, 2] * qz + w * xf[j, 1, 3]
+                    o2 += xf[j, 2, 0] * qx + xf[j, 2, 1] * qy + xf[j, 2, 2] * qz + w * xf[j, 2, 3]
+                out_p[fr, v, 0] = o0
+                out_p[fr, v, 1] = o1
+                out_p[fr, v, 2] = o2
+            if do_n:
+                lbs_normals(x, fr, nrm, jnt, wgt, out_n, 0, nv, one)
+        return
     nblk = (nv + block - 1) // block
     for task in nb.prange(x.shape[0] * nblk):
         fr = task // nblk
