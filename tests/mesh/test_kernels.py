@@ -95,3 +95,46 @@ def test_a_fresh_process_skins_a_short_clip_without_bringing_in_numba():
     first, later, diff = res.stdout.split()
     assert (first, later) == ("False", "True")
     assert float(diff) < 1e-12  # numpy and the kernels agree
+
+
+@pytest.mark.parametrize("kk", [1, 3, 4, 8])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_both_task_shapes_equal_numpy(rng, kk, dtype):
+    """Each kernel's two task shapes, called directly whatever the thread count: a frame per task (block ≥ V)
+    and (frame, block of vertices) with a partial last block, over several frames; zero weight slots, a
+    normal that sums to zero, and (LBS) a vertex with no weight at all. A SkinnedMesh never has one: it puts
+    an all-zero row on its first influence, and DQS (a blend normalized by its length) needs a weight."""
+    from quatrig.mesh import _skin_nb as nbk
+
+    v, f = 700, 5
+    m, wp = _case(rng, v, f, kk)
+    x = np.ascontiguousarray(m.skin_matrices(wp)[..., :3, :], dtype)
+    q = np.ascontiguousarray(m.skin_dualquats(wp), dtype)
+    pos = np.ascontiguousarray(m.positions, dtype)
+    nrm = np.array(m.normals, dtype)
+    nrm[3] = 0.0  # a zero normal: its blend is zero, and stays zero
+    jnt = np.ascontiguousarray(m.joints, np.int64)
+    piv = np.ascontiguousarray(m.pivots, np.int64)
+    some = np.array(m.weights, dtype)
+    some[(rng.random(some.shape) < 0.3) & (np.arange(kk) != piv[:, None])] = 0.0  # the pivot's weight kept
+    none = some.copy()
+    none[5] = 0.0  # no influence at all: LBS puts the vertex at the origin
+    want = (np.empty((f, v, 3), dtype), np.empty((f, v, 3), dtype))
+    tol = 1e-12 if dtype == np.float64 else 2e-5
+    for name, wgt in (("lbs", none), ("dqs", some)):
+        if name == "lbs":
+            k.lbs_np(x, pos, nrm, jnt, wgt, *want)
+        else:
+            k.dqs_np(q, pos, nrm, jnt, wgt, piv, *want)
+        for block in (v, 256):
+            got = (np.full((f, v, 3), np.nan, dtype), np.full((f, v, 3), np.nan, dtype))
+            if name == "lbs":
+                nbk.lbs_all(x, pos, nrm, jnt, wgt, *got, True, block, dtype(1))
+            else:
+                nbk.dqs_all(q, pos, nrm, jnt, wgt, piv, *got, True, block, dtype(1))
+            scale = np.abs(want[0]).max()
+            assert np.abs(got[0] - want[0]).max() <= tol * scale, (name, block)
+            assert np.abs(got[1] - want[1]).max() <= tol * 10, (name, block)
+            assert not np.any(got[1][:, 3]), (name, block)  # the zero normal
+            if name == "lbs":
+                assert not np.any(got[0][:, 5]), block  # the vertex with no weight

@@ -8,7 +8,7 @@ Each has one explicit signature per dtype.
 
 Measured on this machine (2 cores, A/B in one process): LBS as a sum of per-influence transforms
 of the weighted vertex, Σ Xᵢ [wᵢ v; wᵢ], ran 1.5× faster than blending the 3×4 matrices first and
-1.25× (float64) to 1.4× (float32) faster than Σ wᵢ (Xᵢ v) unrolled by 4 (see ``_LBS_OPTS``);
+1.3× faster than Σ wᵢ (Xᵢ v) unrolled by 4 (see ``_LBS_OPTS``);
 fastmath contract+reassoc gave DQS 1.6×.  DQS influence counts that are multiples of 4 (glTF's sets)
 take an unrolled path, others a plain loop.
 """
@@ -30,10 +30,11 @@ j1 = _t.Array(i8, 1, "C", readonly=True)
 #: FMA contraction and reassociation of the influence sums (measured 1.5–1.8× here); IEEE sqrt, division
 #: and NaN handling are kept, so answers differ from the numpy path by rounding only
 _OPTS = {"cache": True, "nogil": True, "fastmath": {"contract", "reassoc", "nsz"}}
-#: LBS: FMA contraction only.  Measured here (10,000 vertices × 4 influences, 1,000 frames, 2 threads): the
-#: weight multiplied into the vertex first (Σ Xᵢ [wᵢ v; wᵢ]) with contraction alone, 153 / 165 M vertex-frames/s
-#: (float64 / float32 out); the same with reassociation too, 158 / 143 (LLVM then packs float32 scalars into
-#: vectors one by one); the transform of v first (Σ wᵢ (Xᵢ v), unrolled by 4) with reassociation, 122 / 120
+#: LBS: FMA contraction only.  Measured here (10,000 vertices × 4 influences, 1,000 frames, 2 threads, one A/B
+#: script; bench_skin's own rows are in benchmarks/README.md, "Round 7"): the weight multiplied into the vertex
+#: first (Σ Xᵢ [wᵢ v; wᵢ]) with contraction alone, 153 / 165 M vertex-frames/s (float64 / float32 out); the same
+#: with reassociation too, 158 / 143 (LLVM then packed float32 scalars into vectors one by one); the transform
+#: of v first (Σ wᵢ (Xᵢ v), unrolled by 4) with reassociation, 122 / 120.  In lbs_all: 161 / 159 (bench_skin)
 _LBS_OPTS = {"cache": True, "nogil": True, "fastmath": {"contract"}}
 
 
@@ -85,7 +86,7 @@ def lbs_task(x, fr, pos, nrm, jnt, wgt, out_p, out_n, do_n, v0, v1, one):
     kk = jnt.shape[1]
     for v in range(v0, v1):
         px, py, pz = pos[v, 0], pos[v, 1], pos[v, 2]
-        o0 = px - px  # (not a zero from outside the loop: measured ~20 % slower)
+        o0 = px - px  # 0 (px is finite: validated); a zero from outside the loop: float32 ~9 % slower here
         o1 = o2 = o0
         for k in range(kk):
             j = jnt[v, k]
