@@ -258,3 +258,46 @@ def test_auto_slots_of_an_a_pose_with_random_rest_axes():
     m = auto_slots(scheme_skeleton("biped", a_pose=45, rest_rotations=True))
     assert m.joint("left_upper_arm") == "Bip01 L UpperArm" and m.joint("right_toe") == "Bip01 R Toe0"
     assert random(2).shape == (2, 4)
+
+
+def _cmu_hands(sk):
+    """``sk`` with CMU's hands: under each hand a finger joint at the wrist (zero offset) whose child carries
+    the fingers' length, and a thumb joint at the wrist leaning 45° forward; the hand's own end site dropped."""
+    names, parents, offsets = list(sk.names), list(sk.parents), [np.asarray(o, float) for o in sk.offsets]
+    keep = [j for j, n in enumerate(names) if not (n.endswith("Hand_End"))]
+    index = {j: k for k, j in enumerate(keep)}
+    names = [names[j] for j in keep]
+    parents = [index[parents[j]] if parents[j] >= 0 else -1 for j in keep]
+    offsets = [offsets[j] for j in keep]
+    for side, x in (("Left", 1.0), ("Right", -1.0)):
+        hand = names.index(f"{side}Hand")
+        s = side[0]
+        for name, parent, off in ((f"{side}FingerBase", hand, (0, 0, 0)), (f"{s}Fingers", None, (0.07 * x, 0, 0)),
+                                  (f"{s}Fingers_End", None, (0.06 * x, 0, 0)), (f"{s}Thumb", hand, (0, 0, 0)),
+                                  (f"{s}Thumb_End", None, (0.04 * x, 0, 0.04))):  # fmt: skip
+            names.append(name)
+            parents.append(parent if parent is not None else len(names) - 2)
+            offsets.append(np.array(off, float))
+    return quatrig.Skeleton(names, parents, np.array(offsets))
+
+
+def test_a_hand_turned_by_a_joint_at_the_wrist_points_where_the_source_hand_points():
+    """CMU's hands: the hand bone's direction is found through the finger joint at the wrist (zero offset),
+    along the fingers rather than the mean of fingers and thumb, and that finger joint's rotation turns it."""
+    from quatrig.quat import from_axis_angle
+
+    src = _cmu_hands(scheme_skeleton("humanoid"))
+    clip = _random_clip(src, amount=0.5, seed=4)
+    for side in ("Left", "Right"):  # the wrist's bend is all in the finger joint, as in fairmotion's CMU files
+        j = src.index(f"{side}FingerBase")
+        bend = np.linspace(0.0, 0.9, len(clip.rotations))
+        clip.rotations[:, j] = from_axis_angle(np.array([0.0, 1.0, 0.3]) / np.hypot(1, 0.3), bend)
+    for tgt in (scheme_skeleton("mixamo", a_pose=45, units=100), scheme_skeleton("humanoid")):
+        out = retarget(clip, tgt, verbose=False, ground=False)
+        ps, pt = clip.world_positions(), out.world_positions()
+        for side in ("Left", "Right"):
+            s = side[0]
+            th = next(n for n in tgt.names if n.endswith(f"{side}Hand"))
+            bt = pt[:, tgt.index(th + "_End")] - pt[:, tgt.index(th)]
+            bs = ps[:, src.index(f"{s}Fingers")] - ps[:, src.index(f"{side}Hand")]
+            assert np.degrees(_angle(bt, bs)).max() <= 1e-6, (tgt.names[0], side)

@@ -243,3 +243,21 @@ def test_retargeted_walks_keep_their_feet(name, bound, target):
     assert np.all(dst <= bound * src), (dst / src).round(3)
     ct = contacts(out, ft, height=0.06 * h * k, speed=0.35 * h * k)  # steps, detected on each clip
     assert ct.count().tolist() == cs.count().tolist()
+
+
+@pytest.mark.parametrize(("name", "hand", "fingers"), [("bvh11_cmu_131_01.bvh", "Wrist", "Fingers"),
+                                                       ("fairmotion_cmu_01_01.bvh", "Hand", "Fingers")])  # fmt: skip
+def test_cmu_hands_keep_their_bend(name, hand, fingers):
+    """CMU's hands (finger and thumb joints at the wrist, the fingers' length one joint down; in 01_01 the
+    bend in the finger joint): the target's hand bones point along the source's fingers, frame by frame."""
+    clip = _load(name)
+    src = clip.skeleton
+    for tgt in (humanoid(), scheme_skeleton("mixamo")):
+        out = retarget(clip, tgt, verbose=False)
+        ps, pt = clip.world_positions(), out.world_positions()
+        for side in ("Left", "Right"):
+            th = next(n for n in tgt.names if n.endswith(f"{side}Hand"))
+            bt = pt[:, tgt.index(th + "_End")] - pt[:, tgt.index(th)]
+            bs = ps[:, src.index(f"{side[0]}{fingers}")] - ps[:, src.index(f"{side}{hand}")]
+            cos = np.sum(bt * bs, axis=1) / np.linalg.norm(bt, axis=1) / np.linalg.norm(bs, axis=1)
+            assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() <= 1e-4, (tgt.names[0], side)

@@ -166,6 +166,8 @@ class RetargetPlan:
             return (1.0 - self.w[j]) * Xs[self.a[j]] + self.w[j] * Xs[self.b[j]]
 
         children = [tgt.children(j) for j in range(nt)]
+        # joints closer than this to their parent are looked through (CMU's hands: finger joints at the wrist)
+        eps_s, eps_t = 1e-6 * max(_height(src), 1e-9), 1e-6 * max(_height(tgt), 1e-9)
         self.align: dict[str, np.ndarray] = {}
         mats = []
         for j in np.flatnonzero(driven):
@@ -173,14 +175,14 @@ class RetargetPlan:
             if c is not None:
                 p_t, p_s = Xt[c] - Xt[j], src_point(c) - src_point(j)
             else:
-                kids_t = children[j]
-                s = self.b[j] if self.w[j] >= 0.5 else self.a[j]
-                kids_s = src.children(int(s))
-                if kids_t and kids_s:
-                    p_t = Xt[kids_t].mean(axis=0) - Xt[j]
-                    p_s = Xs[kids_s].mean(axis=0) - Xs[s]
-                else:
+                s = int(self.b[j] if self.w[j] >= 0.5 else self.a[j])
+                p_t, _ = _bone_direction(Xt, children.__getitem__, tgt.parents, j, eps_t)
+                p_s, via = _bone_direction(Xs, src.children, src.parents, s, eps_s)
+                if p_t is None or p_s is None:
                     p_t = p_s = np.zeros(3)
+                elif via != s and self.mode[j] == 1:
+                    # the bone is turned by a joint at s's place (CMU's LeftFingerBase at LeftHand): follow it
+                    self.a[j] = self.b[j] = via
             axis = 0 if t_slot.get(tgt.names[j]) in _FEET_SLOTS else 2
             A = None
             for ax in (axis, 2 - axis if axis != 1 else 0, 1):
@@ -452,6 +454,36 @@ class RetargetPlan:
                 meta[k] = dict(meta[k])
         return FrameClip._trusted(target, rot, trans, clip.fps, start=clip.start, name=name or clip.name,
                                   metadata={"retarget": meta})  # fmt: skip
+
+
+def _bone_direction(X: np.ndarray, children, parents, j: int, eps: float) -> tuple[np.ndarray | None, int]:
+    """Rest direction of an end joint's bone (one with no mapped descendant, e.g. a hand), and the joint that
+    turns it: from ``X[j]`` to the first joint k of its longest chain, and k's parent; (None, j) when j has no
+    descendant.
+
+    ``X`` : (J, 3) rest positions; ``children(k)`` : k's children; ``parents`` : (J,).  A child within ``eps``
+    of j is looked through (CMU's hands have their finger and thumb joints at the wrist, the fingers' length
+    one joint further down; the finger joint's rotation then turns the hand).  Of several chains the one
+    reaching farthest from j is taken (the fingers, not the thumb; a hand's middle finger): a mean of the
+    chains would lean toward the thumb (24° in CMU's hands).
+    """
+    best, best_reach = None, -1.0
+    stack = list(children(j))
+    while stack:
+        k = stack.pop()
+        if np.linalg.norm(X[k] - X[j]) <= eps:
+            stack.extend(children(k))
+            continue
+        sub, reach = [k], 0.0
+        while sub:
+            d = sub.pop()
+            reach = max(reach, float(np.linalg.norm(X[d] - X[j])))
+            sub.extend(children(d))
+        if reach > best_reach + eps:
+            best, best_reach = k, reach
+    if best is None:
+        return None, j
+    return X[best] - X[j], int(parents[best])
 
 
 def _count(k, children) -> int:
