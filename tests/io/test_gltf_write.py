@@ -314,3 +314,23 @@ def test_sliced_keyframe_clip_writes_only_its_window(tmp_path):
         assert tr.times.min() >= 1.5 - 1e-6 and tr.times.max() <= 3.0 + 1e-6
     ts = np.linspace(1.5, 3.0, 11)
     assert np.abs(back.world_positions(ts) - clip.world_positions(ts)).max() < 1e-3
+
+
+@pytest.mark.parametrize("fps", [24.0, 30.0, 60.0, 120.0, 100.0])
+def test_sampled_motion_keeps_its_frame_rate_through_gltf(tmp_path, fps):
+    """A clip of 1,000 frames at ``fps`` written to glTF (float32 key times) and read back comes back to
+    frames at its own rate, frame for frame (BVH → glTF → BVH keeps 120 fps); sparse keys go to 30 fps."""
+    clip = walk_clip(frames=1000, fps=fps, start=0.25)
+    write(clip, tmp_path / "w.glb")
+    back = quatrig.load(tmp_path / "w.glb")
+    assert back.key_rate == fps
+    frames = back.to_frames()
+    assert frames.fps == fps and len(frames) == len(clip)
+    np.testing.assert_allclose(frames.frame_times, clip.frame_times, atol=1e-5)
+    assert max_err_rel(frames.world_positions(), clip.world_positions()) <= 1e-5
+    quatrig.save(back, tmp_path / "w.bvh")
+    assert quatrig.load(tmp_path / "w.bvh").fps == pytest.approx(fps, rel=1e-9)  # Frame Time: 10 digits
+    sparse = KeyframeClip(clip.skeleton, {0: Track([0.0, 0.5, 1.0], clip.rotations[:3, 0])})
+    assert sparse.key_rate == 2.0 and sparse.to_frames().fps == 30.0
+    uneven = KeyframeClip(clip.skeleton, {0: Track([0.0, 0.013, 0.03, 0.04], clip.rotations[:4, 0])})
+    assert uneven.key_rate is None and uneven.to_frames().fps == 30.0

@@ -26,6 +26,12 @@ from .tracks import Track
 __all__ = ["Clip", "FrameClip", "KeyframeClip"]
 
 
+#: A KeyframeClip whose keys lie on a grid of this rate or more (1/s) is sampled motion (a capture exported to
+#: glTF: a key every 1/24 … 1/120 s): ``to_frames()`` keeps its rate.  Sparser keys are authored poses,
+#: sampled at 30 fps by default so that their interpolation between keys is kept.
+DENSE_KEY_RATE = 24.0
+
+
 class Clip:
     """What every clip offers; see :class:`FrameClip` and :class:`KeyframeClip`."""
 
@@ -114,7 +120,8 @@ class Clip:
         return self.sample(self.frame_times)
 
     def to_frames(self, fps: float | None = None) -> FrameClip:
-        """This clip as dense frames at ``fps`` (default: its own rate, or 30).
+        """This clip as dense frames at ``fps`` (default: its own rate — a FrameClip's fps, a KeyframeClip's
+        :attr:`~KeyframeClip.key_rate` when it is :data:`DENSE_KEY_RATE` or more (sampled motion) — or 30).
 
         Frames at start, start + 1/fps, …: ⌈duration·fps⌉ + 1 of them, the times
         clamped to ``end``, so the last frame is always the pose at ``end`` (when
@@ -129,6 +136,9 @@ class Clip:
         >>> len(f), f.translations[-1, 0].tolist()
         (12, [1.0, 0.0, 0.0])
         """
+        if not fps and getattr(self, "fps", None) is None:
+            rate = getattr(self, "key_rate", None)
+            fps = rate if rate is not None and rate >= DENSE_KEY_RATE else None
         fps = float(fps or getattr(self, "fps", None) or 30.0)
         if fps <= 0 or not np.isfinite(fps):
             raise QuatrigError(f"fps must be a positive number, got {fps}")
@@ -548,6 +558,36 @@ class KeyframeClip(Clip):
     @property
     def end(self) -> float:
         return self._span[1]
+
+    @property
+    def key_rate(self) -> float | None:
+        """The frame rate (1/s) of a clip whose keys all lie on one grid from :attr:`start`, as sampled motion
+        exported to glTF has (a key every 1/120 s of a 120 fps capture); None when they do not (or with fewer
+        than 3 key times).  A rate within 10⁻⁴ of a whole number is that number (glTF stores float32 times).
+
+        Examples
+        --------
+        >>> from quatrig.figures import humanoid
+        >>> moves = lambda t: KeyframeClip(humanoid(), translations={"Hips": Track(t, np.zeros((len(t), 3)))})
+        >>> moves(np.arange(9, dtype=np.float32) / 120).key_rate, moves([0, 0.5, 0.7]).key_rate
+        (120.0, None)
+        """
+        t = self.frame_times
+        if len(t) < 3:
+            return None
+        step = float(np.median(np.diff(t)))
+        if not step > 0:
+            return None
+        step = float(t[-1] - t[0]) / max(1, round(float(t[-1] - t[0]) / step))  # the grid from end to end
+        u = (t - t[0]) / step
+        # float32 times: each off the grid by ~6e-8 of its size, so ~6e-8·u steps; a key between grid points is
+        # off by ~0.5 step
+        if np.max(np.abs(u - np.round(u))) > 1e-3:
+            return None
+        rate = 1.0 / step
+        if not 1e-3 <= rate <= 1e4:
+            return None
+        return float(np.round(rate)) if abs(rate - np.round(rate)) <= 1e-4 * rate else rate
 
     @property
     def tracks(self) -> list[tuple[int, str, Track]]:
