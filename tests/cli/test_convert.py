@@ -192,3 +192,20 @@ def test_loading_shows_progress_when_asked(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("QUATRIG_PROGRESS", "0")
     assert main(["convert", str(tmp_path / "cm.bvh"), str(tmp_path / "cm2.glb")]) == 0
     assert "loading" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["out.glb", "out.bvh", "noext"])
+def test_a_folder_as_output_is_refused_even_with_force(capsys, tmp_path, fixtures_dir, name):
+    """convert, export-html and save() name the folder and leave it (and what it holds) alone."""
+    src = fixtures_dir / "bvh" / "simple.bvh"
+    folder = tmp_path / name
+    folder.mkdir()
+    (folder / "keep.txt").write_text("mine")
+    for argv in (["convert", str(src), str(folder), "--force"],
+                 ["export-html", str(src), "-o", str(folder), "--force"]):  # fmt: skip
+        assert main(argv) == 1
+        err = capsys.readouterr().err.strip()
+        assert err.endswith(f"{folder} is a folder; give a file name") and "\n" not in err, err
+    with pytest.raises(quatrig.QuatrigError, match="is a folder; give a file name"):
+        quatrig.save(quatrig.load(src), folder, overwrite=True)
+    assert (folder / "keep.txt").read_text() == "mine" and sorted(p.name for p in folder.iterdir()) == ["keep.txt"]

@@ -127,6 +127,8 @@ def run(args) -> int:
     from ..errors import QuatrigError
 
     src, dst = Path(args.input), Path(args.output)
+    if dst.is_dir():
+        raise QuatrigError(f"{dst} is a folder; give a file name")
     dst_ext = io._ext(dst)
     src_ext = io._ext(src)
     if dst_ext not in io.writers():

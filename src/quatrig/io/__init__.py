@@ -100,6 +100,8 @@ def save(clip, path, *, overwrite: bool = False, **options) -> Path:
         The written file.
     """
     path = Path(path)
+    if path.is_dir():
+        raise QuatrigError(f"{path} is a folder; give a file name")
     ext = _ext(path)
     if ext not in _WRITERS:
         raise FormatError(

@@ -53,6 +53,8 @@ def export_html(sources, path, *, overwrite: bool = False, body=False, camera=No
     pathlib.Path
     """
     out = Path(path)
+    if out.is_dir():
+        raise QuatrigError(f"{out} is a folder; give a file name")
     if out.exists() and not overwrite:
         raise QuatrigError(f"{out} exists; pass overwrite=True (--force) to replace it")
     if not out.parent.is_dir():
