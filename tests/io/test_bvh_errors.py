@@ -281,3 +281,26 @@ def test_fuzz_only_format_error(data, strict, numba_path):
     assert np.all(np.isfinite(clip.rotations)) and np.all(np.isfinite(clip.translations))
     assert len(clip) >= 1
     clip.world_positions()
+
+
+def test_a_file_under_another_format_s_extension_says_what_it_is(tmp_path, fixtures_dir):
+    """A BVH named .glb/.gltf, a GLB or glTF JSON named .bvh: the reader's error, then what the file is and
+    the extension to give it; binary and UTF-16 text are named as such, not printed."""
+    import struct
+
+    bvh = (fixtures_dir / "bvh" / "simple.bvh").read_bytes()
+    doc = b'{"asset": {"version": "2.0"}, "scenes": []}'
+    glb = struct.pack("<4sII", b"glTF", 2, 12 + 8 + len(doc)) + struct.pack("<I4s", len(doc), b"JSON") + doc
+    cases = [("walk.glb", bvh, "(it is a BVH file: rename it to .bvh)"),
+             ("walk.gltf", bvh, "(it is a BVH file: rename it to .bvh)"),
+             ("model.bvh", glb, "found binary data (starting 'glTF'…) (it is a binary glTF file: rename it to .glb)"),
+             ("model2.bvh", doc, "(it is a glTF JSON file: rename it to .gltf)"),
+             ("u16.bvh", bvh.decode().encode("utf-16"), "found UTF-16 text (save the file as UTF-8 or ASCII)"),
+             ("noise.bvh", bytes(range(256)), "found binary data")]  # fmt: skip
+    for name, data, tail in cases:
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(FormatError) as e:
+            quatrig.load(tmp_path / name)
+        msg = str(e.value)
+        assert msg.startswith(f"{tmp_path / name}:1:") and msg.endswith(tail), msg
+        assert "\\x" not in msg and "\ufffd" not in msg, msg

@@ -83,7 +83,37 @@ def load(path, **options):
         )
     if not os.path.exists(path):
         raise QuatrigError(f"{os.fspath(path)}: no such file")
-    return _resolve(_READERS[ext])(path, **options)
+    try:
+        return _resolve(_READERS[ext])(path, **options)
+    except FormatError as e:
+        hint = _other_format(path, ext)
+        if hint is None:
+            raise
+        e.message = f"{e.message} ({hint})"
+        e.args = (e._compose(),)
+        raise
+
+
+#: (first bytes, what the file is, the extension to give it): read only when a reader has failed
+_SIGNATURES = ((b"HIERARCHY", "a BVH file", ".bvh"), (b"glTF", "a binary glTF file", ".glb"))
+
+
+def _other_format(path, ext: str) -> str | None:
+    """'the file is a BVH file: rename it to .bvh' when a file that failed to read under ``ext`` starts like
+    another format (a BVH named .glb, a GLB named .bvh, glTF JSON named .bvh); else None."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return None
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    for magic, what, to in _SIGNATURES:
+        if text[: len(magic)].upper() == magic.upper() and ext != to:
+            return f"it is {what}: rename it to {to}"
+    gltf_keys = (b'"asset"', b'"accessors"', b'"nodes"', b'"scenes"', b'"buffers"')
+    if text.startswith(b"{") and any(k in head for k in gltf_keys) and ext not in (".gltf", ".json"):
+        return "it is a glTF JSON file: rename it to .gltf"
+    return None
 
 
 def save(clip, path, *, overwrite: bool = False, **options) -> Path:

@@ -74,10 +74,19 @@ class Header:
 
 
 def _describe(tok: bytes | None) -> str:
+    """A token as an error message shows it: its text (24 characters at most), or what it is if not text."""
     if tok is None:
         return "end of file"
-    text = tok[:24].decode("utf-8", "replace") + ("…" if len(tok) > 24 else "")
-    return repr(text)
+    if tok.startswith((b"\xff\xfe", b"\xfe\xff")):
+        return "UTF-16 text (save the file as UTF-8 or ASCII)"
+    try:
+        text = tok[:24].decode("utf-8")
+    except UnicodeDecodeError as e:
+        text = tok[: e.start].decode("utf-8") if e.start >= len(tok[:24]) - 3 else None
+    if text is None or any(ord(c) < 32 and c not in "\t\r\n" for c in text):
+        printable = bytes(b for b in tok[:8] if 32 <= b < 127).decode("ascii")
+        return f"binary data (starting {printable!r}…)" if printable else "binary data"
+    return repr(text + ("…" if len(tok) > 24 else ""))
 
 
 class _Tokens:
