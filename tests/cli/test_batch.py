@@ -69,7 +69,7 @@ def test_batch_errors_are_one_line(capsys, motion_dir, tmp_path):
     out = tmp_path / "e.zarr"
     code, _, err = run(capsys, "batch", d, "-o", out, "--strict", "--workers", "1", "-q")
     assert code == 1 and err.count("\n") == 1 and "strict" in err and ":" in err
-    assert any(p in err for p in info["broken"])
+    assert any(err.startswith(f"quatrig batch: error: {p}:") for p in info["broken"]), err
     code, _, err = run(capsys, "batch", d, "-o", out, "--features", "root", "--workers", "1", "-q")
     assert code == 1 and "--force" in err  # other settings than the store's
     code, _, err = run(capsys, "batch", tmp_path / "nothing", "-o", tmp_path / "n.zarr")

@@ -83,7 +83,9 @@ def test_broken_files_recorded_with_file_and_line(store64, humanoid_set):
         assert re.match(re.escape(path) + r":\d+(:\d+)?: ", r["error"]), r["error"]
         with pytest.raises(FormatError) as exc:
             quatrig.load(path)
-        assert str(exc.value) == r["error"]
+        # the reader's own error, less its hint for loading a truncated file alone (a build has no such option)
+        assert str(exc.value).replace("; strict=False loads them)", ")") == r["error"]
+        assert "strict=False" not in r["error"]
     assert sum(r["status"] == "error" for r in rows.values()) == len(humanoid_set["broken"])
 
 
@@ -174,8 +176,9 @@ def test_strict_stops_at_the_first_bad_file(humanoid_set, tmp_path):
     k = files.index(bad)
     src = files[max(0, k - 3) : k + 4]
     out = tmp_path / "s.zarr"
-    with pytest.raises(FormatError, match=re.escape(bad) + r":\d+"):
+    with pytest.raises(FormatError, match=re.escape(bad) + r":\d+") as e:
         dataset.build(src, out, workers=1, strict=True)
+    assert e.value.path == bad and e.value.line is not None and str(e.value).startswith(f"{bad}:{e.value.line}")
     rows = {r["path"]: r for r in dataset.open(out).manifest}
     assert rows[bad]["status"] == "error"
     assert all(rows[p]["status"] == "ok" for p in src[: src.index(bad)])

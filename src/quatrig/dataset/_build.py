@@ -83,6 +83,17 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _megabytes(x: float) -> str:
+    """MB (or MB/s) for a person: one decimal, or two significant digits below 1 (0.0034, not 0.0).
+
+    >>> _megabytes(2477.25), _megabytes(0.00342), _megabytes(0.0)
+    ('2477.2', '0.0034', '0')
+    """
+    if x >= 1 or x <= 0:
+        return f"{x:.1f}" if x > 0 else "0"
+    return f"{x:.2g}"
+
+
 @dataclass
 class BuildReport:
     """What a build did: counts of files, bytes read, seconds, where it ran."""
@@ -115,8 +126,8 @@ class BuildReport:
     def __str__(self) -> str:
         lines = [f"{self.path}: {self.ok} clip{'s' if self.ok != 1 else ''} ok, {self.errors} failed, "
                  f"{self.pending} pending; this run read {self.processed} file{'s' if self.processed != 1 else ''} "
-                 f"({self.bytes / 1e6:.1f} MB) in {self.seconds:.1f} s "
-                 f"({self.mb_per_s:.1f} MB/s, {self.scheduler}), skipped {self.skipped} unchanged"]  # fmt: skip
+                 f"({_megabytes(self.bytes / 1e6)} MB) in {self.seconds:.1f} s "
+                 f"({_megabytes(self.mb_per_s)} MB/s, {self.scheduler}), skipped {self.skipped} unchanged"]  # fmt: skip
         lines += [f"  failed: {e}" for e in self.failed[:20]]
         if len(self.failed) > 20:
             lines.append(f"  … and {len(self.failed) - 20} more (see the manifest)")
@@ -690,6 +701,24 @@ def build(
                            "under `if __name__ == \"__main__\":`, as for any process pool: its workers "
                            "import the main module)")  # fmt: skip
     if strict_error is not None:
-        raise FormatError(f"{strict_error['error']} (strict: stopped at the first bad file; {out} keeps what "
-                          "was done and records this one)")  # fmt: skip
+        raise _as_format_error(strict_error, f"(strict: stopped at the first bad file; {out} keeps what was done "
+                                             "and records this one)")  # fmt: skip
     return report
+
+
+def _as_format_error(row: dict, note: str) -> FormatError:
+    """A manifest row's error (text 'path:line:column: message', as the worker's FormatError printed it) as a
+    FormatError again, with its file and place, and ``note`` after the message."""
+    import re
+
+    text, path = str(row.get("error") or ""), str(row.get("path") or "")
+    line = column = None
+    if path and text.startswith(path + ":"):
+        text = text[len(path) + 1 :]
+        m = re.match(r"(\d+)(?::(\d+))?: ", text)
+        if m:
+            line, column = int(m.group(1)), (int(m.group(2)) if m.group(2) else None)
+            text = text[m.end() :]
+        else:
+            text = text.lstrip()
+    return FormatError(f"{text} {note}", path=path or None, line=line, column=column)

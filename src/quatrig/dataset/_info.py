@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ._build import _megabytes
 from ._store import MANIFEST, read_manifest
 
 __all__ = ["is_store", "describe_store", "store_text"]
@@ -85,7 +86,7 @@ def store_text(info: dict, limit: int = 20) -> str:
 
     n_fail, n_pend = len(info["failed"]), len(info["pending"])
     state = "complete" if info["complete"] else f"INCOMPLETE: {n_pend} pending (run the build again to finish)"
-    row("files", f"{info['files']} ({info['source_bytes'] / 1e6:.1f} MB): {info['clips_ok']} "
+    row("files", f"{info['files']} ({_megabytes(info['source_bytes'] / 1e6)} MB): {info['clips_ok']} "
         f"clip{'s' if info['clips_ok'] != 1 else ''} ok, "
         f"{n_fail} failed; {state}")  # fmt: skip
     fps = ", ".join(_num(f) for f in info["fps"][:8]) + (" …" if len(info["fps"]) > 8 else "")

@@ -439,7 +439,8 @@ def write_batch(batch: dict, placement: dict, store: str) -> dict:
 
 
 def _error_text(exc: BaseException, path: str) -> str:
-    text = str(exc)
+    # a build records a truncated file as bad: the reader's hint for loading one alone is not for it
+    text = str(exc).replace("; strict=False loads them)", ")")
     if isinstance(exc, FormatError) or path in text:
         return text
     return f"{path}: {text}"
