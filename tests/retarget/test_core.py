@@ -301,3 +301,13 @@ def test_a_hand_turned_by_a_joint_at_the_wrist_points_where_the_source_hand_poin
             bt = pt[:, tgt.index(th + "_End")] - pt[:, tgt.index(th)]
             bs = ps[:, src.index(f"{s}Fingers")] - ps[:, src.index(f"{side}Hand")]
             assert np.degrees(_angle(bt, bs)).max() <= 1e-6, (tgt.names[0], side)
+
+
+def test_a_built_in_figure_by_name(tmp_path):
+    """As ``quatrig retarget --to mixamo``: a name that is not a file is a built-in figure; else a clear error."""
+    clip = _random_clip(scheme_skeleton("humanoid"), frames=5)
+    out = retarget(clip, "mixamo", verbose=False)
+    assert out.skeleton.names == scheme_skeleton("mixamo").names
+    assert retarget(clip, "humanoid", verbose=False).skeleton.names == humanoid().names
+    with pytest.raises(QuatrigError, match=r"'nope': no such file, and not a built-in figure \(humanoid, mixamo"):
+        retarget(clip, "nope", verbose=False)

@@ -52,6 +52,17 @@ def _as_skeleton(target, what: str = "target"):
         return target, what
     if isinstance(target, Clip):
         return target.skeleton, target.name or what
+    if isinstance(target, str) and not os.path.exists(target):
+        from .figures import SCHEMES, scheme_skeleton
+
+        if target == "humanoid":  # a built-in figure by name, as `quatrig retarget --to` takes it
+            from ..figures import humanoid
+
+            return humanoid(), target
+        if target in SCHEMES:
+            return scheme_skeleton(target), target
+        if "." not in os.path.basename(target):
+            raise QuatrigError(f"{what} {target!r}: no such file, and not a built-in figure ({', '.join(SCHEMES)})")
     if isinstance(target, (str, os.PathLike)):
         from ..io import load
 
@@ -753,8 +764,9 @@ def retarget(
     ----------
     clip : Clip or path
         The source motion (a KeyframeClip is sampled at its keys' rate: 30 fps unless it has one).
-    target : Skeleton, Clip or path
-        The skeleton to play it on (a clip or file gives its skeleton).
+    target : Skeleton, Clip, path or name
+        The skeleton to play it on (a clip or file gives its skeleton; a name is a built-in figure, as
+        ``quatrig retarget --to`` takes it: 'humanoid', 'mixamo', 'unreal', 'smpl', …).
     mapping : 'auto', 'names', dict, or path to a TOML file
         See :func:`~quatrig.retarget.mapping.resolve_mapping`: 'auto' maps through the canonical slots
         (CMU, Bandai-Namco, Mixamo, SMPL, LAFAN1, Unreal, Unity, quatrig's humanoid …); a dict maps
