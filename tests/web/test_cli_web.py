@@ -81,3 +81,25 @@ def test_export_html_reads_timelines_and_refuses_bad_files(tmp_path, bundle, cap
     err = capsys.readouterr().err.strip()
     assert err.startswith("quatrig export-html: error:") and "\n" not in err
     assert not (tmp_path / "bad.html").exists()
+
+
+@pytest.mark.parametrize(("args", "says"), [
+    (["--clip", "Nope"], "clip: no animation 'Nope'; the files have 'simple' (or an index from 0 to 0)"),
+    (["--clip", "3"], "clip: no animation 3;"),
+    (["--speed", "-1"], "speed: expected a number > 0 (1 is real time), got -1"),
+    (["--speed", "0"], "speed: expected a number > 0"),
+    (["--time", "99"], "time: expected 0 to 0.5 s (the longest animation), got 99"),
+    (["--time", "-1"], "time: expected 0 to 0.5 s"),
+])  # fmt: skip
+def test_export_html_refuses_settings_the_player_would_ignore(tmp_path, bundle, capsys, args, says):
+    out = tmp_path / "x.html"
+    assert main(["export-html", str(BVH), "-o", str(out), *args]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("quatrig export-html: error: ") and says in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_export_html_writes_only_html_files(tmp_path, bundle, capsys):
+    assert main(["export-html", str(BVH), "-o", str(tmp_path / "m.txt")]) == 1
+    assert "m.txt: expected an .html file name" in capsys.readouterr().err and not (tmp_path / "m.txt").exists()
+    assert main(["export-html", str(BVH), "-o", str(tmp_path / "m.HTM"), "--clip", "0", "--time", "0.5"]) == 0

@@ -55,6 +55,8 @@ def export_html(sources, path, *, overwrite: bool = False, body=False, camera=No
     out = Path(path)
     if out.is_dir():
         raise QuatrigError(f"{out} is a folder; give a file name")
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise QuatrigError(f"{out}: expected an .html file name (the page a browser opens)")
     if out.exists() and not overwrite:
         raise QuatrigError(f"{out} exists; pass overwrite=True (--force) to replace it")
     if not out.parent.is_dir():

@@ -54,6 +54,7 @@ def player_config(motions: list[Motion], *, camera=None, ui: bool = True, title:
     unknown = set(state) - set(_STATE_KEYS)
     if unknown:
         raise TypeError(f"unknown player settings {sorted(unknown)}; known: {', '.join(_STATE_KEYS)}")
+    _check_state(motions, state)
     scene = Scene()
     chars = [Character(m.clips[0], name=m.name) for m in motions]
     match_sizes(chars)  # files in different units (a cm fox beside a metre humanoid) at the first one's size
@@ -93,6 +94,31 @@ def player_config(motions: list[Motion], *, camera=None, ui: bool = True, title:
         "ui": bool(ui),
         "state": {k: v for k, v in state.items() if v is not None},
     }
+
+
+def _check_state(motions: list[Motion], state: dict) -> None:
+    """The initial settings the player would otherwise ignore or clamp, refused with what is allowed."""
+    from ..errors import QuatrigError
+
+    longest = max((float(c.duration) for m in motions for c in m.clips), default=0.0)
+    t = state.get("time")
+    if t is not None and not (np.isfinite(t) and 0 <= t <= longest + 1e-9):
+        raise QuatrigError(f"time: expected 0 to {longest:g} s (the longest animation), got {t:g}")
+    v = state.get("speed")
+    if v is not None and not (np.isfinite(v) and v > 0):
+        raise QuatrigError(f"speed: expected a number > 0 (1 is real time), got {v:g}")
+    k = state.get("skinning")
+    if k is not None and k not in ("lbs", "dqs"):
+        raise QuatrigError(f"skinning: expected 'lbs' or 'dqs', got {k!r}")
+    c = state.get("clip")
+    if c is not None:
+        names = [c.name for m in motions for c in m.clips]
+        counts = [len(m.clips) for m in motions]
+        ok = (0 <= c < max(counts)) if isinstance(c, int) else (c in names)
+        if not ok:
+            shown = ", ".join(repr(n) for n in dict.fromkeys(names)) or "none"
+            last = max(counts) - 1
+            raise QuatrigError(f"clip: no animation {c!r}; the files have {shown} (or an index from 0 to {last})")
 
 
 def _json_script(obj) -> str:
