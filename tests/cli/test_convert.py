@@ -209,3 +209,11 @@ def test_a_folder_as_output_is_refused_even_with_force(capsys, tmp_path, fixture
     with pytest.raises(quatrig.QuatrigError, match="is a folder; give a file name"):
         quatrig.save(quatrig.load(src), folder, overwrite=True)
     assert (folder / "keep.txt").read_text() == "mine" and sorted(p.name for p in folder.iterdir()) == ["keep.txt"]
+
+
+def test_loading_a_folder_says_it_is_a_folder(tmp_path):
+    (tmp_path / "takes").mkdir()
+    (tmp_path / "takes.bvh").mkdir()
+    for p in (tmp_path / "takes", tmp_path / "takes.bvh"):
+        with pytest.raises(quatrig.QuatrigError, match=r"is a folder, not a file$"):
+            quatrig.load(p)

@@ -205,3 +205,24 @@ def test_gltf_meshes_by_default_and_no_mesh(tmp_path):
     assert main(["render", str(files[0]), "--size", "240x180", "-q", "-o", str(mesh)]) == 0
     assert main(["render", str(files[0]), "--size", "240x180", "-q", "--no-mesh", "-o", str(bones)]) == 0
     assert _figure_pixels(mesh, bones) > 500
+
+
+def test_a_short_clip_ends_on_its_last_pose_at_any_output_rate(tmp_path, capsys):
+    """A 2-frame clip at 30 fps drawn at 25 fps: 2 frames (the first pose, then the last), not the first alone."""
+    import quatrig
+    from quatrig import FrameClip
+    from quatrig.figures import humanoid
+    from quatrig.quat import from_axis_angle, mul
+
+    sk = humanoid()
+    rot = np.tile(sk.rest_rotations, (2, 1, 1))
+    arm = sk.index("LeftUpperArm")
+    rot[1, arm] = mul(rot[1, arm], from_axis_angle([0.0, 0.0, 1.0], 1.2))
+    quatrig.save(FrameClip(sk, rot, fps=30), tmp_path / "two.bvh")
+    for fps in ("25", "30", "60"):
+        out = tmp_path / f"two_{fps}.gif"
+        assert main(["render", str(tmp_path / "two.bvh"), "-o", str(out), "--fps", fps, "--size", "64x36"]) == 0
+        n = {"25": 2, "30": 2, "60": 3}[fps]
+        assert f"{n} frames" in capsys.readouterr().out
+        frames = iio.imread(out, index=None)
+        assert len(frames) == n and not np.array_equal(frames[0], frames[-1])

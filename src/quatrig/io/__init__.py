@@ -75,6 +75,8 @@ def load(path, **options):
     FormatError
         Unknown extension (the message lists the supported ones) or a malformed file.
     """
+    if os.path.isdir(path):
+        raise QuatrigError(f"{os.fspath(path)} is a folder, not a file")
     ext = _ext(path)
     if ext not in _READERS:
         raise FormatError(

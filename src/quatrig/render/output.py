@@ -64,17 +64,26 @@ def as_scene(content, **options) -> Scene:
 
 
 def frame_times(scene: Scene, fps: float | None = None, frames: slice | None = None) -> np.ndarray:
-    """(N,) times of the frames to render: from the scene start at ``fps`` (default: the clips' rate)."""
+    """(N,) times of the frames to render: from the scene start at ``fps`` (default: the clips' rate), the last
+    one at the end (clamped, as :meth:`~quatrig.anim.Clip.to_frames` frames a clip: a 2-frame clip at 30 fps
+    drawn at 25 fps is 2 frames, not 1, and ends on its last pose).
+
+    >>> from quatrig import FrameClip, figures
+    >>> sk = figures.humanoid()
+    >>> clip = FrameClip(sk, np.tile(sk.rest_rotations, (2, 1, 1)), fps=30)
+    >>> frame_times(Scene([clip]), 25).round(4).tolist(), len(frame_times(Scene([clip]), 30))
+    ([0.0, 0.0333], 2)
+    """
     fps = float(fps or scene.fps)
     if not np.isfinite(fps) or fps <= 0:
         raise QuatrigError(f"fps must be a positive number, got {fps}")
-    n = int(np.floor(scene.duration * fps + 1e-6)) + 1
+    n = int(np.ceil(scene.duration * fps - 1e-6)) + 1 if scene.duration > 0 else 1
     idx = np.arange(n)
     if frames is not None:
         idx = idx[frames]
         if len(idx) == 0:
             raise QuatrigError(f"the frame selection is empty (the clip has {n} frames at {fps:g} fps)")
-    return scene.start + idx / fps
+    return np.minimum(scene.start + idx / fps, scene.start + scene.duration)
 
 
 class FollowCamera:
