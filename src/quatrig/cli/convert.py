@@ -186,7 +186,8 @@ def run(args) -> int:
     names = ", ".join(repr(c.name) for c in clips if c.name) or "unnamed"
     n_ends = int(np.count_nonzero(clip.skeleton.end_sites))
     n = len(clip.skeleton) - n_ends
-    joints = f"{n} joint{'s' if n != 1 else ''}" + (f" + {n_ends} End Site{'s' if n_ends != 1 else ''}" if n_ends else "")
+    ends = f" + {n_ends} End Site{'s' if n_ends != 1 else ''}" if n_ends else ""
+    joints = f"{n} joint{'s' if n != 1 else ''}{ends}"
     print(f"wrote {dst}: {joints}, {len(clips)} clip(s) ({names}), {clip.duration:.3f} s")
     gmeta = clip.metadata.get("gltf") if isinstance(clip.metadata, dict) else None
     if gmeta and len(clips) == 1 and len(gmeta.get("animations", [])) > 1:
