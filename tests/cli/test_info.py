@@ -205,3 +205,11 @@ def test_animation_option_on_a_bvh(capsys, fixtures_dir):
         assert run_info(capsys, "--no-tree", "--animation", ok, p)[0] == 0
     code, _, err = run_info(capsys, "--animation", "Walk", p)
     assert code == 1 and "holds one clip" in err and "glTF" in err
+
+
+def test_a_zarr_folder_that_is_no_dataset(capsys, tmp_path):
+    (tmp_path / "fake.zarr").mkdir()
+    code, out, err = run_info(capsys, tmp_path / "fake.zarr")
+    assert code == 1 and out == ""
+    assert err.strip() == (f"quatrig info: error: {tmp_path / 'fake.zarr'}: not a quatrig dataset (no manifest.json); "
+                           "build one with quatrig batch")  # fmt: skip

@@ -321,6 +321,10 @@ def run(args) -> int:
             store = describe_store(args.file)
             _print(json.dumps(store, indent=2) if args.json else store_text(store))
             return 0
+        if str(args.file).rstrip("/\\").lower().endswith(".zarr"):
+            from ..dataset._store import MANIFEST
+
+            raise QuatrigError(f"{args.file}: not a quatrig dataset (no {MANIFEST}); build one with quatrig batch")
     _args.check_input(args.file)
     rows = None
     try:
