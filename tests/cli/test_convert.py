@@ -217,3 +217,10 @@ def test_loading_a_folder_says_it_is_a_folder(tmp_path):
     for p in (tmp_path / "takes", tmp_path / "takes.bvh"):
         with pytest.raises(quatrig.QuatrigError, match=r"is a folder, not a file$"):
             quatrig.load(p)
+
+
+@pytest.mark.parametrize("value", ["-3", "0", "nan", "x"])
+def test_a_bad_fps_is_a_usage_error_as_in_render_and_batch(capsys, tmp_path, fixtures_dir, value):
+    with pytest.raises(SystemExit) as e:
+        main(["convert", str(fixtures_dir / "bvh" / "simple.bvh"), str(tmp_path / "x.glb"), "--fps", value])
+    assert e.value.code == 2 and "argument --fps: must be a positive number" in capsys.readouterr().err

@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from . import _args
+
 GLTF_EXTS = (".glb", ".gltf")
 
 
@@ -32,7 +34,7 @@ def register(sub) -> None:
                    help="multiply positions by S; 'auto' infers metres from the figure's size (default: auto "
                         "for BVH → glTF; glTF → BVH: back to the source's units when quatrig wrote the glTF "
                         "from a BVH, else 1)")  # fmt: skip
-    p.add_argument("--fps", type=float, default=None, help="resample to this frame rate")
+    p.add_argument("--fps", type=_args.positive_float, default=None, help="resample to this frame rate (> 0)")
     p.add_argument("--no-mesh", action="store_true", help="glTF output: skeleton only, no generated body")
     p.add_argument("-f", "--force", action="store_true", help="replace OUT if it exists")
     p.set_defaults(func=run)
