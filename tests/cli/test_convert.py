@@ -223,4 +223,5 @@ def test_loading_a_folder_says_it_is_a_folder(tmp_path):
 def test_a_bad_fps_is_a_usage_error_as_in_render_and_batch(capsys, tmp_path, fixtures_dir, value):
     with pytest.raises(SystemExit) as e:
         main(["convert", str(fixtures_dir / "bvh" / "simple.bvh"), str(tmp_path / "x.glb"), "--fps", value])
-    assert e.value.code == 2 and "argument --fps: must be a positive number" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "quatrig convert: error: argument --fps: " in err and repr(value) in err, err
