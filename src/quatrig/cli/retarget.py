@@ -51,17 +51,15 @@ def register(sub) -> None:
 
 def _target(spec: str):
     from ..errors import QuatrigError
-    from ..retarget.figures import SCHEMES, scheme_skeleton
+    from ..retarget.core import figure_by_name
+    from ..retarget.figures import SCHEMES
 
     if os.path.exists(spec):
         return spec
-    if spec == "humanoid":
-        from ..figures import humanoid
-
-        return humanoid()
-    if spec in SCHEMES:
-        return scheme_skeleton(spec)
-    raise QuatrigError(f"--to {spec}: no such file, and not a built-in figure ({', '.join(SCHEMES)})")
+    figure = figure_by_name(spec)
+    if figure is None:
+        raise QuatrigError(f"--to {spec}: no such file, and not a built-in figure ({', '.join(SCHEMES)})")
+    return figure
 
 
 def run(args) -> int:

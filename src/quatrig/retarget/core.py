@@ -53,15 +53,12 @@ def _as_skeleton(target, what: str = "target"):
     if isinstance(target, Clip):
         return target.skeleton, target.name or what
     if isinstance(target, str) and not os.path.exists(target):
-        from .figures import SCHEMES, scheme_skeleton
-
-        if target == "humanoid":  # a built-in figure by name, as `quatrig retarget --to` takes it
-            from ..figures import humanoid
-
-            return humanoid(), target
-        if target in SCHEMES:
-            return scheme_skeleton(target), target
+        figure = figure_by_name(target)  # as `quatrig retarget --to` takes it
+        if figure is not None:
+            return figure, target
         if "." not in os.path.basename(target):
+            from .figures import SCHEMES
+
             raise QuatrigError(f"{what} {target!r}: no such file, and not a built-in figure ({', '.join(SCHEMES)})")
     if isinstance(target, (str, os.PathLike)):
         from ..io import load
@@ -71,6 +68,18 @@ def _as_skeleton(target, what: str = "target"):
             obj = obj[0]
         return obj.skeleton, os.path.basename(os.fspath(target))
     raise QuatrigError(f"{what} must be a Skeleton, a Clip or a file quatrig loads, got {type(target).__name__}")
+
+
+def figure_by_name(name: str):
+    """The built-in figure called ``name`` ('humanoid': quatrig's own; 'mixamo', 'unreal', 'smpl', …: a figure
+    named the scheme's way, :func:`~quatrig.retarget.figures.scheme_skeleton`), or None."""
+    from .figures import SCHEMES, scheme_skeleton
+
+    if name == "humanoid":
+        from ..figures import humanoid
+
+        return humanoid()
+    return scheme_skeleton(name) if name in SCHEMES else None
 
 
 def _as_clip(clip):
