@@ -89,9 +89,9 @@ def _megabytes(x: float) -> str:
     >>> _megabytes(2477.25), _megabytes(0.00342), _megabytes(0.0)
     ('2477.2', '0.0034', '0')
     """
-    if x >= 1 or x <= 0:
-        return f"{x:.1f}" if x > 0 else "0"
-    return f"{x:.2g}"
+    if x <= 0:
+        return "0"
+    return f"{x:.1f}" if x >= 1 else f"{x:.2g}"
 
 
 @dataclass

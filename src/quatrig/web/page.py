@@ -112,7 +112,7 @@ def _check_state(motions: list[Motion], state: dict) -> None:
         raise QuatrigError(f"skinning: expected 'lbs' or 'dqs', got {k!r}")
     c = state.get("clip")
     if c is not None:
-        names = [c.name for m in motions for c in m.clips]
+        names = [clip.name for m in motions for clip in m.clips]
         counts = [len(m.clips) for m in motions]
         ok = (0 <= c < max(counts)) if isinstance(c, int) else (c in names)
         if not ok:
