@@ -142,8 +142,6 @@ def run(args) -> int:
         raise QuatrigError(f"{dst} exists; use --force to replace it")
     if dst.exists() and os.path.samefile(src, dst):
         raise QuatrigError(f"{dst} is the input file; write to another name")
-    if args.fps is not None and not (np.isfinite(args.fps) and args.fps > 0):
-        raise QuatrigError(f"--fps must be a positive number, got {args.fps}")
     scale = _scale_arg(args.scale)
     animation = _parse_animation(args.animation)
     to_gltf = dst_ext in GLTF_EXTS

@@ -99,6 +99,7 @@ def player_config(motions: list[Motion], *, camera=None, ui: bool = True, title:
 def _check_state(motions: list[Motion], state: dict) -> None:
     """The initial settings the player would otherwise ignore or clamp, refused with what is allowed."""
     from ..errors import QuatrigError
+    from ..mesh.skinned import SKINNING_METHODS
 
     longest = max((float(c.duration) for m in motions for c in m.clips), default=0.0)
     t = state.get("time")
@@ -108,8 +109,8 @@ def _check_state(motions: list[Motion], state: dict) -> None:
     if v is not None and not (np.isfinite(v) and v > 0):
         raise QuatrigError(f"speed: expected a number > 0 (1 is real time), got {v:g}")
     k = state.get("skinning")
-    if k is not None and k not in ("lbs", "dqs"):
-        raise QuatrigError(f"skinning: expected 'lbs' or 'dqs', got {k!r}")
+    if k is not None and k not in SKINNING_METHODS:
+        raise QuatrigError(f"skinning: expected one of {SKINNING_METHODS}, got {k!r}")
     c = state.get("clip")
     if c is not None:
         names = [clip.name for m in motions for clip in m.clips]
