@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import QuatrigError
+from ._chunks import ChunkWriter, write_frames
 
 __all__ = ["MANIFEST", "FORMAT", "VERSION", "Writer", "read_manifest", "write_json_atomic", "zarr_module",
            "combine_moments", "chunk_frames"]  # fmt: skip
@@ -182,6 +183,7 @@ class Writer:
         self._pending: list[dict] = []  # process() results received, not committed
         self._pending_bytes = 0
         self._arrays: dict[str, object] = {}
+        self._chunk_writers: dict[str, ChunkWriter | None] = {}  # per array: None = through zarr
         self._zgroups: dict[str, object] = {}
         self._reserved: dict[str, int] = {}  # per group: frames placed for workers to write (see place())
         #: Bytes of feature arrays (uncompressed) written by this process, and placed for workers to write.
@@ -307,7 +309,13 @@ class Writer:
         stop = start + data.shape[0]
         if a.shape != (stop,) + tail:
             a.resize((stop,) + tail)
-        a[start:stop] = data
+        self._write_frames(f"{gname}/{name}", a, start, data)
+
+    def _write_frames(self, key: str, a, start: int, data: np.ndarray) -> None:
+        """``a[start:start + len(data)] = data`` (whole chunks through :class:`~._chunks.ChunkWriter`)."""
+        if key not in self._chunk_writers:
+            self._chunk_writers[key] = ChunkWriter.for_array(a)
+        write_frames(a, start, data, self._chunk_writers[key])
 
     # ------------------------------------------------------------------ workers writing their own frames
     def staging_dir(self) -> Path:
@@ -379,7 +387,7 @@ class Writer:
 
     def _write_piece(self, key: str, name: str, start: int, data: np.ndarray) -> None:
         a = self._feature_array(self._zgroup(key), key, name, data.shape[1:], data.dtype)
-        a[start : start + len(data)] = data
+        self._write_frames(f"{key}/{name}", a, start, data)
 
     def _write_carry(self) -> None:
         for (key, name), (start, data) in list(self._carry.items()):

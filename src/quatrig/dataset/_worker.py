@@ -400,6 +400,7 @@ def write_batch(batch: dict, placement: dict, store: str) -> dict:
         with the batch before or after, for the building process to write; ``cpu``: seconds of CPU this took.
     """
     c0 = time.process_time()
+    from ._chunks import write_frames
     from ._store import zarr_module
 
     zarr = zarr_module()
@@ -422,7 +423,7 @@ def write_batch(batch: dict, placement: dict, store: str) -> dict:
                     lo, hi = -(-f0 // c) * c, (f0 + n) // c * c
                     if lo < hi:
                         a = zarr.open_array(store, path=f"{key}/{name}", mode="r+", zarr_format=3)
-                        a[lo:hi] = data[lo - f0 : hi - f0]
+                        write_frames(a, lo, data[lo - f0 : hi - f0])
                         pieces = [(f0, data[: lo - f0]), (hi, data[hi - f0 :])]
                     else:
                         pieces = [(f0, data)]
