@@ -33,8 +33,30 @@ def _check_order(order: str | None) -> str | None:
     return o
 
 
+def _gltf_source_channels(clip: FrameClip) -> dict | None:
+    """``{"channels": [...]}`` per joint from a glTF quatrig wrote from a BVH (``asset.extras.quatrig``'s
+    ``source_channels``: channel names by joint name), or None.  End Sites it does not list get none."""
+    meta = clip.metadata.get("gltf") if isinstance(clip.metadata, dict) else None
+    ours = meta.get("quatrig") if isinstance(meta, dict) else None
+    if not isinstance(ours, dict) or ours.get("source") != "bvh":
+        return None
+    by_name = ours.get("source_channels")
+    if not isinstance(by_name, dict):
+        return None
+    sk = clip.skeleton
+    chans = []
+    for name, end in zip(sk.names, sk.end_sites, strict=True):
+        ch = by_name.get(name, [] if end else None)
+        if ch is None:
+            return None
+        chans.append(ch)
+    return {"channels": chans}
+
+
 def _stored_layout(clip: FrameClip) -> list[tuple[str, ...]] | None:
     meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
+    if not isinstance(meta, dict):
+        meta = _gltf_source_channels(clip)
     if not isinstance(meta, dict):
         return None
     chans = meta.get("channels")
@@ -210,7 +232,8 @@ def _angle_hints(clip: FrameClip, layout: list[tuple[str, ...]]) -> tuple[list, 
     hints: list[np.ndarray | None] = [None] * len(layout)
     ranges: list[np.ndarray | None] = [None] * len(layout)
     stored = _stored_layout(clip)
-    meta = clip.metadata["bvh"] if stored is not None else {}
+    meta = clip.metadata.get("bvh") if stored is not None else None  # None: the layout came from glTF extras
+    meta = meta if isinstance(meta, dict) else {}
     first, span = meta.get("first_values"), meta.get("value_ranges")
     width = sum(len(ch) for ch in stored) if stored is not None else -1
     if not isinstance(first, (list, tuple)) or len(first) != width:

@@ -239,17 +239,19 @@ def _unit_name(scale: float) -> str | None:
 def _source_extras(clips: list[Clip], choice: ScaleChoice) -> dict:
     """What ``asset.extras.quatrig`` says about the file the clips came from (so BVH gets its units back).
 
-    Clips read from BVH: ``source`` 'bvh', ``source_scale`` (metres per source unit, the scale used)
-    and ``source_unit`` ('cm', … or None).  Clips read from a glTF quatrig wrote from a BVH and
-    written again at scale 1 keep those; otherwise nothing.
+    Clips read from BVH: ``source`` 'bvh', ``source_scale`` (metres per source unit, the scale used),
+    ``source_unit`` ('cm', … or None) and ``source_channels`` (each joint's channel names, when the clips
+    share them).  Clips read from a glTF quatrig wrote from a BVH and written again at scale 1 keep those;
+    otherwise nothing.
     """
     metas = [c.metadata if isinstance(c.metadata, dict) else {} for c in clips]
     if all("bvh" in m for m in metas):
         unit = choice.unit if choice.unit in UNITS else _unit_name(choice.scale)
-        return {"source": "bvh", "source_scale": choice.scale, "source_unit": unit}
+        out = {"source": "bvh", "source_scale": choice.scale, "source_unit": unit}
+        return {**out, **_same_channels([_bvh_channels(c) for c in clips])}
     if choice.scale != 1.0:
         return {}
-    found = []
+    found, channels = [], []
     for m in metas:
         g = m.get("gltf")
         ours = g.get("quatrig") if isinstance(g, dict) else None
@@ -259,9 +261,32 @@ def _source_extras(clips: list[Clip], choice: ScaleChoice) -> dict:
         if not (isinstance(ss, (int, float)) and not isinstance(ss, bool) and np.isfinite(ss) and ss > 0):
             return {}
         found.append((float(ss), su if isinstance(su, str) else None))
+        channels.append(ours.get("source_channels"))
     if not found or len(set(found)) != 1:
         return {}
-    return {"source": "bvh", "source_scale": found[0][0], "source_unit": found[0][1]}
+    out = {"source": "bvh", "source_scale": found[0][0], "source_unit": found[0][1]}
+    return {**out, **_same_channels(channels)}
+
+
+def _bvh_channels(clip: Clip) -> dict | None:
+    """``{joint name: [channel, ...]}`` of a clip read from BVH (``metadata['bvh']['channels']``; joints
+    without channels, End Sites, left out), or None."""
+    meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
+    chans = meta.get("channels") if isinstance(meta, dict) else None
+    names = clip.skeleton.names
+    if not isinstance(chans, (list, tuple)) or len(chans) != len(names) or len(set(names)) != len(names):
+        return None
+    if not all(isinstance(ch, (list, tuple)) and all(isinstance(c, str) for c in ch) for ch in chans):
+        return None
+    return {n: list(ch) for n, ch in zip(names, chans, strict=True) if ch}  # End Sites have none
+
+
+def _same_channels(channels: list) -> dict:
+    """``{"source_channels": ...}`` when every clip has the same BVH channels per joint, else nothing (the BVH
+    written back from the glTF then lists each joint's channels in the order they had)."""
+    if not channels or not isinstance(channels[0], dict) or any(c != channels[0] for c in channels[1:]):
+        return {}
+    return {"source_channels": channels[0]}
 
 
 def _meshes_to_write(mesh, clips, mesh_type, body_mesh) -> list:
