@@ -171,11 +171,18 @@ def test_unanimated_joints_keep_their_rotation_channels(tmp_path):
 
 @pytest.mark.skipif(not BANDAI.is_file(), reason="corpus file not present")
 def test_bandai_walk_round_trip_keeps_every_rotation_channel(tmp_path, capsys):
-    """132 channels (22 × 6) come back as 72: position channels only where positions move, 3 rotations everywhere."""
+    """The 132 channels (22 × 6) come back as they were (the glTF's source_channels). Without them, as from a
+    glTF another tool wrote: 72, position channels only where positions move, 3 rotations everywhere."""
     original = _channels_by_joint(BANDAI.read_text())
     assert main(["convert", str(BANDAI), str(tmp_path / "w.glb")]) == 0
     assert main(["convert", str(tmp_path / "w.glb"), str(tmp_path / "w.bvh")]) == 0
-    written = _channels_by_joint((tmp_path / "w.bvh").read_text())
+    assert _channels_by_joint((tmp_path / "w.bvh").read_text()) == original
+    assert main(["convert", str(BANDAI), str(tmp_path / "w.gltf")]) == 0
+    doc = json.loads((tmp_path / "w.gltf").read_text())
+    del doc["asset"]["extras"]["quatrig"]["source_channels"]
+    (tmp_path / "w.gltf").write_text(json.dumps(doc))
+    assert main(["convert", str(tmp_path / "w.gltf"), str(tmp_path / "w2.bvh")]) == 0
+    written = _channels_by_joint((tmp_path / "w2.bvh").read_text())
     assert set(written) == set(original)
     for name, ch in original.items():
         if any(c.endswith("rotation") for c in ch):

@@ -334,3 +334,18 @@ def test_sampled_motion_keeps_its_frame_rate_through_gltf(tmp_path, fps):
     assert sparse.key_rate == 2.0 and sparse.to_frames().fps == 30.0
     uneven = KeyframeClip(clip.skeleton, {0: Track([0.0, 0.013, 0.03, 0.04], clip.rotations[:4, 0])})
     assert uneven.key_rate is None and uneven.to_frames().fps == 30.0
+
+
+@pytest.mark.parametrize(("frame_time", "rate"), [("0.0416667", 24.0), ("0.0083333", 120.0), ("0.033333", 30.0)])
+def test_a_rounded_bvh_frame_time_keeps_every_frame_through_gltf(tmp_path, frame_time, rate):
+    """BVH files print their frame time rounded (0.0416667 s is 23.99998/s): the glTF's key rate reads as the
+    whole rate, and its frames are the keys themselves, none added (⌈100.0001⌉ frames made 102 of 101)."""
+    for frames in (101, 1000):
+        clip = walk_clip(frames=frames, fps=1 / float(frame_time))
+        write(clip, tmp_path / "w.glb", mesh=False)
+        back = quatrig.load(tmp_path / "w.glb")
+        assert back.key_rate == rate
+        dense = back.to_frames()
+        assert len(dense) == frames and dense.fps == rate
+        assert max_err_rel(dense.world_positions(), clip.world_positions()) <= 1e-5  # frame i is key i
+        assert len(back.to_frames(rate)) == int(np.ceil(back.duration * rate - 1e-9)) + 1  # asked for: the grid

@@ -126,7 +126,8 @@ class Clip:
         Frames at start, start + 1/fps, …: ⌈duration·fps⌉ + 1 of them, the times
         clamped to ``end``, so the last frame is always the pose at ``end`` (when
         the duration is not a multiple of 1/fps the result is up to 1/fps longer,
-        holding that final pose).
+        holding that final pose).  Sampled motion at its own rate (``fps`` not
+        given) gets one frame per key, at the key times.
 
         Examples
         --------
@@ -136,14 +137,22 @@ class Clip:
         >>> len(f), f.translations[-1, 0].tolist()
         (12, [1.0, 0.0, 0.0])
         """
+        step = None
         if not fps and getattr(self, "fps", None) is None:
             rate = getattr(self, "key_rate", None)
-            fps = rate if rate is not None and rate >= DENSE_KEY_RATE else None
+            if rate is not None and rate >= DENSE_KEY_RATE:
+                # its own keys: one frame per key, at the key times (key_rate may be rounded: 1/0.0416667 s
+                # is 24, and 100 of those steps would be 100.0001 frames at 24/s, one too many after ⌈ ⌉)
+                fps, step = rate, getattr(self, "_key_step", lambda: None)()
         fps = float(fps or getattr(self, "fps", None) or 30.0)
         if fps <= 0 or not np.isfinite(fps):
             raise QuatrigError(f"fps must be a positive number, got {fps}")
-        n = max(1, int(np.ceil(self.duration * fps - 1e-9)) + 1)
-        t = self.start + np.arange(n) / fps
+        if step is not None:
+            n = max(1, round(self.duration / step) + 1)
+            t = self.start + np.arange(n) * step
+        else:
+            n = max(1, int(np.ceil(self.duration * fps - 1e-9)) + 1)
+            t = self.start + np.arange(n) / fps
         pose = self._sample(np.clip(t, self.start, self.end))
         from ..quat.interp import unroll
 
@@ -572,6 +581,14 @@ class KeyframeClip(Clip):
         >>> moves(np.arange(9, dtype=np.float32) / 120).key_rate, moves([0, 0.5, 0.7]).key_rate
         (120.0, None)
         """
+        step = self._key_step()
+        if step is None:
+            return None
+        rate = 1.0 / step
+        return float(np.round(rate)) if abs(rate - np.round(rate)) <= 1e-4 * rate else rate
+
+    def _key_step(self) -> float | None:
+        """Seconds between the keys of a clip whose keys all lie on one grid (see :attr:`key_rate`), else None."""
         t = self.frame_times
         if len(t) < 3:
             return None
@@ -584,10 +601,9 @@ class KeyframeClip(Clip):
         # off by ~0.5 step
         if np.max(np.abs(u - np.round(u))) > 1e-3:
             return None
-        rate = 1.0 / step
-        if not 1e-3 <= rate <= 1e4:
+        if not 1e-3 <= 1.0 / step <= 1e4:
             return None
-        return float(np.round(rate)) if abs(rate - np.round(rate)) <= 1e-4 * rate else rate
+        return step
 
     @property
     def tracks(self) -> list[tuple[int, str, Track]]:
