@@ -138,3 +138,30 @@ def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         writer.write(0, np.ones((16, 3), np.float32))
     assert [p.name for p in tmp_path.rglob("*") if p.is_file()] == ["zarr.json"]
+
+
+def test_read_only_out_of_bounds_and_old_numcodecs_go_through_zarr(tmp_path, monkeypatch):
+    a = zarr.create_array(str(tmp_path / "a"), shape=(32, 3), chunks=(16, 3), dtype="float32",
+                          compressors=_codec(zarr))  # fmt: skip
+    ro = zarr.open_array(str(tmp_path / "a"), mode="r")
+    assert ChunkWriter.for_array(ro) is None
+    with pytest.raises(Exception) as info:  # zarr's own error, not a file written behind its back
+        write_frames(ro, 0, np.ones((32, 3), np.float32))
+    assert not isinstance(info.value, AssertionError)
+    assert not (tmp_path / "a" / "c").exists()
+    try:  # past the end: whatever zarr does (it clips the selection), but no chunk file past the array
+        write_frames(a, 16, np.ones((32, 3), np.float32))
+    except Exception:  # noqa: S110
+        pass
+    assert not (tmp_path / "a" / "c" / "2").exists() and not (tmp_path / "a" / "c" / "3").exists()
+
+    import numcodecs
+
+    class OldBlosc(numcodecs.Blosc):  # numcodecs < 0.16: no typesize argument (zarr then passes none)
+        def __init__(self, cname="lz4", clevel=5, shuffle=1, blocksize=0):
+            super().__init__(cname, clevel, shuffle, blocksize)
+
+    monkeypatch.setattr(numcodecs, "Blosc", OldBlosc)
+    assert ChunkWriter.for_array(a) is None
+    write_frames(a, 0, np.ones((32, 3), np.float32))
+    np.testing.assert_array_equal(a[:], 1.0)

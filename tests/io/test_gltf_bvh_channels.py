@@ -71,7 +71,8 @@ def test_channels_come_back_after_a_glb(source, tmp_path):
 
     asset = json.loads(unpack_glb((tmp_path / "mixed.glb").read_bytes(), "mixed.glb")[0])["asset"]
     recorded = asset["extras"]["quatrig"]["source_channels"]
-    assert recorded == {n: list(c) for n, c in zip(clip.skeleton.names, chans, strict=True) if c}  # End Sites: none
+    sk = clip.skeleton
+    assert recorded == [[n, list(c)] for n, c, end in zip(sk.names, chans, sk.end_sites, strict=True) if not end]
     back = quatrig.load(tmp_path / "mixed.glb")
     text = bvh.to_text(back, layout="keep", scale=1 / back.metadata["gltf"]["quatrig"]["source_scale"])
     again = bvh.read(text)
@@ -104,14 +105,26 @@ def test_a_gltf_from_elsewhere_or_with_bad_channels_gets_the_default_order(sourc
     doc = json.loads((tmp_path / "m.gltf").read_text())
     as_written = bvh.read(bvh.to_text(quatrig.load(tmp_path / "m.gltf"))).metadata["bvh"]["channels"]
     assert tuple(as_written[1]) == ("Yrotation", "Xrotation", "Zrotation")  # the source's, from the extras
-    for bad in ({"Hips": ["Qrotation"]}, "ZXY", {"Hips": "ZXY"}, {"Spine": ["Xrotation"]}):
+    good = doc["asset"]["extras"]["quatrig"]["source_channels"]
+    bads = (
+        [["Hips", ["Qrotation"]]] + good[1:],  # not a channel name
+        "ZXY",
+        {"Hips": ["Xrotation"]},
+        [["Hips", "ZXY"]] + good[1:],
+        [["Spine", ["Xrotation"]]],  # the other joints missing
+        good + [good[0]],  # a joint twice
+        [[1, []]] + good[1:],
+        [["Hips"]] + good[1:],
+        [good[0]] * 100_000,  # more pairs than joints
+    )
+    for bad in bads:
         doc["asset"]["extras"]["quatrig"]["source_channels"] = bad
         (tmp_path / "bad.gltf").write_text(json.dumps(doc))
         back = quatrig.load(tmp_path / "bad.gltf")
         chans = bvh.read(bvh.to_text(back)).metadata["bvh"]["channels"]
-        assert tuple(chans[1]) == ("Zrotation", "Xrotation", "Yrotation"), bad  # ZXY, the default
+        assert tuple(chans[1]) == ("Zrotation", "Xrotation", "Yrotation"), str(bad)[:80]  # ZXY, the default
     del doc["asset"]["extras"]["quatrig"]["source"]  # not from a BVH: its channels are not used
-    doc["asset"]["extras"]["quatrig"]["source_channels"] = {"Hips": ["Xrotation"]}
+    doc["asset"]["extras"]["quatrig"]["source_channels"] = [["Hips", ["Xrotation"]]] + good[1:]
     (tmp_path / "other.gltf").write_text(json.dumps(doc))
     chans = bvh.read(bvh.to_text(quatrig.load(tmp_path / "other.gltf"))).metadata["bvh"]["channels"]
     assert tuple(chans[0][3:]) == ("Zrotation", "Xrotation", "Yrotation")
@@ -125,3 +138,16 @@ def test_clips_with_different_channels_record_none(source, tmp_path):
 
     asset = json.loads(unpack_glb((tmp_path / "two.glb").read_bytes(), "two.glb")[0])["asset"]
     assert "source_channels" not in asset["extras"]["quatrig"] and asset["extras"]["quatrig"]["source"] == "bvh"
+
+
+def test_a_joint_without_channels_keeps_none(tmp_path):
+    """``CHANNELS 0`` on a joint (fixed, not an End Site) is listed with no channels, and comes back so."""
+    text = MIXED.replace("CHANNELS 1 Xrotation", "CHANNELS 0").replace(" 10 30\n", " 10\n").replace(
+        " 20 -45\n", " 20\n").replace(" -30 90\n", " -30\n")  # fmt: skip
+    clip = bvh.read(text)
+    knee = clip.skeleton.index("Knee")
+    assert clip.metadata["bvh"]["channels"][knee] == () and not clip.skeleton.end_sites[knee]
+    write_gltf(clip, tmp_path / "fixed.glb", mesh=False)
+    back = quatrig.load(tmp_path / "fixed.glb")
+    again = bvh.read(bvh.to_text(back, layout="keep", scale=1 / back.metadata["gltf"]["quatrig"]["source_scale"]))
+    assert [tuple(c) for c in again.metadata["bvh"]["channels"]] == [tuple(c) for c in clip.metadata["bvh"]["channels"]]

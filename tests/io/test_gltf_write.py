@@ -348,4 +348,21 @@ def test_a_rounded_bvh_frame_time_keeps_every_frame_through_gltf(tmp_path, frame
         dense = back.to_frames()
         assert len(dense) == frames and dense.fps == rate
         assert max_err_rel(dense.world_positions(), clip.world_positions()) <= 1e-5  # frame i is key i
-        assert len(back.to_frames(rate)) == int(np.ceil(back.duration * rate - 1e-9)) + 1  # asked for: the grid
+        assert len(back.to_frames(rate)) == frames  # asked for at its own rate: the same
+        assert len(back.to_frames(2 * rate)) == int(np.ceil(back.duration * 2 * rate - 1e-9)) + 1  # another: a grid
+
+
+def test_a_long_capture_keeps_its_key_rate_through_gltf(tmp_path):
+    """20,000 keys at 120/s (2.8 min): float32 times are off the grid by ~0.002 of a step at the end, which
+    must still count as on it (it used to drop to 30 fps: 5,001 frames)."""
+    clip = walk_clip(frames=20_000, fps=120.0)
+    write(clip, tmp_path / "long.glb", mesh=False)
+    back = quatrig.load(tmp_path / "long.glb")
+    assert back.key_rate == 120.0
+    dense = back.to_frames()
+    assert len(dense) == 20_000 and dense.fps == 120.0
+    assert max_err_rel(dense.world_positions(), clip.world_positions()) <= 1e-5
+    jittered = KeyframeClip(
+        clip.skeleton, {0: Track(np.arange(20.0) / 120 + [0, 0.3 / 120] * 10, clip.rotations[:20, 0])}
+    )
+    assert jittered.key_rate is None  # keys 0.3 step off the grid are not sampled motion

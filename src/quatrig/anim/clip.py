@@ -127,7 +127,7 @@ class Clip:
         clamped to ``end``, so the last frame is always the pose at ``end`` (when
         the duration is not a multiple of 1/fps the result is up to 1/fps longer,
         holding that final pose).  Sampled motion at its own rate (``fps`` not
-        given) gets one frame per key, at the key times.
+        given, or given as its :attr:`~KeyframeClip.key_rate`) gets one frame per key, at the key times.
 
         Examples
         --------
@@ -138,9 +138,9 @@ class Clip:
         (12, [1.0, 0.0, 0.0])
         """
         step = None
-        if not fps and getattr(self, "fps", None) is None:
+        if getattr(self, "fps", None) is None:
             rate = getattr(self, "key_rate", None)
-            if rate is not None and rate >= DENSE_KEY_RATE:
+            if rate is not None and (fps == rate if fps else rate >= DENSE_KEY_RATE):
                 # its own keys: one frame per key, at the key times (key_rate may be rounded: 1/0.0416667 s
                 # is 24, and 100 of those steps would be 100.0001 frames at 24/s, one too many after ⌈ ⌉)
                 fps, step = rate, getattr(self, "_key_step", lambda: None)()
@@ -592,14 +592,19 @@ class KeyframeClip(Clip):
         t = self.frame_times
         if len(t) < 3:
             return None
-        step = float(np.median(np.diff(t)))
+        # the spacing of the first keys (float32 times late in a long capture are coarser than it: 546 or 547
+        # float32 steps of 1/120 s past 128 s, so a median over all keys is off by 1e-3), then the grid from end
+        # to end
+        step = float(np.median(np.diff(t[:65])))
         if not step > 0:
             return None
-        step = float(t[-1] - t[0]) / max(1, round(float(t[-1] - t[0]) / step))  # the grid from end to end
+        step = float(t[-1] - t[0]) / max(1, round(float(t[-1] - t[0]) / step))
         u = (t - t[0]) / step
-        # float32 times: each off the grid by ~6e-8 of its size, so ~6e-8·u steps; a key between grid points is
-        # off by ~0.5 step
-        if np.max(np.abs(u - np.round(u))) > 1e-3:
+        # float32 times (glTF): each off the grid by up to ~6e-8 of its size, i.e. ~6e-8·t/step steps (0.002 at
+        # 140 s of 120/s), and the step measured from them as much again; a key between grid points is off by
+        # ~0.5 step
+        slack = 1e-3 + 4.0 * float(np.finfo(np.float32).eps) * float(np.max(np.abs(t))) / step
+        if np.max(np.abs(u - np.round(u))) > min(slack, 0.1):
             return None
         if not 1e-3 <= 1.0 / step <= 1e4:
             return None

@@ -3,21 +3,24 @@
 A build's workers write most of the store as runs of whole chunks (~1 MB each).  Through
 ``array[a:b] = data``, zarr-python 3 costs a pool worker 0.11-0.14 s of CPU for a typical batch (37.7 MB of
 float32 features from 34 MB of BVH): its event loop, a thread hop, a buffer and a directory check per chunk.
-Encoding and writing the same chunks directly costs 0.06 s, and Blosc compression is most of that.
+Encoding and writing the same chunks directly costs 0.06 s, about half of it Blosc compression.
 :class:`ChunkWriter` does just that, with the array's own settings read from its metadata: the same
 ``numcodecs.Blosc`` call zarr's ``BloscCodec`` makes, the same chunk keys (``metadata.encode_chunk_key``), and
 each file written whole under a temporary name, then renamed, as zarr's ``LocalStore`` does.
 
 It takes only arrays whose layout it reproduces exactly: codecs ``bytes`` (little-endian) then ``blosc``, a
-``LocalStore``, no sharding or storage transformers.  For anything else :meth:`ChunkWriter.for_array` returns
-None and :func:`write_frames` writes through zarr.  ``tests/dataset/test_chunks.py`` checks the files against
-zarr's own, byte for byte.
+``LocalStore`` open for writing, no sharding or storage transformers, numcodecs 0.16 or later.  For anything
+else :meth:`ChunkWriter.for_array` returns None and :func:`write_frames` writes through zarr.
+``tests/dataset/test_chunks.py`` checks the files against zarr's own, byte for byte.  Every chunk gets a file,
+as with zarr's ``array.write_empty_chunks`` on (what a build sets: motion has no empty chunks); zarr's default
+would skip chunks equal to the fill value.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +71,8 @@ class ChunkWriter:
         meta = array.metadata
         if getattr(meta, "zarr_format", None) != 3 or not isinstance(array.store, LocalStore):
             return None
+        if getattr(array, "read_only", False) or getattr(array.store, "read_only", False):
+            return None  # zarr says why it cannot write
         if getattr(meta, "storage_transformers", ()) or sys.byteorder != "little":
             return None
         chunks = tuple(int(c) for c in getattr(meta.chunk_grid, "chunk_shape", ()))
@@ -87,8 +92,11 @@ class ChunkWriter:
         cname = getattr(blosc.cname, "value", blosc.cname)
         if shuffle not in _SHUFFLE or blosc.typesize != dtype.itemsize:
             return None
-        codec = Blosc(cname=cname, clevel=int(blosc.clevel), shuffle=_SHUFFLE[shuffle], blocksize=int(blosc.blocksize),
-                      typesize=int(blosc.typesize))  # fmt: skip
+        try:  # numcodecs >= 0.16, where zarr passes the typesize too; before, zarr's bytes differ: through zarr
+            codec = Blosc(cname=cname, clevel=int(blosc.clevel), shuffle=_SHUFFLE[shuffle],
+                          blocksize=int(blosc.blocksize), typesize=int(blosc.typesize))  # fmt: skip
+        except TypeError:
+            return None
         folder = Path(array.store.root) / array.path if array.path else Path(array.store.root)
         return cls(folder, meta.encode_chunk_key, codec, chunks, dtype)
 
@@ -111,7 +119,6 @@ class ChunkWriter:
                              f"and dtype {self.dtype}, got {data.shape} {data.dtype}")  # fmt: skip
         rest = (0,) * (len(self.chunk_shape) - 1)
         written = 0
-        pid = os.getpid()
         for k in range(len(data) // c):
             encoded = self.codec.encode(np.ascontiguousarray(data[k * c : (k + 1) * c]))
             path = self.folder / self.key((first + k,) + rest)
@@ -119,7 +126,7 @@ class ChunkWriter:
             if parent not in self._made:
                 parent.mkdir(parents=True, exist_ok=True)
                 self._made.add(parent)
-            tmp = parent / f".{path.name}.{pid}.partial"
+            tmp = parent / f".{path.name}.{uuid.uuid4().hex}.partial"  # unique, as zarr's own
             try:
                 with open(tmp, "wb") as f:
                     written += f.write(encoded)
@@ -149,7 +156,8 @@ def write_frames(array, start: int, data: np.ndarray, chunks: ChunkWriter | None
     lo, hi = -(-start // c) * c, stop // c * c
     if lo < hi and chunks is None:
         chunks = ChunkWriter.for_array(array)
-    if lo >= hi or chunks is None or chunks.chunk_shape[0] != c or data.dtype != chunks.dtype:
+    fits = 0 <= start and stop <= array.shape[0]  # else as zarr does it (no chunk file past the array)
+    if lo >= hi or chunks is None or chunks.chunk_shape[0] != c or data.dtype != chunks.dtype or not fits:
         array[start:stop] = data
         return
     if start < lo:

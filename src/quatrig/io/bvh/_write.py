@@ -35,15 +35,23 @@ def _check_order(order: str | None) -> str | None:
 
 def _gltf_source_channels(clip: FrameClip) -> dict | None:
     """``{"channels": [...]}`` per joint from a glTF quatrig wrote from a BVH (``asset.extras.quatrig``'s
-    ``source_channels``: channel names by joint name), or None.  End Sites it does not list get none."""
+    ``source_channels``: ``[joint name, [channel, ...]]`` pairs), or None when it has none or they do not fit
+    the skeleton (every joint but an End Site listed once).  End Sites it does not list get none."""
     meta = clip.metadata.get("gltf") if isinstance(clip.metadata, dict) else None
     ours = meta.get("quatrig") if isinstance(meta, dict) else None
     if not isinstance(ours, dict) or ours.get("source") != "bvh":
         return None
-    by_name = ours.get("source_channels")
-    if not isinstance(by_name, dict):
-        return None
+    pairs = ours.get("source_channels")
     sk = clip.skeleton
+    if not isinstance(pairs, list) or len(pairs) > len(sk):
+        return None
+    by_name: dict = {}
+    for pair in pairs:
+        if not (isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], str) and isinstance(pair[1], list)):
+            return None
+        if pair[0] in by_name:
+            return None
+        by_name[pair[0]] = pair[1]
     chans = []
     for name, end in zip(sk.names, sk.end_sites, strict=True):
         ch = by_name.get(name, [] if end else None)

@@ -268,23 +268,25 @@ def _source_extras(clips: list[Clip], choice: ScaleChoice) -> dict:
     return {**out, **_same_channels(channels)}
 
 
-def _bvh_channels(clip: Clip) -> dict | None:
-    """``{joint name: [channel, ...]}`` of a clip read from BVH (``metadata['bvh']['channels']``; joints
-    without channels, End Sites, left out), or None."""
+def _bvh_channels(clip: Clip) -> list | None:
+    """``[[joint name, [channel, ...]], ...]`` of a clip read from BVH (``metadata['bvh']['channels']``), in
+    skeleton order, End Sites left out; or None.  Pairs, not a dict: the glTF library drops empty lists from a
+    dict, and a joint with ``CHANNELS 0`` must stay listed."""
     meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
     chans = meta.get("channels") if isinstance(meta, dict) else None
-    names = clip.skeleton.names
+    sk = clip.skeleton
+    names = sk.names
     if not isinstance(chans, (list, tuple)) or len(chans) != len(names) or len(set(names)) != len(names):
         return None
     if not all(isinstance(ch, (list, tuple)) and all(isinstance(c, str) for c in ch) for ch in chans):
         return None
-    return {n: list(ch) for n, ch in zip(names, chans, strict=True) if ch}  # End Sites have none
+    return [[n, list(ch)] for n, ch, end in zip(names, chans, sk.end_sites, strict=True) if ch or not end]
 
 
 def _same_channels(channels: list) -> dict:
     """``{"source_channels": ...}`` when every clip has the same BVH channels per joint, else nothing (the BVH
     written back from the glTF then lists each joint's channels in the order they had)."""
-    if not channels or not isinstance(channels[0], dict) or any(c != channels[0] for c in channels[1:]):
+    if not channels or not isinstance(channels[0], list) or any(c != channels[0] for c in channels[1:]):
         return {}
     return {"source_channels": channels[0]}
 
