@@ -32,6 +32,13 @@ __all__ = ["Clip", "FrameClip", "KeyframeClip"]
 DENSE_KEY_RATE = 24.0
 
 
+def _grid_rate(step: float) -> float:
+    """Keys per second of a key grid ``step`` seconds apart; a rate within 10⁻⁴ of a whole number is that number
+    (glTF stores float32 times, BVH rounded frame times)."""
+    rate = 1.0 / step
+    return float(np.round(rate)) if abs(rate - np.round(rate)) <= 1e-4 * rate else rate
+
+
 class Clip:
     """What every clip offers; see :class:`FrameClip` and :class:`KeyframeClip`."""
 
@@ -137,13 +144,16 @@ class Clip:
         >>> len(f), f.translations[-1, 0].tolist()
         (12, [1.0, 0.0, 0.0])
         """
-        step = None
-        if getattr(self, "fps", None) is None:
-            rate = getattr(self, "key_rate", None)
-            if rate is not None and (fps == rate if fps else rate >= DENSE_KEY_RATE):
+        key_step = getattr(self, "_key_step", None) if getattr(self, "fps", None) is None else None
+        step = key_step() if key_step is not None else None
+        if step is not None:
+            rate = _grid_rate(step)
+            if fps == rate if fps else rate >= DENSE_KEY_RATE:
                 # its own keys: one frame per key, at the key times (key_rate may be rounded: 1/0.0416667 s
                 # is 24, and 100 of those steps would be 100.0001 frames at 24/s, one too many after ⌈ ⌉)
-                fps, step = rate, getattr(self, "_key_step", lambda: None)()
+                fps = rate
+            else:
+                step = None
         fps = float(fps or getattr(self, "fps", None) or 30.0)
         if fps <= 0 or not np.isfinite(fps):
             raise QuatrigError(f"fps must be a positive number, got {fps}")
@@ -582,10 +592,7 @@ class KeyframeClip(Clip):
         (120.0, None)
         """
         step = self._key_step()
-        if step is None:
-            return None
-        rate = 1.0 / step
-        return float(np.round(rate)) if abs(rate - np.round(rate)) <= 1e-4 * rate else rate
+        return None if step is None else _grid_rate(step)
 
     def _key_step(self) -> float | None:
         """Seconds between the keys of a clip whose keys all lie on one grid (see :attr:`key_rate`), else None."""

@@ -45,7 +45,6 @@ class ChunkWriter:
     def __init__(self, folder: Path, key, codec, chunk_shape: tuple[int, ...], dtype: np.dtype) -> None:
         self.folder, self.key, self.codec = folder, key, codec
         self.chunk_shape, self.dtype = tuple(chunk_shape), np.dtype(dtype)
-        self._made: set[Path] = set()
 
     @classmethod
     def for_array(cls, array) -> ChunkWriter | None:
@@ -123,9 +122,7 @@ class ChunkWriter:
             encoded = self.codec.encode(np.ascontiguousarray(data[k * c : (k + 1) * c]))
             path = self.folder / self.key((first + k,) + rest)
             parent = path.parent
-            if parent not in self._made:
-                parent.mkdir(parents=True, exist_ok=True)
-                self._made.add(parent)
+            parent.mkdir(parents=True, exist_ok=True)  # a folder per chunk with zarr's default "/" keys
             tmp = parent / f".{path.name}.{uuid.uuid4().hex}.partial"  # unique, as zarr's own
             try:
                 with open(tmp, "wb") as f:

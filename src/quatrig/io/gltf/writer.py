@@ -269,18 +269,16 @@ def _source_extras(clips: list[Clip], choice: ScaleChoice) -> dict:
 
 
 def _bvh_channels(clip: Clip) -> list | None:
-    """``[[joint name, [channel, ...]], ...]`` of a clip read from BVH (``metadata['bvh']['channels']``), in
-    skeleton order, End Sites left out; or None.  Pairs, not a dict: the glTF library drops empty lists from a
-    dict, and a joint with ``CHANNELS 0`` must stay listed."""
-    meta = clip.metadata.get("bvh") if isinstance(clip.metadata, dict) else None
-    chans = meta.get("channels") if isinstance(meta, dict) else None
+    """``[[joint name, [channel, ...]], ...]`` of a clip read from BVH (its channel layout as the BVH writer
+    takes it), in skeleton order, End Sites left out; or None.  Pairs, not a dict: the glTF library drops empty
+    lists from a dict, and a joint with ``CHANNELS 0`` must stay listed."""
+    from ..bvh._write import _stored_layout
+
     sk = clip.skeleton
-    names = sk.names
-    if not isinstance(chans, (list, tuple)) or len(chans) != len(names) or len(set(names)) != len(names):
+    layout = _stored_layout(clip)
+    if layout is None or len(set(sk.names)) != len(sk.names):
         return None
-    if not all(isinstance(ch, (list, tuple)) and all(isinstance(c, str) for c in ch) for ch in chans):
-        return None
-    return [[n, list(ch)] for n, ch, end in zip(names, chans, sk.end_sites, strict=True) if ch or not end]
+    return [[n, list(ch)] for n, ch, end in zip(sk.names, layout, sk.end_sites, strict=True) if ch or not end]
 
 
 def _same_channels(channels: list) -> dict:
