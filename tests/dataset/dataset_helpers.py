@@ -70,3 +70,18 @@ def assert_same_store(a, b) -> None:
     for k in ra:
         assert ra[k].dtype == rb[k].dtype and ra[k].shape == rb[k].shape and np.array_equal(ra[k], rb[k]), k
     assert manifest_core(a) == manifest_core(b)
+
+
+def half_sent_then_killed() -> None:
+    """A pool task that dies as a worker killed while it sends its result does (the OOM killer, a kill -9): it
+    takes the result pipe's lock, writes the start of a message announcing 1,000 bytes, and is killed with the
+    lock held.  Uses the internals of CPython's ProcessPoolExecutor (the worker's result queue); skipped by the
+    caller when they differ."""
+    import multiprocessing as mp
+    import signal
+    import struct
+
+    result_queue = mp.current_process()._args[1]
+    result_queue._wlock.acquire()
+    result_queue._writer._send(struct.pack("!i", 1000) + b"partial")  # a header, then 7 of its 1,000 bytes
+    os.kill(os.getpid(), signal.SIGKILL)

@@ -227,3 +227,36 @@ def test_manifest_commits_encode_only_the_new_rows(monkeypatch):
     assert text == _store.dumps_manifest(manifest)  # what encoding everything again gives
     assert json.loads(text)["rows"][2]["status"] == "ok"
     assert set(texts) == {id(r) for r in rows}  # replaced rows leave the cache
+
+
+def test_a_worker_killed_while_sending_its_result_stops_the_build(tmp_path):
+    """The executor's reader waits for ever on a result its worker was killed in the middle of (CPython's
+    ProcessPoolExecutor): no future completes and no BrokenProcessPool comes.  The build sees the dead worker
+    itself, and ends the others so that the pool shuts down."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from dataset_helpers import half_sent_then_killed
+
+    from quatrig.dataset._build import _pool_context, _PoolRunner, _stop_pool, _WorkerDied
+    from quatrig.dataset._worker import init_worker
+
+    executor = ProcessPoolExecutor(2, mp_context=_pool_context(), initializer=init_worker)
+    if not hasattr(executor, "_processes"):  # pragma: no cover - another executor
+        pytest.skip("not CPython's ProcessPoolExecutor")
+    runner = _PoolRunner(executor, str(tmp_path), str(tmp_path / "x.zarr"))
+    busy = executor.submit(time.sleep, 0.2)  # the other worker is up and done
+    busy.result(timeout=60)
+    fut = executor.submit(half_sent_then_killed)
+    died, t0 = None, time.monotonic()
+    while died is None and time.monotonic() - t0 < 30:
+        try:
+            runner.wait([fut], 0.2)
+        except _WorkerDied as exc:
+            died = exc
+        if fut.done() and died is None:  # the executor saw it itself (the message was not half sent)
+            pytest.skip("the worker was not caught mid-message")
+    assert died is not None and "signal 9" in str(died)
+    stopper = threading.Thread(target=_stop_pool, args=(executor, True), daemon=True)
+    stopper.start()
+    stopper.join(30)
+    assert not stopper.is_alive()  # the pool shut down

@@ -275,10 +275,53 @@ class _PoolRunner:
     def wait(self, futures: list, timeout: float) -> None:
         import concurrent.futures as cf
 
-        cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        if not cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED).done:
+            gone = _dead_worker(self.executor)
+            if gone is not None:
+                raise _WorkerDied(gone)
 
     def release(self, handle) -> None:
         handle.cancel()
+
+
+def _dead_worker(executor) -> str | None:
+    """How a pool worker that is gone ended ("exit code -9, signal 9"), or None while every worker runs.
+
+    The executor finds a dead worker itself, except when it was killed while sending a result: the executor's
+    reader then waits for the rest of that message for ever (CPython's ProcessPoolExecutor), and no future
+    ever completes.  Its workers end only at shutdown here (no ``max_tasks_per_child``).
+    """
+    for proc in list((getattr(executor, "_processes", None) or {}).values()):
+        code = proc.exitcode
+        if code is not None:
+            return f"exit code {code}" + (f", signal {-code}" if code < 0 else "")
+    return None
+
+
+def _stop_pool(executor, died: bool) -> None:
+    """Shut the pool down.  After a worker died: end the others, and give a reader left waiting on a half-sent
+    result (see :func:`_dead_worker`) the rest of its message, zeros that do not unpickle, so that the
+    executor's own thread ends as on any broken pool (the pipe never closes: this process holds its writing
+    end too); else shutting down, and this interpreter's exit, would wait on that thread for ever."""
+    if died:
+        for proc in list((getattr(executor, "_processes", None) or {}).values()):
+            if proc.exitcode is None:
+                proc.kill()
+        thread = getattr(executor, "_executor_manager_thread", None)
+        writer = getattr(getattr(executor, "_result_queue", None), "_writer", None)
+        if thread is not None and writer is not None:
+            try:
+                fd = writer.fileno()
+                os.set_blocking(fd, False)
+                zeros, deadline = bytes(1 << 16), time.monotonic() + 30.0
+                while thread.is_alive() and time.monotonic() < deadline:
+                    try:
+                        os.write(fd, zeros)
+                    except BlockingIOError:  # the pipe is full: the reader took what it wanted and is ending
+                        thread.join(0.05)
+            except OSError:  # pragma: no cover - the executor closed its pipe already
+                pass
+    executor.shutdown(wait=True, cancel_futures=True)
 
 
 class _DaskRunner:
@@ -675,7 +718,7 @@ def build(
                         results.close()
         finally:
             if executor is not None:
-                executor.shutdown(wait=True, cancel_futures=True)
+                _stop_pool(executor, died is not None)
             for c in closers:
                 try:
                     c.close()
